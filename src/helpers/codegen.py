@@ -27,7 +27,7 @@ from sympy.printing.pycode import PythonCodePrinter
 from .model import ModelOptions, SymbolicModel, build_model
 
 _HERE = Path(__file__).resolve().parent
-_SOURCES = ("model.py", "codegen.py", "_ode_template.py")
+_SOURCES = ("model.py", "codegen.py", "_ode_template.py", "torque.py")
 
 OUTPUT_NAMES = (
     "bar_x", "bar_y", "shoulder_x", "shoulder_y", "hip_x", "hip_y", "ankle_x", "ankle_y",

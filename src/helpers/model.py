@@ -45,8 +45,17 @@ import sympy as sm
 import sympy.physics.mechanics as me
 
 EXTENSIONS = ("bar_damping", "nonlinear_shoulder", "active_shoulder", "two_segment_torso")
-DRIVES = ("angle", "torque")
+DRIVES = ("angle", "torque", "muscle")
 MARKERS = ("bar", "shoulder", "hip", "ankle")
+
+#: the torque generators of the muscle drive: activation channel -> (joint, direction, action).
+#: Direction +1 are the flexors, -1 the extensors (see :mod:`helpers.torque`).
+GENERATORS = {
+    "A_sf": ("shoulder", 1, "shoulder_flexion"),
+    "A_se": ("shoulder", -1, "shoulder_extension"),
+    "A_hf": ("hip", 1, "hip_flexion"),
+    "A_he": ("hip", -1, "hip_extension"),
+}
 
 
 #: the laws each extension can follow; the first is the diagnosis's candidate law (``True``).
@@ -77,7 +86,22 @@ class ModelOptions:
         the shoulder spring's rest point moved by a time function ``u_s(t)`` (m): tension
         ``k_s (e - u_s) + b_s (e' - u_s')``.  ``u_s`` is an input channel.
     two_segment_torso
-        the torso split at a spine joint (angle ``phi_p``, prescribed or driven).
+        the torso split at a spine joint (angle ``phi_p``, prescribed or driven; with the muscle
+        drive the spine is a passive rotational spring-damper, ``k_spine``, ``b_spine``).
+
+    Two further switches change the model's structure rather than add an effect (they are not in
+    the diagnosis's vocabulary; the kip chapter uses them):
+
+    viscous_hand
+        a viscous hand-bar torque ``-hand_damping * theta_a'`` (N m s/rad) on the arms, besides
+        the Coulomb friction (set ``mu = 0`` for a purely viscous grip).
+    rigid_shoulder
+        no shoulder elongation coordinate ``e``: the arm is rigid from the bar to the shoulder.
+
+    Drives: ``"angle"`` (joint angles prescribed), ``"torque"`` (joint torques ``T_s``, ``T_h``
+    (``T_p``) are input channels) or ``"muscle"``: torque generators ``T = T_max(theta, omega) A(t)``
+    at shoulder and hip (:data:`GENERATORS`, :func:`helpers.torque.tmax_symbolic`), the four
+    activations ``A_sf, A_se, A_hf, A_he`` being the input channels.
     """
 
     drive: str = "angle"
@@ -85,6 +109,8 @@ class ModelOptions:
     nonlinear_shoulder: bool | str = False
     active_shoulder: bool | str = False
     two_segment_torso: bool | str = False
+    viscous_hand: bool = False
+    rigid_shoulder: bool = False
 
     def __post_init__(self):
         if self.drive not in DRIVES:
@@ -97,6 +123,8 @@ class ModelOptions:
                 raise ValueError(f"{name} must be True, False or one of {laws}, got {value!r}")
             elif value is None:
                 object.__setattr__(self, name, False)
+        if self.rigid_shoulder and (self.nonlinear_shoulder or self.active_shoulder):
+            raise ValueError("a rigid shoulder has no spring: nonlinear_shoulder and active_shoulder need it")
 
     @classmethod
     def with_extensions(cls, extensions=(), drive="angle") -> "ModelOptions":
@@ -117,6 +145,9 @@ class ModelOptions:
         for name in self.extensions:
             law = getattr(self, name)
             parts.append(name if law == LAWS[name][0] else f"{name}={law}")
+        for name in ("viscous_hand", "rigid_shoulder"):
+            if getattr(self, name):
+                parts.append(name)
         return "-".join(parts)
 
 
@@ -210,7 +241,26 @@ PARAMETER_DOC = {
     "shoulder_kn": "exponential shoulder stiffening, N/m",
     "shoulder_e0": "exponential shoulder stiffening length, m",
     "friction_eps": "angular speed below which sign() is smoothed (tanh), rad/s",
+    "hand_damping": "viscous hand-bar torque coefficient (viscous_hand), N m s/rad",
+    "k_spine": "passive spine stiffness (muscle drive, two-segment torso), N m/rad",
+    "b_spine": "passive spine damping (muscle drive, two-segment torso), N m s/rad",
 }
+
+
+def _generator_parameters():
+    from .torque import PARAM_DOC as TORQUE_DOC, PARAM_NAMES as TORQUE_NAMES
+
+    out = {}
+    for channel, (joint, direction, action) in GENERATORS.items():
+        for name in TORQUE_NAMES:
+            out[f"{channel[2:]}_{name}"] = f"{action.replace('_', ' ')} generator: {TORQUE_DOC[name]}"
+    return out
+
+
+#: the torque generators' parameters (muscle drive): ``<sf|se|hf|he>_<name>`` for each name of
+#: :data:`helpers.torque.PARAM_NAMES`
+GENERATOR_PARAMETER_DOC = _generator_parameters()
+PARAMETER_DOC.update(GENERATOR_PARAMETER_DOC)
 
 
 @lru_cache(maxsize=None)
@@ -228,18 +278,30 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
 
     # -- coordinates and prescribed functions ------------------------------------------------
     xb, yb, th, e = me.dynamicsymbols("x_b y_b theta_a e")
-    q_names = ["x_b", "y_b", "theta_a", "e"]
-    q = [xb, yb, th, e]
+    if o.rigid_shoulder:
+        q_names = ["x_b", "y_b", "theta_a"]
+        q = [xb, yb, th]
+        e = sm.S.Zero
+    else:
+        q_names = ["x_b", "y_b", "theta_a", "e"]
+        q = [xb, yb, th, e]
     joint_names = ["phi_s"] + (["phi_p"] if o.two_segment_torso else []) + ["phi_h"]
     joints = dict(zip(joint_names, me.dynamicsymbols(" ".join(joint_names), seq=True)))
     channels: list[str] = []
     torques = {}
+    activations = {}
     if o.drive == "torque":
         q += [joints[name] for name in joint_names]
         q_names += joint_names
         for name in joint_names:
             torques[name] = me.dynamicsymbols("T_" + name[4:])
             channels.append("T_" + name[4:])
+    elif o.drive == "muscle":
+        q += [joints[name] for name in joint_names]
+        q_names += joint_names
+        for channel in GENERATORS:
+            activations[channel] = me.dynamicsymbols(channel)
+            channels.append(channel)
     else:
         channels += joint_names
     ua = None
@@ -248,6 +310,24 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
         channels.append("u_s")
     u = me.dynamicsymbols(" ".join("u_" + n for n in q_names), seq=True)
     u = list(u)
+    if o.drive == "muscle":
+        # T = sum over the joint's generators of d T_max(theta, d theta') A, in anatomical flexion
+        # angle theta (shoulder: pi - phi_s, hip: phi_h; see helpers.torque.model_to_anatomical)
+        from .torque import PARAM_NAMES as TORQUE_NAMES, tmax_symbolic
+
+        speed = dict(zip(q_names, u))
+        anatomy = {"shoulder": (sm.pi - joints["phi_s"], -speed["phi_s"], -1),
+                   "hip": (joints["phi_h"], speed["phi_h"], 1)}
+        flexion = {"shoulder": sm.S.Zero, "hip": sm.S.Zero}
+        for channel, (joint, d, _) in GENERATORS.items():
+            theta, rate, _s = anatomy[joint]
+            gp = [P[f"{channel[2:]}_{n}"] for n in TORQUE_NAMES]
+            flexion[joint] += d * tmax_symbolic(theta, d * rate, gp) * activations[channel]
+        torques["phi_s"] = anatomy["shoulder"][2] * flexion["shoulder"]
+        torques["phi_h"] = anatomy["hip"][2] * flexion["hip"]
+        if o.two_segment_torso:
+            torques["phi_p"] = -P["k_spine"] * joints["phi_p"] - P["b_spine"] * speed["phi_p"]
+        torques = {name: torques[name] for name in joint_names}
 
     # -- kinematics ---------------------------------------------------------------------------
     N = me.ReferenceFrame("N")
@@ -308,12 +388,14 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     for body in bodies:
         loads.append((body.masscenter, -body.mass * g * N.y))
     loads.append((A, tau_f * N.z))
-    ed = u[3]
+    if o.viscous_hand:
+        loads.append((A, -P["hand_damping"] * u[2] * N.z))
+    ed = sm.S.Zero if o.rigid_shoulder else u[3]
     if o.active_shoulder:
         stretch, stretch_rate = e - ua, ed - ua.diff(t)
     else:
         stretch, stretch_rate = e, ed
-    tension = P["k_s"] * stretch + P["b_s"] * stretch_rate
+    tension = sm.S.Zero if o.rigid_shoulder else P["k_s"] * stretch + P["b_s"] * stretch_rate
     k3, kn, e0 = P["shoulder_k3"], P["shoulder_kn"], P["shoulder_e0"]
     if o.nonlinear_shoulder == "cubic":
         tension += k3 * stretch**3
@@ -323,10 +405,11 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     # arms' distal end.  Both lie on the arm line.
     E_end = B.locatenew("E", P["L_a"] * along(A))
     E_end.set_vel(N, E_end.pos_from(O).dt(N).xreplace(qd_to_u))
-    loads.append((S, -tension * along(A)))
-    loads.append((E_end, tension * along(A)))
+    if not o.rigid_shoulder:
+        loads.append((S, -tension * along(A)))
+        loads.append((E_end, tension * along(A)))
     chain = [A, Tu] + ([Tw] if o.two_segment_torso else []) + [L]
-    if o.drive == "torque":
+    if o.drive in ("torque", "muscle"):
         for (name, T), (prox, dist) in zip(torques.items(), zip(chain[:-1], chain[1:])):
             loads.append((dist, T * N.z))
             loads.append((prox, -T * N.z))
@@ -339,7 +422,9 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     # -- energy ------------------------------------------------------------------------------
     kinetic = bar.kinetic_energy(N) + sum(b.kinetic_energy(N) for b in bodies)
     potential = m_bar * g * yb + sum(b.mass * g * b.masscenter.pos_from(O).dot(N.y) for b in bodies)
-    potential += k_bar * (xb**2 + yb**2) / 2 + P["k_s"] * stretch**2 / 2
+    potential += k_bar * (xb**2 + yb**2) / 2
+    if not o.rigid_shoulder:
+        potential += P["k_s"] * stretch**2 / 2
     if o.nonlinear_shoulder == "cubic":
         potential += k3 * stretch**4 / 4
     elif o.nonlinear_shoulder == "exponential":
@@ -367,8 +452,10 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     fn_of_t: list = []
     if o.drive == "angle":
         fn_of_t += [(name, joints[name]) for name in joint_names]
-    else:
+    elif o.drive == "torque":
         fn_of_t += [("T_" + name[4:], torques[name]) for name in joint_names]
+    else:
+        fn_of_t += list(activations.items())
     if ua is not None:
         fn_of_t.append(("u_s", ua))
     repl = {}
@@ -404,6 +491,16 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     if o.nonlinear_shoulder != "exponential":
         used.remove("shoulder_kn")
         used.remove("shoulder_e0")
+    if o.rigid_shoulder:
+        used.remove("k_s")
+        used.remove("b_s")
+    if not o.viscous_hand:
+        used.remove("hand_damping")
+    if not (o.drive == "muscle" and o.two_segment_torso):
+        used.remove("k_spine")
+        used.remove("b_spine")
+    if o.drive != "muscle":
+        used = [n for n in used if n not in GENERATOR_PARAMETER_DOC]
     used.append("friction_eps")
 
     return SymbolicModel(

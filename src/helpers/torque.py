@@ -82,7 +82,7 @@ from .io import DataError
 __all__ = [
     "PARAM_NAMES", "PARAM_UNITS", "PARAM_DOC", "GENERATOR_NAMES", "SLOPE_RATIO", "LOWER", "UPPER",
     "ACTIONS", "DYNAMOMETER_COLUMNS", "GRAVITY_COLUMNS", "TorqueDataError",
-    "tetanic", "activation_ramp", "angle_factor", "tmax", "joint_torque", "generator_vector",
+    "tetanic", "activation_ramp", "angle_factor", "tmax", "tmax_symbolic", "joint_torque", "generator_vector",
     "model_to_anatomical", "isometric_max",
     "read_protocol", "read_dynamometer", "read_gravity", "fit_gravity", "isokinetic_points",
     "gravity_torque", "best_repetitions", "reduce_repetitions", "TorqueFit", "fit_generator", "load_action",
@@ -159,6 +159,25 @@ def tmax(theta, omega, params):
     T0, ratio, wmax, gamma, amin, w1, wr, topt, width = (float(v) for v in params[:9])
     return (tetanic(omega, T0, ratio, wmax, gamma) * activation_ramp(omega, amin, w1, wr)
             * angle_factor(theta, topt, width))
+
+
+def tmax_symbolic(theta, omega, params):
+    """The same ``T_max(theta, omega)`` as :func:`tmax`, as a SymPy expression (``Piecewise`` and
+    ``Max``), for the model builder's torque-generator drive.  ``params`` are nine SymPy symbols or
+    numbers in :data:`PARAM_NAMES` order; ``theta`` (rad) and ``omega`` (rad/s, > 0 concentric) are
+    expressions.  ``tests/test_torque.py`` checks it against :func:`tmax`."""
+    import sympy as sm
+
+    T0, ratio, wmax, gamma, amin, w1, wr, topt, width = params
+    wc = gamma * wmax
+    tc = gamma * T0
+    concentric = sm.Max(tc * (wmax + wc) / (wc + sm.Max(omega, 0)) - tc, 0)
+    we = (ratio - 1) * wmax * wc / (SLOPE_RATIO * (wmax + wc))
+    eccentric = ratio * T0 - (ratio - 1) * T0 * we / (we - sm.Min(omega, 0))
+    tet = sm.Piecewise((concentric, omega >= 0), (eccentric, True))
+    ramp = amin + (1 - amin) * (1 + sm.tanh((omega - w1) / (2 * wr))) / 2
+    x = (theta - topt) / width
+    return tet * ramp * sm.Max(1 - x * x, 0)
 
 
 def joint_torque(theta, omega, activation, params):
