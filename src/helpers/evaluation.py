@@ -1,0 +1,103 @@
+"""Evaluating a simulation against a measurement: the difference score and residual tests.
+
+The methods chapter's source (``002_…``) asks for a *difference score*: one percentage that says
+how far a simulation is from the performance, with the rule of thumb that under 10 % is often
+sufficient in sports biomechanics.  The swing paper (``000_…``) evaluates each submodel by its
+residuals: random, zero-mean and uncorrelated errors mean the submodel holds; correlated ones mean
+it does not.  This module holds both.
+
+Units: SI (m, s, rad); scores in percent.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["difference_score", "feature_scores", "residual_tests", "ALPHA"]
+
+#: significance level of the residual tests
+ALPHA = 0.05
+
+
+def feature_scores(measured, simulated) -> np.ndarray:
+    """Per-feature percentage differences: ``100 * RMS(simulated - measured) / range(measured)``
+    for each column (feature) of the ``(n_samples, n_features)`` arrays.
+
+    Normalising by the measured range (peak to peak) makes features of different sizes and units
+    comparable: a bar centre that moves 10 cm and a hip that moves 2 m each count for what their
+    error is *relative to their own motion*.
+    """
+    m = np.atleast_2d(np.asarray(measured, dtype=float))
+    s = np.atleast_2d(np.asarray(simulated, dtype=float))
+    if m.shape[0] == 1 and m.shape[1] > 1 and np.asarray(measured).ndim == 1:
+        m, s = m.T, s.T
+    if m.shape != s.shape:
+        raise ValueError(f"measured {m.shape} and simulated {s.shape} must have the same shape")
+    span = np.ptp(m, axis=0)
+    if np.any(span <= 0):
+        raise ValueError("a measured feature does not move (zero range): it cannot be scored relative to its motion")
+    return 100.0 * np.sqrt(np.mean((s - m) ** 2, axis=0)) / span
+
+
+def difference_score(measured, simulated, weights=None) -> float:
+    """The difference score (%): the (weighted) mean of :func:`feature_scores`.
+
+    ``weights`` (one per feature, default equal) are the modeller's choice the source chapter
+    warns about: how much one feature's error is worth against another's.  Under 10 % is often
+    sufficient (``002_…``); the score says nothing about *why* the rest is wrong.
+    """
+    f = feature_scores(measured, simulated)
+    w = np.ones_like(f) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != f.shape or np.any(w < 0) or w.sum() <= 0:
+        raise ValueError(f"weights must be {f.shape[0]} non-negative numbers, not all zero")
+    return float(np.sum(w * f) / np.sum(w))
+
+
+def residual_tests(r, lags: int = 10, alpha: float = ALPHA) -> dict:
+    """The paper's three questions about one residual series ``r`` (measured minus simulated):
+
+    * **zero mean**: one-sample t-test of the mean (``mean``, ``mean_t``, ``mean_p``);
+    * **randomness**: the Wald-Wolfowitz runs test on the signs about zero (``runs``, the number of
+      runs, ``runs_expected``, ``runs_z``, ``runs_p``), statsmodels' ``runstest_1samp``;
+    * **correlation**: the autocorrelation function (``acf``, lags 0..``lags``, statsmodels' ``acf``)
+      and the Ljung-Box portmanteau test over ``lags`` lags (``ljung_box_q``, ``ljung_box_p``),
+      statsmodels' ``acorr_ljungbox``.
+
+    ``holds`` is True when none of the three rejects at ``alpha``: the residual looks like
+    measurement noise.  ``tests/test_evaluation.py`` checks the numbers against hand calculations.
+    """
+    from scipy import stats
+    from statsmodels.sandbox.stats.runs import runstest_1samp
+    from statsmodels.stats.diagnostic import acorr_ljungbox
+    from statsmodels.tsa.stattools import acf
+
+    r = np.asarray(r, dtype=float).ravel()
+    if r.size < lags + 2 or not np.all(np.isfinite(r)):
+        raise ValueError(f"need at least {lags + 2} finite residuals, got {r.size}")
+    n = r.size
+    t_stat, t_p = stats.ttest_1samp(r, 0.0)
+    signs = r > 0.0
+    n_pos, n_neg = int(signs.sum()), int(n - signs.sum())
+    runs = int(1 + np.count_nonzero(signs[1:] != signs[:-1]))
+    expected = 1.0 + 2.0 * n_pos * n_neg / n
+    z, runs_p = runstest_1samp(r, cutoff=0.0, correction=False)
+    lb = acorr_ljungbox(r, lags=[lags], return_df=True)
+    q, lb_p = float(lb["lb_stat"].iloc[0]), float(lb["lb_pvalue"].iloc[0])
+    out = {
+        "n": n,
+        "mean": float(r.mean()),
+        "rms": float(np.sqrt(np.mean(r * r))),
+        "mean_t": float(t_stat),
+        "mean_p": float(t_p),
+        "runs": runs,
+        "runs_expected": float(expected),
+        "runs_z": float(z),
+        "runs_p": float(runs_p),
+        "acf": acf(r, nlags=lags, fft=False),
+        "ljung_box_q": q,
+        "ljung_box_p": lb_p,
+    }
+    out["zero_mean"] = out["mean_p"] >= alpha
+    out["random"] = out["runs_p"] >= alpha
+    out["uncorrelated"] = out["ljung_box_p"] >= alpha
+    out["holds"] = bool(out["zero_mean"] and out["random"] and out["uncorrelated"])
+    return out
