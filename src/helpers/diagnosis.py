@@ -39,7 +39,7 @@ from scipy.sparse import lil_matrix
 
 from .codegen import compiled_model
 from .model import ModelOptions
-from .parameters import model_parameters, parameter_vector, split_torso
+from .parameters import default_split, model_parameters, parameter_vector
 from .swing import Channels, simulate_arrays
 
 KNOT_SPACING = 0.05      # s, knots of the angle-smoothing splines
@@ -115,7 +115,7 @@ def prepare_trial(name: str, frame, model: dict) -> Trial:
         c = np.polyfit(t[:m0], y[:m0], 2)
         x0[i], x0[4 + i] = c[2], c[1]
     trial = Trial(name, t, M, phi_s, phi_h, th_a, t_ref, x0)
-    split = split_torso(model["segments"]["torso"])
+    split = default_split(model["segments"]["torso"])
     trial.spine = spine_profile(trial, split["L_u"], split["L_w"])   # signs chosen later by the fit
     step = max(int(round(0.01 / np.median(np.diff(t)))), 1)
     idx = np.arange(0, len(t), step)
@@ -256,7 +256,7 @@ class Problem:
         self.candidates = [CANDIDATES[c] for c in self.causes]
         self.shared_names = [n for c in self.candidates for n in c.names]
         self.n_shared = len(self.shared_names)
-        extra = split_torso(model["segments"]["torso"]) if "two_segment_torso" in self.causes else {}
+        extra = default_split(model["segments"]["torso"]) if "two_segment_torso" in self.causes else {}
         self.base_params = model_parameters(model, **extra)
         self.k_s = self.base_params["k_s"]
 

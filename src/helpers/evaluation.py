@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["difference_score", "feature_scores", "residual_tests", "ALPHA"]
+__all__ = ["difference_score", "feature_scores", "residual_tests", "ALPHA", "SUBMODELS", "POOLED_ALPHA",
+           "submodel_residuals", "submodel_tests", "submodel_verdicts"]
 
 #: significance level of the residual tests
 ALPHA = 0.05
@@ -101,3 +102,93 @@ def residual_tests(r, lags: int = 10, alpha: float = ALPHA) -> dict:
     out["uncorrelated"] = out["ljung_box_p"] >= alpha
     out["holds"] = bool(out["zero_mean"] and out["random"] and out["uncorrelated"])
     return out
+
+
+# ------------------------------------------------------------------------------------------------
+# submodel by submodel (the swing paper's evaluation)
+# ------------------------------------------------------------------------------------------------
+#: which residual series speak for which submodel (the swing paper's assignment)
+SUBMODELS = {
+    "bar": ("bar_x", "bar_y"),
+    "shoulder compliance": ("shoulder_bar_distance",),
+    "joint torques": ("phi_s", "phi_h"),
+    "gymnast model": ("hip_x", "hip_y", "ankle_x", "ankle_y"),
+}
+#: level of the binomial test that pools a submodel's series (see :func:`submodel_verdicts`)
+POOLED_ALPHA = 0.01
+
+
+def _line_angle(d):
+    return np.unwrap(np.arctan2(d[:, 0], -d[:, 1]))
+
+
+def submodel_residuals(t, measured, simulated):
+    """Residuals (measured minus simulated) of every series of :data:`SUBMODELS` for one trial.
+
+    ``measured`` and ``simulated`` are ``(n, 8)`` marker arrays (bar, shoulder, hip, ankle; x, y;
+    m).  The shoulder-bar distance (m) tests the shoulder spring-damper; the joint angles (rad:
+    shoulder, arm line -> torso line; hip, torso line -> leg line) test the joint torques; the hip
+    and ankle positions test the gymnast's segment model.  Returns a DataFrame with ``t``."""
+    import pandas as pd
+
+    out = {"t": np.asarray(t, float)}
+    M, S = np.asarray(measured, float), np.asarray(simulated, float)
+    for k, name in enumerate(("bar", "shoulder", "hip", "ankle")):
+        out[f"{name}_x"] = M[:, 2 * k] - S[:, 2 * k]
+        out[f"{name}_y"] = M[:, 2 * k + 1] - S[:, 2 * k + 1]
+    dist = lambda A: np.hypot(A[:, 2] - A[:, 0], A[:, 3] - A[:, 1])
+    out["shoulder_bar_distance"] = dist(M) - dist(S)
+
+    def joints(A):
+        arm, torso, legs = (_line_angle(A[:, 2 * (k + 1):2 * (k + 2)] - A[:, 2 * k:2 * (k + 1)]) for k in range(3))
+        return torso - arm, legs - torso
+
+    (ms, mh), (ss, sh) = joints(M), joints(S)
+    wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi
+    out["phi_s"] = wrap(ms - ss)
+    out["phi_h"] = wrap(mh - sh)
+    return pd.DataFrame(out)
+
+
+def submodel_tests(residuals: dict, lags: int = 10):
+    """:func:`residual_tests` for every series of every trial: ``residuals`` maps trial name ->
+    :func:`submodel_residuals` frame.  One row per (submodel, series, trial)."""
+    import pandas as pd
+
+    rows = []
+    for trial, frame in residuals.items():
+        for sub, cols in SUBMODELS.items():
+            for col in cols:
+                r = residual_tests(frame[col].to_numpy(), lags=lags)
+                rows.append({"submodel": sub, "series": col, "trial": trial, "mean": r["mean"], "rms": r["rms"],
+                             "mean_p": r["mean_p"], "runs_z": r["runs_z"], "runs_p": r["runs_p"],
+                             "lag1_acf": float(r["acf"][1]), "ljung_box_q": r["ljung_box_q"],
+                             "ljung_box_p": r["ljung_box_p"]})
+    return pd.DataFrame(rows)
+
+
+def submodel_verdicts(tests, alpha: float = ALPHA, pooled_alpha: float = POOLED_ALPHA):
+    """The paper's conclusion, submodel by submodel, from :func:`submodel_tests`.
+
+    A submodel has several series (coordinates, trials).  If it holds, each test rejects each
+    series with probability ``alpha`` by chance; the submodel is **flagged** for a property (zero
+    mean, randomness, no correlation) when that test rejects more of its series than chance
+    allows: the binomial probability of so many rejections is below ``pooled_alpha``.  A submodel
+    whose errors are random, zero-mean and uncorrelated *holds*; correlated errors mean it does not."""
+    import pandas as pd
+    from scipy.stats import binom
+
+    rows = []
+    for sub in SUBMODELS:
+        part = tests[tests["submodel"] == sub]
+        n = len(part)
+        row = {"submodel": sub, "series": n, "rms_mm": 1e3 * float(np.sqrt(np.mean(part["rms"] ** 2)))}
+        for prop, col in (("zero_mean", "mean_p"), ("random", "runs_p"), ("uncorrelated", "ljung_box_p")):
+            k = int((part[col] < alpha).sum())
+            p = float(binom.sf(k - 1, n, alpha)) if k > 0 else 1.0
+            row[f"{prop}_rejected"] = f"{k}/{n}"
+            row[f"{prop}_p"] = p
+            row[prop] = p >= pooled_alpha
+        row["holds"] = bool(row["zero_mean"] and row["random"] and row["uncorrelated"])
+        rows.append(row)
+    return pd.DataFrame(rows)

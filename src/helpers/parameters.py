@@ -44,6 +44,22 @@ def split_torso(torso: dict, length_fraction: float = 0.5, mass_fraction: float 
             "L_w": L - L_u, "m_w": m_w, "c_w": z_w - L_u, "I_w": rest * m_w / m}
 
 
+def default_split(torso: dict) -> dict:
+    """The torso split the diagnosis uses: equal halves if that is consistent (:func:`split_torso`);
+    a torso whose mass centre lies high (head and chest, as Yeadon's model gives) cannot be split so,
+    and then the upper half gets the smallest larger share of the mass (55 %, 60 % ... 80 %) that
+    keeps the lower half's mass centre inside it."""
+    try:
+        return split_torso(torso)
+    except ValueError as first:
+        for mass_fraction in (0.55, 0.6, 0.65, 0.7, 0.75, 0.8):
+            try:
+                return split_torso(torso, mass_fraction=mass_fraction)
+            except ValueError:
+                continue
+        raise first
+
+
 def model_parameters(model: dict, **extra) -> dict:
     """All named parameters (see :data:`helpers.model.PARAMETER_DOC`) from a model.json dict.
 
@@ -66,7 +82,7 @@ def model_parameters(model: dict, **extra) -> dict:
         values[f"m_{short}"] = seg[name]["mass"]
         values[f"c_{short}"] = seg[name]["com"]
         values[f"I_{short}"] = seg[name]["inertia"]
-    values.update(split_torso(seg["torso"]))
+    values.update(default_split(seg["torso"]))
     values.update(EXTENSION_DEFAULTS)
     unknown = set(extra) - set(PARAMETER_DOC)
     if unknown:
