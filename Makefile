@@ -23,7 +23,7 @@ JUPYTER_BOOK := $(VENV)/bin/jupyter-book
 SANITIZE     := tools/nbval_sanitize.cfg
 
 .DEFAULT_GOAL := help
-.PHONY: help venv .venv test test-unit test-notebooks book notebooks html chapter bench sweep clean FORCE
+.PHONY: help venv .venv test test-unit test-notebooks book notebooks html chapter bench sweep fits kip clean FORCE
 
 help:
 	@echo "Targets (each one creates $(VENV) from environment.txt first if needed):"
@@ -34,6 +34,8 @@ help:
 	@echo "                 run one notebook with papermill parameters; the executed copy goes to OUT/"
 	@echo "  make bench     benchmarks (bench/run_all.py)"
 	@echo "  make sweep     parameter sweep (python -m helpers.sweep)"
+	@echo "  make fits      the swing chapter's Nelder-Mead fits (python -m helpers.swing_fit, ~10 min)"
+	@echo "  make kip       the kip chapter's identifications (python -m helpers.kip --study, ~3 min)"
 	@echo "  make venv      only create/update $(VENV)"
 	@echo "  make clean     remove book/_build"
 	@echo "Variables: PYTHON=$(PYTHON) (to create the venv), XDIST='$(XDIST)', NBVAL_XDIST='$(NBVAL_XDIST)', NB_JOBS=$(NB_JOBS)"
@@ -105,6 +107,16 @@ sweep: $(STAMP)
 	else \
 	  echo "make sweep: not yet implemented (src/helpers/sweep.py does not exist)"; exit 1; \
 	fi
+
+# the swing chapter's committed fits (book/06_swing.ipynb reads them)
+SWING_SESSIONS := swing_torque_none swing_torque_spine
+fits: $(STAMP)
+	$(PY) -m helpers.swing_fit $(foreach s,$(SWING_SESSIONS),data/sessions/$(s)) \
+	  --out $(foreach s,$(SWING_SESSIONS),data/swing/fit_$(s).json)
+
+# the kip chapter's committed identifications (book/08_kip.ipynb reads them)
+kip: $(STAMP)
+	$(PY) -m helpers.kip --study data/kip --out data/kip/identification.json
 
 clean:
 	rm -rf book/_build

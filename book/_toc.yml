@@ -15,4 +15,9 @@ parts:
       - file: 05_torque
   - caption: What the simulation gets wrong
     chapters:
+      - file: 06_swing
       - file: 07_diagnosis
+      - file: 08_kip
+  - caption: Methods
+    chapters:
+      - file: 09_methods

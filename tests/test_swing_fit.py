@@ -242,7 +242,7 @@ def test_torque_lab_sessions_are_valid_and_realistic(name):
     for trial in truth["trials"]:
         assert 3.5 <= trial["peak_bar_force_bw"] <= 5.0
         lo, hi = trial["phi_h_range_rad"]
-        assert -0.6 < lo and hi < 1.8          # hip: at most ~35 deg hyper-extension, ~100 deg pike
+        assert -0.7 < lo and hi < 1.8          # hip: at most 40 deg hyper-extension (a gymnast), 100 deg pike
         lo, hi = trial["phi_s_range_rad"]
         assert -0.35 < lo and hi < 1.8         # shoulder: at most ~20 deg past overhead
         for row in trial["technique"]["profiles_from_start"]:

@@ -112,8 +112,12 @@ SUBMODELS = {
     "bar": ("bar_x", "bar_y"),
     "shoulder compliance": ("shoulder_bar_distance",),
     "joint torques": ("phi_s", "phi_h"),
-    "gymnast model": ("hip_x", "hip_y", "ankle_x", "ankle_y"),
+    "gymnast model: hip and ankle": ("hip_x", "hip_y", "ankle_x", "ankle_y"),
+    "gymnast model: segment lengths": ("torso_length", "leg_length"),
 }
+#: the paper's four submodels; the last row of :data:`SUBMODELS` is this book's addition: the
+#: distances a rigid segment keeps whatever the torques, so that an error elsewhere in the model
+#: (which moves every downstream position) cannot show in them
 #: level of the binomial test that pools a submodel's series (see :func:`submodel_verdicts`)
 POOLED_ALPHA = 0.01
 
@@ -128,7 +132,9 @@ def submodel_residuals(t, measured, simulated):
     ``measured`` and ``simulated`` are ``(n, 8)`` marker arrays (bar, shoulder, hip, ankle; x, y;
     m).  The shoulder-bar distance (m) tests the shoulder spring-damper; the joint angles (rad:
     shoulder, arm line -> torso line; hip, torso line -> leg line) test the joint torques; the hip
-    and ankle positions test the gymnast's segment model.  Returns a DataFrame with ``t``."""
+    and ankle positions test the gymnast's segment model, and so do the shoulder-hip and hip-ankle
+    distances (``torso_length``, ``leg_length``, m), which a rigid segment keeps constant whatever
+    drives it.  Returns a DataFrame with ``t``."""
     import pandas as pd
 
     out = {"t": np.asarray(t, float)}
@@ -136,8 +142,10 @@ def submodel_residuals(t, measured, simulated):
     for k, name in enumerate(("bar", "shoulder", "hip", "ankle")):
         out[f"{name}_x"] = M[:, 2 * k] - S[:, 2 * k]
         out[f"{name}_y"] = M[:, 2 * k + 1] - S[:, 2 * k + 1]
-    dist = lambda A: np.hypot(A[:, 2] - A[:, 0], A[:, 3] - A[:, 1])
-    out["shoulder_bar_distance"] = dist(M) - dist(S)
+    dist = lambda A, i, j: np.hypot(A[:, 2 * j] - A[:, 2 * i], A[:, 2 * j + 1] - A[:, 2 * i + 1])
+    out["shoulder_bar_distance"] = dist(M, 0, 1) - dist(S, 0, 1)
+    out["torso_length"] = dist(M, 1, 2) - dist(S, 1, 2)
+    out["leg_length"] = dist(M, 2, 3) - dist(S, 2, 3)
 
     def joints(A):
         arm, torso, legs = (_line_angle(A[:, 2 * (k + 1):2 * (k + 2)] - A[:, 2 * k:2 * (k + 1)]) for k in range(3))
@@ -182,7 +190,8 @@ def submodel_verdicts(tests, alpha: float = ALPHA, pooled_alpha: float = POOLED_
     for sub in SUBMODELS:
         part = tests[tests["submodel"] == sub]
         n = len(part)
-        row = {"submodel": sub, "series": n, "rms_mm": 1e3 * float(np.sqrt(np.mean(part["rms"] ** 2)))}
+        # RMS in mm for positions and distances, mrad for the joint angles
+        row = {"submodel": sub, "series": n, "rms_milli": 1e3 * float(np.sqrt(np.mean(part["rms"] ** 2)))}
         for prop, col in (("zero_mean", "mean_p"), ("random", "runs_p"), ("uncorrelated", "ljung_box_p")):
             k = int((part[col] < alpha).sum())
             p = float(binom.sf(k - 1, n, alpha)) if k > 0 else 1.0

@@ -348,7 +348,7 @@ def sha256(path: Path) -> str:
 
 
 #: the virtual lab's other experiments: module with ``make_data(root) -> list[Path]``
-EXPERIMENTS = ("lab_inertia", "lab_bar", "lab_shoulder", "lab_torque", "lab_swing")
+EXPERIMENTS = ("lab_inertia", "lab_bar", "lab_shoulder", "lab_torque", "lab_swing", "lab_kip")
 #: files under data/ that are inputs from elsewhere (vendored, with their licence) or written by the
 #: analysis chapters (their results), not by the lab: checked by the manifest, not regenerated
 MANIFEST_EXTRA = ("inertia/female1_measurements.txt", "inertia/LICENSE-yeadon.txt")

@@ -207,11 +207,15 @@ def make_session(spec: TorqueSessionSpec, out: Path, truth_path: Path | None = N
     return truth
 
 
+#: marker noise (m, SD per coordinate) of the swing chapter's sessions: joint centres digitised from
+#: video, as the source paper's were, are good to about half a centimetre, not to the 1-3 mm of the
+#: diagnosis sessions' markers
+NOISE = 0.005
 #: the swing chapter's sessions
 BOOK_SESSIONS = {
-    "swing_torque_none": TorqueSessionSpec(seed=20261301, effect=None, n_trials=4, noise=0.002),
-    "swing_torque_spine": TorqueSessionSpec(seed=20261302, effect="two_segment_torso", magnitude=400.0,
-                                            n_trials=4, noise=0.002),
+    "swing_torque_none": TorqueSessionSpec(seed=20261301, effect=None, n_trials=4, noise=NOISE),
+    "swing_torque_spine": TorqueSessionSpec(seed=20261302, effect="two_segment_torso", magnitude=200.0,
+                                            n_trials=4, noise=NOISE),
 }
 
 
@@ -226,3 +230,38 @@ def make_data(root: Path) -> list[Path]:
         files += sorted(p for p in out.rglob("*") if p.is_file())
         files.append(root / "truth" / f"{name}.json")
     return files
+
+
+def check_fits(root: Path, names=None) -> list[Path]:
+    """The lab's check of the swing chapter: fit its sessions with the lab gymnast's *true* torque
+    generators (and the measurement chapters' other values), so that the chapter's truth appendix
+    can show what the evaluation says when the torque submodel is right.  Writes
+    ``root/swing/fit_<name>_lab_generators.json``.  Reads the lab's truth: not an analysis."""
+    import json as _json
+
+    from .io import read_session
+    from .swing_fit import CHAPTER_FILES, assemble_model, fit_session_with
+
+    root = Path(root)
+    out = []
+    for name in names or BOOK_SESSIONS:
+        s = read_session(root / "sessions" / name)
+        files = {k: root.parent / v for k, v in CHAPTER_FILES.items() if k != "torque_file"}
+        sm = assemble_model(s.model, **files, torque_results=generators())
+        result = fit_session_with(s, sm, {**files, "torque_file": "lab truth (helpers.lab_swing.generators)"},
+                                  progress=lambda m: print(m, flush=True))
+        path = root / "swing" / f"fit_{name}_lab_generators.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(_json.dumps(result, indent=2, default=str) + "\n")
+        out.append(path)
+    return out
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) >= 3 and sys.argv[1] == "--check-fits":
+        for p in check_fits(Path(sys.argv[2]), sys.argv[3:] or None):
+            print(p)
+    else:
+        print("usage: python -m helpers.lab_swing --check-fits DATA_DIR [SESSION ...]")

@@ -61,3 +61,57 @@ def bar_force(ax, frame, weight: float, column: str = "contact_force", **kw):
     ax.set_ylabel("bar force (body weights)")
     ax.grid(alpha=0.3)
     return ax
+
+
+def stick_animation(panels, n_frames: int = 30, interval: int = 80, size=(9.0, 4.2), dpi: int = 60):
+    """An animation of stick figures, one panel per ``(frame, title, color)`` in ``panels`` (all the
+    same length and times), each with the ankle's path so far.  Returns a matplotlib
+    ``FuncAnimation``; ``IPython.display.HTML(anim.to_jshtml())`` plays it in the rendered book
+    (the frames are embedded: no network, no video codec)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    fig, axes = plt.subplots(1, len(panels), figsize=size, dpi=dpi, sharex=True, sharey=True)
+    axes = np.atleast_1d(axes)
+    allx = np.concatenate([p[0][[f"{m}_x" for m in CHAIN]].to_numpy().ravel() for p in panels])
+    ally = np.concatenate([p[0][[f"{m}_y" for m in CHAIN]].to_numpy().ravel() for p in panels])
+    idx = np.linspace(0, len(panels[0][0]) - 1, n_frames).round().astype(int)
+    lines, paths, stamps = [], [], []
+    for ax, (frame, title, color) in zip(axes, panels):
+        ax.plot(0.0, 0.0, "o", ms=8, mfc="white", mec="k", zorder=5)
+        (line,) = ax.plot([], [], "-o", color=color, lw=2.5, ms=4)
+        (path,) = ax.plot([], [], "-", color=color, lw=0.8, alpha=0.5)
+        lines.append(line)
+        paths.append(path)
+        stamps.append(ax.text(0.02, 0.95, "", transform=ax.transAxes, fontsize=9, va="top"))
+        ax.set(xlim=(allx.min() - 0.1, allx.max() + 0.1), ylim=(ally.min() - 0.1, ally.max() + 0.1),
+               xlabel="x (m)", title=title, aspect="equal")
+    axes[0].set_ylabel("y (m)")
+    fig.tight_layout()
+
+    def draw(k):
+        i = idx[k]
+        for (frame, _, _), line, path, stamp in zip(panels, lines, paths, stamps):
+            x, y = _chain(frame, i)
+            line.set_data(x, y)
+            path.set_data(frame["ankle_x"].iloc[: i + 1], frame["ankle_y"].iloc[: i + 1])
+            stamp.set_text(f"t = {frame['t'].iloc[i]:.2f} s")
+        return lines + paths + stamps
+
+    anim = FuncAnimation(fig, draw, frames=len(idx), interval=interval, blit=False)
+    plt.close(fig)
+    return anim
+
+
+def residual_traces(axes, residuals: dict, columns, scale: float = 1e3, unit: str = "mm", noise=None):
+    """Residual traces (measured minus simulated) of ``columns``, one axis each, every trial of
+    ``residuals`` (trial -> frame with ``t``) overlaid; ``noise`` draws the +-noise band."""
+    for ax, col in zip(np.atleast_1d(axes), columns):
+        for k, (name, fr) in enumerate(residuals.items()):
+            ax.plot(fr["t"], scale * fr[col], lw=0.7, color=f"C{k}", label=name)
+        if noise is not None:
+            ax.axhspan(-scale * noise, scale * noise, color="0.85", zorder=0)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set(xlabel="t from the first frame (s)", ylabel=f"{col} residual ({unit})")
+        ax.grid(alpha=0.3)
+    return axes

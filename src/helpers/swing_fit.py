@@ -75,7 +75,9 @@ PROFILE_BOUNDS = {"a0": (0.0, 1.0), "a1": (0.0, 1.0), "onset": (-0.2, 1.0), "ram
 #: scale of the initial-state search (offsets from the kinematic estimate), state order of the
 #: muscle drive: x_b, y_b, theta_a, e, phi_s, phi_h and their rates
 STATE_SCALE = np.array([0.002, 0.002, 0.01, 0.001, 0.01, 0.01, 0.02, 0.02, 0.05, 0.01, 0.1, 0.1])
-RESTARTS = 4
+RESTARTS = 2
+POLISH_NFEV = 40          # least-squares iterations of the polish (each a 28-simulation Jacobian)
+POLISH_RTOL = 1e-8        # tighter integration for finite differences
 STAGES = ()                  # continuation (fractions of the trial fitted in turn): off, see fit_swing
 START_WINDOW = 0.08      # s, frames used for the first state's position and rate
 RTOL, ATOL = 1e-6, 1e-8
@@ -413,7 +415,8 @@ class SwingFitResult:
     start_profiles: np.ndarray
     start_state: np.ndarray
     start_rms: float
-    history: list = field(default_factory=list)   # (simulations so far, RMS) after each restart
+    history: list = field(default_factory=list)   # (simulations so far, RMS) after each stage
+    nelder_mead: tuple = (0, float("nan"))         # (simulations, RMS) when Nelder-Mead stopped
 
 
 def bounded(z, lo, hi):
@@ -455,7 +458,7 @@ def start_from_kinematics(sm: SwingModel, kin: Kinematics):
 
 
 def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev: int = 3000,
-              stages=STAGES, start=None, progress=None) -> SwingFitResult:
+              stages=STAGES, start=None, progress=None, polish: bool = True) -> SwingFitResult:
     """Fit the activation profiles and the initial state to one trial's markers by Nelder-Mead
     (scipy's adaptive variant, suited to this many dimensions), with bounds by the sine
     transformation.
@@ -494,13 +497,23 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
             return float(np.mean((Y[:, :8] - Mk[:n]) ** 2))
         return cost
 
-    def run(cost, z):
-        steps = np.concatenate([np.full(16, 0.4), np.full(12, 2.0)])
-        simplex = np.vstack([z] + [z + np.eye(len(z))[i] * steps[i] for i in range(len(z))])
-        res = minimize(cost, z, method="Nelder-Mead",
+    def run(cost, z, free=slice(None)):
+        """One Nelder-Mead run over the variables ``free`` (the others held), from ``z``."""
+        steps = np.concatenate([np.full(16, 0.4), np.full(12, 2.0)])[free]
+        zf = z[free]
+        simplex = np.vstack([zf] + [zf + np.eye(len(zf))[i] * steps[i] for i in range(len(zf))])
+
+        def sub(y):
+            w = z.copy()
+            w[free] = y
+            return cost(w)
+
+        res = minimize(sub, zf, method="Nelder-Mead",
                        options={"initial_simplex": simplex, "maxfev": maxfev, "adaptive": True,
                                 "xatol": 1e-4, "fatol": 1e-12})
-        return float(res.fun), res.x
+        out = z.copy()
+        out[free] = res.x
+        return float(res.fun), out
 
     clock = time.perf_counter()
     full = make_cost(kin.n)
@@ -514,6 +527,12 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
         if progress:
             progress(f"{kin.name}: first {frac:.0%} of the swing: RMS over the whole {1e3 * history[-1][1]:.2f} mm "
                      f"after {count[0]} simulations")
+    # the initial state first, with the start's activations: the state is what the kinematic
+    # estimate gets most wrong (rates at the first frame), and 12 dimensions converge fast
+    f, z = run(full, z, slice(16, None))
+    history.append((count[0], float(np.sqrt(f))))
+    if progress:
+        progress(f"{kin.name}: initial state alone: RMS {1e3 * history[-1][1]:.2f} mm after {count[0]} simulations")
     best = (history[-1][1] ** 2, z)
     for k in range(restarts + 1):
         f, z = run(full, best[1])
@@ -525,8 +544,46 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
         if k > 0 and history[-2][1] - history[-1][1] < 1e-3 * history[-1][1]:
             break
     P, x = decode(best[1])
+    nm = (count[0], float(np.sqrt(best[0])))
+    if polish:
+        P, x, f = _polish(sm, kin, P, x, lo, hi, count)
+        if f < best[0]:
+            best = (f, None)
+        else:
+            P, x = decode(best[1])
+        history.append((count[0], float(np.sqrt(best[0]))))
+        if progress:
+            progress(f"{kin.name}: least-squares polish: RMS {1e3 * np.sqrt(best[0]):.2f} mm after {count[0]} simulations")
     return SwingFitResult(kin.name, P, x, float(np.sqrt(best[0])), count[0], time.perf_counter() - clock,
-                          P0, x0, start_rms, history)
+                          P0, x0, start_rms, history, nm)
+
+
+def _polish(sm: SwingModel, kin: Kinematics, P, x, lo, hi, count, max_nfev: int = POLISH_NFEV):
+    """Gauss-Newton polish (scipy's trust-region reflective least squares, bounds kept) of a
+    Nelder-Mead result: the simplex finds the valley, but crawls along its floor; near the minimum
+    a least-squares method with finite-difference Jacobians converges in a few dozen of them."""
+    t, Mk = kin.t, kin.markers
+    scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
+    p0 = np.concatenate([np.ravel(P), x])
+    lower = np.concatenate([lo, np.full(12, -np.inf)])
+    upper = np.concatenate([hi, np.full(12, np.inf)])
+    p0 = np.clip(p0, lower, upper)
+
+    def fun(y):
+        count[0] += 1
+        p = p0 + y * scale
+        ch = activation_channels(p[:16].reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
+        X, status, _ = sm.cm.module.integrate(t, p[16:], ch.x, ch.c, sm.p, POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
+        if status != 0:
+            return np.full(Mk.size, 1.0)
+        Y = sm.cm.module.evaluate(t, X, ch.x, ch.c, sm.p)
+        return (Y[:, :8] - Mk).ravel()
+
+    res = least_squares(fun, np.zeros_like(p0), bounds=((lower - p0) / scale, (upper - p0) / scale),
+                        method="trf", diff_step=1e-4, x_scale=1.0, max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
+    p = p0 + res.x * scale
+    f = float(np.mean(res.fun ** 2))
+    return p[:16].reshape(4, 4), p[16:], f
 
 
 def simulate_fit(sm: SwingModel, kin: Kinematics, profiles, state) -> pd.DataFrame:
@@ -543,13 +600,15 @@ def result_to_dict(r: SwingFitResult) -> dict:
     return {"name": r.name, "profiles": np.round(r.profiles, 6).tolist(), "state": np.round(r.state, 8).tolist(),
             "rms_m": round(r.rms, 7), "n_sim": r.n_sim, "seconds": round(r.seconds, 1),
             "start_profiles": np.round(r.start_profiles, 6).tolist(), "start_state": np.round(r.start_state, 8).tolist(),
-            "start_rms_m": round(r.start_rms, 7), "history": [[int(a), round(b, 7)] for a, b in r.history]}
+            "start_rms_m": round(r.start_rms, 7), "history": [[int(a), round(b, 7)] for a, b in r.history],
+            "nelder_mead": {"n_sim": int(r.nelder_mead[0]), "rms_m": round(float(r.nelder_mead[1]), 7)}}
 
 
 def result_from_dict(d: dict) -> SwingFitResult:
     return SwingFitResult(d["name"], np.array(d["profiles"]), np.array(d["state"]), d["rms_m"], d["n_sim"],
                           d["seconds"], np.array(d["start_profiles"]), np.array(d["start_state"]),
-                          d["start_rms_m"], [tuple(h) for h in d["history"]])
+                          d["start_rms_m"], [tuple(h) for h in d["history"]],
+                          (d["nelder_mead"]["n_sim"], d["nelder_mead"]["rms_m"]))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -569,6 +628,13 @@ def fit_session(session, files: dict | None = None, trials=None, restarts: int =
     s = read_session(session)
     files = dict(CHAPTER_FILES if files is None else files)
     sm = assemble_model(s.model, **files)
+    return fit_session_with(s, sm, files, trials, restarts, maxfev, progress)
+
+
+def fit_session_with(s, sm: "SwingModel", files: dict, trials=None, restarts: int = RESTARTS, maxfev: int = 3000,
+                     progress=None) -> dict:
+    """:func:`fit_session` for a read session ``s`` and an assembled model ``sm``."""
+    session = s.path
     out = {"about": "Torque-driven swing fits (helpers.swing_fit.fit_session, Nelder-Mead)",
            "session": str(session), "files": {k: str(v) for k, v in files.items()},
            "settings": {"restarts": restarts, "maxfev": maxfev, "rtol": RTOL, "atol": ATOL},
