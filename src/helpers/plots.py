@@ -115,3 +115,13 @@ def residual_traces(axes, residuals: dict, columns, scale: float = 1e3, unit: st
         ax.set(xlabel="t from the first frame (s)", ylabel=f"{col} residual ({unit})")
         ax.grid(alpha=0.3)
     return axes
+
+
+def animation_html(anim, name: str = "swing", **kw) -> str:
+    """``anim.to_jshtml(**kw)`` with matplotlib's random element id replaced by ``name``, so that a
+    notebook re-run gives the same bytes (matplotlib draws a fresh ``uuid4`` for every call)."""
+    import re
+
+    html = anim.to_jshtml(**kw)
+    m = re.search(r"_anim_img([0-9a-f]{32})", html)
+    return html.replace(m.group(1), name) if m else html
