@@ -127,6 +127,18 @@ class DataError(ValueError):
         return "\n".join(self.problems)
 
 
+def read_json(path, missing: str = "file not found", error: type = DataError):
+    """The JSON content of ``path``; ``error`` (a :class:`DataError`) naming the file if it is
+    missing (message ``missing``) or not valid JSON.  Opens the file read-only."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{path}: {missing}")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise error(f"{path}: not valid JSON ({exc})") from exc
+
+
 class SessionError(DataError):
     """A session (or part of it) violates the contract.  ``.problems`` lists every problem."""
 

@@ -328,11 +328,16 @@ def make_session(spec: SessionSpec, out: Path, truth_path: Path | None = None, o
                                  if spec.effect and spec.noise > 0 else 0.0),
         "trials": truths,
     }
-    if truth_path is not None:
-        truth_path = Path(truth_path)
-        truth_path.parent.mkdir(parents=True, exist_ok=True)
-        truth_path.write_text(json.dumps(truth, indent=2) + "\n")
+    write_truth(truth_path, truth)
     return truth
+
+
+def write_truth(path, truth: dict) -> None:
+    """Write a lab truth file (JSON, indent 2, trailing newline); ``None`` writes nothing."""
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(truth, indent=2) + "\n")
 
 
 #: the data sets the book uses: name -> spec.  ``python -m helpers lab --book`` remakes them.

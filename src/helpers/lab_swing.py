@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import write_session
-from .lab import MARGIN, TORSO_SPLIT, Measurement, measure
+from .lab import MARGIN, TORSO_SPLIT, Measurement, measure, write_truth
 from .model import GENERATORS, ModelOptions
 from .parameters import example_model, model_parameters, split_torso
 from .swing import initial_state, simulate
@@ -200,10 +200,7 @@ def make_session(spec: TorqueSessionSpec, out: Path, truth_path: Path | None = N
         "parameters": params,
         "trials": truths,
     }
-    if truth_path is not None:
-        truth_path = Path(truth_path)
-        truth_path.parent.mkdir(parents=True, exist_ok=True)
-        truth_path.write_text(json.dumps(truth, indent=2) + "\n")
+    write_truth(truth_path, truth)
     return truth
 
 

@@ -53,7 +53,7 @@ from scipy.optimize import least_squares, minimize
 
 from .codegen import compiled_model
 from .diagnosis import MARKER_COLUMNS, _angle, lsq_spline, prepare_trial
-from .io import DataError
+from .io import DataError, read_json
 from .model import GENERATORS, ModelOptions
 from .parameters import model_parameters, parameter_vector
 from .swing import Channels
@@ -160,13 +160,7 @@ def generator_parameters(torque_results: dict, source: str = "torque.json") -> d
 
 
 def _read_json(path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path}: file not found")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DataError(f"{path}: not valid JSON ({exc})") from exc
+    return read_json(path)
 
 
 @dataclass

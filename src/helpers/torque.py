@@ -77,7 +77,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .io import DataError
+from .io import DataError, read_json
 
 __all__ = [
     "PARAM_NAMES", "PARAM_UNITS", "PARAM_DOC", "GENERATOR_NAMES", "SLOPE_RATIO", "LOWER", "UPPER",
@@ -328,12 +328,7 @@ def read_gravity(path) -> pd.DataFrame:
 def _load_json(path: Path, missing: str):
     """The JSON content of ``path``; a :class:`TorqueDataError` naming the file if it is missing
     (message ``missing``) or not valid JSON."""
-    if not path.is_file():
-        raise TorqueDataError(f"{path}: {missing}")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise TorqueDataError(f"{path}: not valid JSON ({exc})") from exc
+    return read_json(path, missing, TorqueDataError)
 
 
 def read_protocol(data_dir) -> dict:
