@@ -46,6 +46,7 @@ from scipy.signal import butter, sosfiltfilt
 from .model import ModelOptions
 from .parameters import model_parameters
 from .swing import Channels, initial_state, simulate
+from .lab import write_truth
 
 #: the trial files' columns (SI units: s and m)
 KIP_COLUMNS = ("t", "bar_x", "bar_y", "shoulder_x", "shoulder_y", "hip_x", "hip_y", "ankle_x", "ankle_y")
@@ -287,10 +288,8 @@ def make_dataset(spec: KipLabSpec, folder: Path, truth_path: Path | None = None)
                          for g in spec.gymnasts},
             "trials": truth_trials,
         }
-        truth_path = Path(truth_path)
-        truth_path.parent.mkdir(parents=True, exist_ok=True)
-        truth_path.write_text(json.dumps(truth, indent=2) + "\n")
-        written.append(truth_path)
+        write_truth(truth_path, truth)
+        written.append(Path(truth_path))
     return written
 
 

@@ -37,6 +37,7 @@ import pandas as pd
 from scipy.linalg import expm
 
 from .shoulder import CONSTANTS, TRIAL_COLUMNS, model_eigen, state_matrix
+from .lab import write_truth
 
 
 @dataclass
@@ -192,10 +193,8 @@ def make_dataset(spec: ShoulderLabSpec, folder: Path, truth_path: Path | None = 
             "eigen": true_eigen(spec),
             "trials": truths,
         }
-        truth_path = Path(truth_path)
-        truth_path.parent.mkdir(parents=True, exist_ok=True)
-        truth_path.write_text(json.dumps(truth, indent=2) + "\n")
-        written.append(truth_path)
+        write_truth(truth_path, truth)
+        written.append(Path(truth_path))
     return written
 
 

@@ -61,7 +61,8 @@ from . import torque as tq
 
 __all__ = [
     "ACTIVATION_CHANNELS", "PROFILE_NAMES", "PROFILE_BOUNDS", "RESTARTS", "STATE_SCALE",
-    "smoothstep", "activation_values", "activation_channels", "generator_parameters",
+    "smoothstep", "activation_values", "activation_channels", "generator_parameters", "bounded", "unbounded",
+    "profile_bounds", "fit_session", "fit_session_with", "CHAPTER_FILES",
     "assemble_model", "SwingModel", "Kinematics", "kinematics", "facing", "required_torques",
     "required_activations", "fit_profiles", "start_from_kinematics", "SwingFitResult", "fit_swing",
     "simulate_fit", "joint_torques", "tmax_envelopes", "result_to_dict", "result_from_dict",
@@ -78,7 +79,6 @@ STATE_SCALE = np.array([0.002, 0.002, 0.01, 0.001, 0.01, 0.01, 0.02, 0.02, 0.05,
 RESTARTS = 2
 POLISH_NFEV = 40          # least-squares iterations of the polish (each a 28-simulation Jacobian)
 POLISH_RTOL = 1e-8        # tighter integration for finite differences
-STAGES = ()                  # continuation (fractions of the trial fitted in turn): off, see fit_swing
 START_WINDOW = 0.08      # s, frames used for the first state's position and rate
 RTOL, ATOL = 1e-6, 1e-8
 FAIL_COST = 1.0          # m^2, mean squared error of a failed simulation
@@ -452,15 +452,15 @@ def start_from_kinematics(sm: SwingModel, kin: Kinematics):
 
 
 def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev: int = 3000,
-              stages=STAGES, start=None, progress=None, polish: bool = True) -> SwingFitResult:
+              start=None, progress=None, polish: bool = True) -> SwingFitResult:
     """Fit the activation profiles and the initial state to one trial's markers by Nelder-Mead
     (scipy's adaptive variant, suited to this many dimensions), with bounds by the sine
     transformation.
 
-    An open-loop forward simulation drifts further the longer it runs, so the fit first matches the
-    beginning of the swing and then lengthens the window (``stages``: fractions of the trial, a
-    continuation that keeps the simplex in the right valley); on the whole trial it restarts
-    ``restarts`` times from the best point with a fresh simplex.  ``maxfev`` simulations per run."""
+    The initial state is fitted first on its own (12 dimensions, with the start's activations),
+    then everything, restarting ``restarts`` times from the best point with a fresh simplex;
+    ``maxfev`` simulations per run.  A least-squares polish ends it (``polish``).  (Fitting a
+    growing window of the swing first, a continuation, was tried and ended in worse valleys.)"""
     t = kin.t
     T = float(t[-1] - t[0])
     lo, hi = _bounds(T, float(t[0]))
@@ -514,13 +514,6 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
     z = encode(P0, x0)
     start_rms = float(np.sqrt(full(z)))
     history = [(count[0], start_rms)]
-    for frac in stages[:-1] if stages else ():
-        n = max(int(round(frac * kin.n)), 20)
-        _, z = run(make_cost(n), z)
-        history.append((count[0], float(np.sqrt(full(z)))))
-        if progress:
-            progress(f"{kin.name}: first {frac:.0%} of the swing: RMS over the whole {1e3 * history[-1][1]:.2f} mm "
-                     f"after {count[0]} simulations")
     # the initial state first, with the start's activations: the state is what the kinematic
     # estimate gets most wrong (rates at the first frame), and 12 dimensions converge fast
     f, z = run(full, z, slice(16, None))
