@@ -29,15 +29,14 @@ Units: SI (m, s, kg, N, rad).
 """
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .io import write_session
 from .lab import MARGIN, TORSO_SPLIT, Measurement, measure, write_truth
-from .model import GENERATORS, ModelOptions
+from .model import ModelOptions
 from .parameters import example_model, model_parameters, split_torso
 from .swing import initial_state, simulate
 from . import torque as tq
@@ -234,8 +233,6 @@ def check_fits(root: Path, names=None) -> list[Path]:
     generators (and the measurement chapters' other values), so that the chapter's truth appendix
     can show what the evaluation says when the torque submodel is right.  Writes
     ``root/swing/fit_<name>_lab_generators.json``.  Reads the lab's truth: not an analysis."""
-    import json as _json
-
     from .io import read_session
     from .swing_fit import CHAPTER_FILES, assemble_model, fit_session_with
 
@@ -249,7 +246,7 @@ def check_fits(root: Path, names=None) -> list[Path]:
                                   progress=lambda m: print(m, flush=True))
         path = root / "swing" / f"fit_{name}_lab_generators.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(_json.dumps(result, indent=2, default=str) + "\n")
+        path.write_text(json.dumps(result, indent=2, default=str) + "\n")
         out.append(path)
     return out
 

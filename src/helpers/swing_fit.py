@@ -48,7 +48,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.interpolate import PPoly
 from scipy.optimize import least_squares, minimize
 
 from .codegen import compiled_model
