@@ -29,6 +29,7 @@ Units: SI (m, s, kg, N, rad).
 """
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
