@@ -376,8 +376,7 @@ def fit_profiles(t: np.ndarray, A: np.ndarray) -> np.ndarray:
     onsets are tried for each generator and the best kept.  Returns the 4 x 4 profiles."""
     T = float(t[-1] - t[0])
     out = np.zeros((4, 4))
-    lo = [0.0, 0.0, t[0] - 0.2 * T, 0.04]
-    hi = [1.0, 1.0, t[0] + T, 0.8]
+    lo, hi = (b[:4] for b in profile_bounds(T, float(t[0])))
     for j in range(4):
         y = A[:, j]
         best = None
@@ -426,12 +425,9 @@ def unbounded(p, lo, hi):
 def profile_bounds(duration: float, t0: float = 0.0):
     """Lower and upper bounds (16 each, row-major 4 x 4 profiles) for a trial of ``duration`` s:
     levels in [0, 1], onsets from ``t0 - 0.2 duration`` to ``t0 + duration``, ramps 0.04-0.8 s."""
-    return _bounds(duration, t0)
-
-
-def _bounds(T: float, t0: float):
-    lo = np.array([[0.0, 0.0, t0 - 0.2 * T, 0.04]] * 4).ravel()
-    hi = np.array([[1.0, 1.0, t0 + T, 0.8]] * 4).ravel()
+    (a_lo, a_hi), (on_lo, on_hi), (r_lo, r_hi) = (PROFILE_BOUNDS[n] for n in ("a0", "onset", "ramp"))
+    lo = np.array([[a_lo, a_lo, t0 + on_lo * duration, r_lo]] * 4).ravel()
+    hi = np.array([[a_hi, a_hi, t0 + on_hi * duration, r_hi]] * 4).ravel()
     return lo, hi
 
 
@@ -462,7 +458,7 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
     growing window of the swing first, a continuation, was tried and ended in worse valleys.)"""
     t = kin.t
     T = float(t[-1] - t[0])
-    lo, hi = _bounds(T, float(t[0]))
+    lo, hi = profile_bounds(T, float(t[0]))
     if start is None:
         P0, x0, _ = start_from_kinematics(sm, kin)
     else:
