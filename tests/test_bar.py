@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from helpers import bar, lab_bar
+from helpers.files import compare_trees
 from helpers.bar import BarDataError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -188,13 +189,15 @@ def test_viscous_beats_coulomb_on_viscous_data(viscous_set):
 # --------------------------------------------------------------------------- data files
 
 
-def test_book_data_regenerate_byte_for_byte(tmp_path):
+def test_book_data_regenerate(tmp_path):
+    """The lab remakes the committed files: every number within 1e-8 relative or one unit of its last
+    written digit (the last digits of a simulation depend on the CPU), everything else identical."""
     written = lab_bar.make_data(tmp_path)
-    assert {p.relative_to(tmp_path).as_posix() for p in written} == {
+    rel = {p.relative_to(tmp_path).as_posix() for p in written}
+    assert rel == {
         "bar/static.csv", "bar/pendulum/pendulum.json", "truth/bar.json",
         *(f"bar/pendulum/trial_{i:02d}.csv" for i in range(1, 7))}
-    for p in written:
-        assert p.read_bytes() == (DATA / p.relative_to(tmp_path)).read_bytes(), p.name
+    assert compare_trees(tmp_path, DATA, sorted(rel)) == []
 
 
 def test_book_data_read_cleanly_and_hide_the_truth():

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from helpers.files import compare_trees
 from helpers.io import read_session, validate_session
 from helpers.lab import (BOOK_DATASETS, Measurement, SessionSpec, make_book_data, make_session,
                          measure, sha256)
@@ -27,7 +28,7 @@ def test_committed_data_match_their_manifest():
         assert sha256(DATA / rel) == digest, rel
 
 
-def test_regenerated_data_are_identical(tmp_path):
+def test_regenerated_data_agree_with_the_committed_data(tmp_path):
     import shutil
 
     from helpers.lab import MANIFEST_EXTRA
@@ -36,7 +37,11 @@ def test_regenerated_data_are_identical(tmp_path):
         (tmp_path / extra).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(DATA / extra, tmp_path / extra)
     make_book_data(tmp_path)
-    assert manifest(tmp_path) == manifest(DATA)
+    regenerated, committed = manifest(tmp_path), manifest(DATA)
+    assert set(regenerated) == set(committed)
+    # numbers within 1e-8 relative or one unit of their last written digit: the last digits of a
+    # simulation depend on the CPU that ran it
+    assert compare_trees(tmp_path, DATA, sorted(committed)) == []
 
 
 @pytest.mark.parametrize("name", list(BOOK_DATASETS))
