@@ -36,3 +36,79 @@ def test_validate_reports_every_problem_and_exits_non_zero(tmp_path):
 def test_usage_without_a_command():
     p = run()
     assert p.returncode == 2 and "validate" in p.stdout and "diagnose" in p.stdout
+
+
+def test_every_command_has_help_with_an_example():
+    from helpers.cli import COMMANDS
+
+    for name in COMMANDS:
+        p = run(name, "--help")
+        assert p.returncode == 0, (name, p.stderr)
+        assert "example:" in p.stdout and f"gymbar {name}" in p.stdout, name
+
+
+# --- no command writes inside what it reads, or over a file it did not write --------------------------
+def _session(tmp_path):
+    assert run("lab", "--out", str(tmp_path / "S"), "--seed", "2", "--trials", "2").returncode == 0
+    return tmp_path / "S"
+
+
+def _unchanged(paths):
+    return {p: p.read_bytes() for p in paths}
+
+
+def test_diagnose_refuses_to_write_into_the_session_or_over_a_foreign_file(tmp_path):
+    s = _session(tmp_path)
+    trial = s / "trials" / "swing_01.csv"
+    foreign = tmp_path / "notes.json"
+    foreign.write_text("{}\n")
+    before = _unchanged([trial, s / "model.json", foreign])
+    for out, extra, message in ((trial, [], "inside"), (s / "result.json", [], "inside"),
+                                (foreign, [], "not written by"), (foreign, ["--force"], "not written by")):
+        p = run("diagnose", str(s), "--out", str(out), *extra)
+        assert p.returncode == 1 and message in p.stderr and "Traceback" not in p.stderr, (out, p.stderr)
+    assert _unchanged(before) == before
+    assert not (s / "result.json").exists()
+
+
+def test_a_previous_result_is_replaced_only_with_force(tmp_path):
+    from helpers.files import write_json_atomic
+
+    s = _session(tmp_path)
+    previous = write_json_atomic(tmp_path / "r.json", {"causes": []}, stamp="gymbar diagnose")
+    p = run("diagnose", str(s), "--out", str(previous))
+    assert p.returncode == 1 and "--force" in p.stderr
+    assert json.loads(previous.read_text()) == {"written_by": "gymbar diagnose", "causes": []}
+
+
+def test_lab_refuses_to_overwrite_a_foreign_truth_file_or_a_non_session_folder(tmp_path):
+    foreign = tmp_path / "truth.json"
+    foreign.write_text('{"mine": 1}\n')
+    p = run("lab", "--out", str(tmp_path / "S"), "--truth", str(foreign), "--trials", "2", "--overwrite")
+    assert p.returncode == 1 and "not written by" in p.stderr and foreign.read_text() == '{"mine": 1}\n'
+    assert not (tmp_path / "S").exists()
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    (folder / "a.jpg").write_bytes(b"x")
+    p = run("lab", "--out", str(folder), "--trials", "2", "--overwrite")
+    assert p.returncode == 1 and "does not look like a session" in p.stderr and "Traceback" not in p.stderr
+    assert (folder / "a.jpg").read_bytes() == b"x"
+    s = _session(tmp_path)
+    p = run("lab", "--out", str(s), "--trials", "2", "--truth", str(s / "trials" / "t.json"), "--overwrite")
+    assert p.returncode == 1 and "inside" in p.stderr
+
+
+def test_fit_swing_kip_and_sweep_refuse_foreign_files_and_inputs(tmp_path):
+    s = _session(tmp_path)
+    foreign = tmp_path / "notes.json"
+    foreign.write_text("{}\n")
+    trial = s / "trials" / "swing_01.csv"
+    before = trial.read_bytes()
+    for args in (("fit-swing", str(s), "--out", str(trial)), ("fit-swing", str(s), "--out", str(foreign), "--force"),
+                 ("kip", "--study", str(tmp_path), "--out", str(trial)),
+                 ("kip", "--study", str(tmp_path), "--out", str(foreign), "--force"),
+                 ("sweep", "--n", "1", "--out", str(foreign), "--force")):
+        p = run(*args)
+        assert p.returncode == 1 and ("inside" in p.stderr or "not written by" in p.stderr), (args, p.stderr)
+        assert "Traceback" not in p.stderr
+    assert trial.read_bytes() == before and foreign.read_text() == "{}\n"

@@ -531,7 +531,7 @@ def run_study(folder, study=STUDY, log=print) -> dict:
     FIG-check the means and compute the leave-one-out errors.  Deterministic."""
     folder = Path(folder)
     out = {"about": "Kip identification results (helpers.kip.run_study); remake with "
-                    "`python -m helpers.kip --study data/kip --out data/kip/identification.json`.",
+                    "`make kip` (gymbar kip --study data/kip --out data/kip/identification.json --force).",
            "units": {n: IDENTIFIED[n][1] for n in NAMES} | {"Er": "m^2", "bar_rms": "m", "theta_rms": "rad",
                                                             "marker_rms": "m"},
            "results": {}}
@@ -590,21 +590,6 @@ def results_table(results: dict) -> pd.DataFrame:
         row["held-out bar RMS (mm)"] = round(1000 * float(np.mean([h["bar_rms"] for h in r["held_out"]])), 2)
         rows.append(row)
     return pd.DataFrame(rows).set_index(["data", "model", "gymnast"])
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m helpers.kip", description=__doc__.splitlines()[0])
-    parser.add_argument("--study", required=True, help="kip data folder (data/kip)")
-    parser.add_argument("--out", required=True, help="results JSON to write")
-    args = parser.parse_args(argv)
-    res = run_study(args.study)
-    Path(args.out).write_text(json.dumps(res, indent=1) + "\n")
-    print(f"wrote {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
 
 
 # ------------------------------------------------------------------------------------------------

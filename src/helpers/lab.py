@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import butter, sosfiltfilt
 
+from .files import write_json_atomic
 from .io import TRIAL_COLUMNS, write_session
 from .model import EXTENSIONS, ModelOptions
 from .parameters import example_model, model_parameters, split_torso
@@ -333,11 +334,10 @@ def make_session(spec: SessionSpec, out: Path, truth_path: Path | None = None, o
 
 
 def write_truth(path, truth: dict) -> None:
-    """Write a lab truth file (JSON, indent 2, trailing newline); ``None`` writes nothing."""
+    """Write a lab truth file (JSON, indent 2, stamped ``written_by: gymbar lab``, atomically);
+    ``None`` writes nothing."""
     if path is not None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(truth, indent=2) + "\n")
+        write_json_atomic(path, truth, stamp="gymbar lab")
 
 
 #: the data sets the book uses: name -> spec.  ``python -m helpers lab --book`` remakes them.

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_json_atomic
 from .io import write_session
 from .lab import MARGIN, TORSO_SPLIT, Measurement, measure, write_truth
 from .model import ModelOptions
@@ -246,17 +247,5 @@ def check_fits(root: Path, names=None) -> list[Path]:
         result = fit_session_with(s, sm, {**files, "torque_file": "lab truth (helpers.lab_swing.generators)"},
                                   progress=lambda m: print(m, flush=True))
         path = root / "swing" / f"fit_{name}_lab_generators.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(result, indent=2, default=str) + "\n")
-        out.append(path)
+        out.append(write_json_atomic(path, json.loads(json.dumps(result, default=str)), stamp="gymbar lab"))
     return out
-
-
-if __name__ == "__main__":
-    import sys
-
-    if len(sys.argv) >= 3 and sys.argv[1] == "--check-fits":
-        for p in check_fits(Path(sys.argv[2]), sys.argv[3:] or None):
-            print(p)
-    else:
-        print("usage: python -m helpers.lab_swing --check-fits DATA_DIR [SESSION ...]")

@@ -111,21 +111,30 @@ def print_summary(s: dict) -> None:
     print(f"sweep_median_diagnosis_s: {s['median_seconds']:.1f}")
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m helpers.sweep", description=__doc__.split("\n")[0])
+def main(argv=None, prog: str = "gymbar sweep") -> int:
+    from .files import OutputError, check_output, write_json_atomic
+
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0],
+                                 epilog="example:\n  gymbar sweep --n 40 --out data/sweep/sweep.json --force",
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=40, help="number of sessions (seeds 0..n-1)")
     ap.add_argument("--start", type=int, default=0, help="first seed (to split a sweep over processes)")
     ap.add_argument("--out", type=Path, default=Path("data/sweep/sweep.json"))
     ap.add_argument("--merge", type=Path, nargs="+", help="merge the cases of these sweep files into --out")
+    ap.add_argument("--force", action="store_true", help="replace a previous result of this command")
     a = ap.parse_args(argv)
+    try:
+        check_output(a.out, "gymbar sweep", reads=a.merge or (), force=a.force)
+    except OutputError as err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return 1
     cases = []
     if a.merge:
         for f in a.merge:
             cases += json.loads(f.read_text())["cases"]
         cases.sort(key=lambda c: c["seed"])
-        a.out.parent.mkdir(parents=True, exist_ok=True)
         s = summarize(cases)
-        a.out.write_text(json.dumps({"summary": s, "cases": cases}, indent=2) + "\n")
+        write_json_atomic(a.out, {"summary": s, "cases": cases}, stamp="gymbar sweep")
         print_summary(s)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -140,8 +149,7 @@ def main(argv=None) -> int:
                   f"{c['rate']:.0f} Hz {1000 * c['noise_m']:.1f} mm {'filtered' if c['cutoff_hz'] else 'raw':8s} "
                   f"-> {c['causes']} {'ok' if c['correct'] else 'WRONG'} ({c['seconds']:.0f} s)", flush=True)
     s = summarize(cases)
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps({"summary": s, "cases": cases}, indent=2) + "\n")
+    write_json_atomic(a.out, {"summary": s, "cases": cases}, stamp="gymbar sweep")
     print_summary(s)
     return 0
 
