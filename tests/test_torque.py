@@ -181,7 +181,9 @@ def test_results_roundtrip(tmp_path, nine_lab, nine_fits):
     for action, (_, fit) in nine_fits.items():
         v = T.generator_vector(back["actions"][action])
         assert v[0] == T.ACTIONS[action]
-        assert np.allclose(v[1:], fit.params, rtol=1e-5)
+        # stored two digits beyond what the standard errors support: within 1 % of a standard error
+        # (a parameter at a bound, with no standard error, to 1e-6)
+        assert np.all(np.abs(v[1:] - fit.params) <= np.maximum(0.01 * fit.sigma, 1e-6))
         assert back["actions"][action]["rms_percent_of_iso_max"] == pytest.approx(fit.rms_percent, rel=1e-2)
 
 

@@ -47,7 +47,9 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
+from .files import write_json_atomic
 from .io import DataError
+from .precision import guarded
 
 __all__ = [
     "BarDataError", "APPARATUS_KEYS", "read_static", "read_apparatus", "read_pendulum_trial",
@@ -795,3 +797,32 @@ def residual_autocorrelation(fits) -> float:
     a = np.concatenate([f.residuals[:-1] for f in fits])
     b = np.concatenate([f.residuals[1:] for f in fits])
     return float(np.corrcoef(a, b)[0, 1])
+
+
+# --------------------------------------------------------------------------- the result file
+
+
+def result(fit: "StiffnessFit", mu: dict, apparatus: dict, sources: dict) -> dict:
+    """The chapter's result in the shape of the contract's ``model.json`` (keys ``bar.stiffness``,
+    ``bar.radius``, ``hand.friction_coefficient``) with the uncertainties: ``fit`` from
+    :func:`fit_stiffness`, ``mu`` from :func:`combine_trials` (``value``, ``se``, ``ci``).  Values
+    are stored to two digits beyond what their standard errors support (:func:`helpers.precision.guarded`):
+    the digits after those depend on the CPU that ran the fit."""
+    k, k_se = fit.stiffness, fit.se
+    m, m_se = mu["value"], mu["se"]
+    return {
+        "about": "Bar stiffness and hand friction measured by book/03_bar.ipynb (virtual-lab data)",
+        "bar": {"stiffness": guarded(k, k_se), "radius": apparatus["bar_radius_m"]},
+        "hand": {"friction_coefficient": guarded(m, m_se)},
+        "uncertainty": {
+            "bar.stiffness": {"se": guarded(k_se, k_se, 1), "ci95": [guarded(v, k_se) for v in fit.ci]},
+            "hand.friction_coefficient": {"se": guarded(m_se, m_se, 1), "ci95": [guarded(v, m_se) for v in mu["ci"]]},
+        },
+        "units": {"bar.stiffness": "N/m", "bar.radius": "m", "hand.friction_coefficient": "1"},
+        "sources": {k_: str(v) for k_, v in sources.items()},
+    }
+
+
+def write_result(path, obj: dict) -> Path:
+    """Write a :func:`result` to ``path`` (JSON, atomically)."""
+    return write_json_atomic(path, obj)

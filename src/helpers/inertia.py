@@ -71,6 +71,7 @@ import pandas as pd
 import yaml
 import yeadon
 
+from .files import write_json_atomic
 from .io import DataError
 
 __all__ = [
@@ -495,8 +496,7 @@ def write_segments(path: str | os.PathLike, segments: Mapping[str, Segment], sub
     if abs(total - data["subject"]["mass"]) > 0.01 * data["subject"]["mass"]:
         raise ValueError(f"{path}: segment masses add up to {total:.3f} kg, not the subject's "
                          f"{data['subject']['mass']} kg; correct the limb masses first")
-    path.write_text(json.dumps(data, indent=2) + "\n")
-    return path
+    return write_json_atomic(path, data)
 
 
 # --------------------------------------------------------------------------- figures

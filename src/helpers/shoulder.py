@@ -48,6 +48,7 @@ from scipy.optimize import least_squares, minimize
 from scipy.signal import find_peaks
 
 from .io import DataError
+from .precision import guarded
 
 TRIAL_COLUMNS = ("t_s", "distance_m")
 #: the known constants: key -> (symbol, unit, meaning)
@@ -321,6 +322,10 @@ def eigenvalues_from(eigen) -> np.ndarray:
 
 #: a trial whose fitted oscillation amplitude c1 is below this many residual RMS is rejected
 MIN_OSCILLATION_SNR = 2.0
+#: :func:`fit_trial` starts from this many of the best time-constant pairs of its grid
+START_PAIRS = 6
+#: fits whose sums of squares differ by less than this (relative) are equally good
+TIE_RTOL = 1e-6
 
 
 def fit_trial(trial: pd.DataFrame, tau_grid=None, name: str = "trial") -> TrialFit:
@@ -331,8 +336,9 @@ def fit_trial(trial: pd.DataFrame, tau_grid=None, name: str = "trial") -> TrialF
     exactly (``numpy.linalg.lstsq``: variable projection) and ``scipy.optimize.least_squares``
     (trust-region reflective) adjusts the four nonlinear parameters, ``tau`` as logarithms, within
     ``0.5-2 x`` the start of ``w_n``, ``0 <= zeta <= 0.99`` and ``0.1 ms <= tau <= 10 s``.
-    Start: :func:`oscillation_start` for ``w_n, zeta``, the best pair ``tau2 >= tau3`` of
-    ``tau_grid`` (s; default 12 values from 2 ms to 0.3 s) for the time constants.
+    Start: :func:`oscillation_start` for ``w_n, zeta``, and each of the :data:`START_PAIRS` best
+    pairs ``tau2 >= tau3`` of ``tau_grid`` (s; default 12 values from 2 ms to 0.3 s) for the time
+    constants; the deepest end is kept (ends within :data:`TIE_RTOL` are equal: the first wins).
     A trial without an oscillation clearly above the noise (``c1 < MIN_OSCILLATION_SNR x`` the
     residual RMS) raises :class:`ShoulderDataError` naming ``name``.
     """
@@ -348,19 +354,35 @@ def fit_trial(trial: pd.DataFrame, tau_grid=None, name: str = "trial") -> TrialF
         coef, *_ = np.linalg.lstsq(X, d, rcond=None)
         return coef, X @ coef - d
 
-    grid = [(float(np.sum(project([w_n0, zeta0, math.log(a), math.log(b)])[1] ** 2)), a, b)
-            for i, a in enumerate(tau_grid) for b in tau_grid[:i + 1]]
-    _, tau2_0, tau3_0 = min(grid)
-    theta0 = np.array([w_n0, zeta0, math.log(tau2_0), math.log(tau3_0)])
+    grid = sorted((float(np.sum(project([w_n0, zeta0, math.log(a), math.log(b)])[1] ** 2)), a, b)
+                  for i, a in enumerate(tau_grid) for b in tau_grid[:i + 1])
     lo = np.array([0.5 * w_n0, 0.0, math.log(1e-4), math.log(1e-4)])
     hi = np.array([2.0 * w_n0, 0.99, math.log(10.0), math.log(10.0)])
-    sol = least_squares(lambda th: project(th)[1], np.clip(theta0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi),
-                        x_scale=np.array([1.0, 0.01, 1.0, 1.0]), diff_step=1e-7, xtol=1e-10, ftol=1e-12,
-                        gtol=1e-10, max_nfev=500)
+    # The two slow time constants are often barely identifiable: the sum of squares has several
+    # valleys of nearly the same depth, and which one a single start ends in depends on the last
+    # bits of the arithmetic (the CPU).  So the fit starts from the best START_PAIRS grid pairs and
+    # keeps the deepest end; ends within TIE_RTOL of each other count as equal, and the first of
+    # them in grid order is kept (a tie rule that does not depend on rounding).
+    best = None
+    for _, tau2_s, tau3_s in grid[:START_PAIRS]:
+        theta0 = np.array([w_n0, zeta0, math.log(tau2_s), math.log(tau3_s)])
+        sol_k = least_squares(lambda th: project(th)[1], np.clip(theta0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi),
+                              x_scale=np.array([1.0, 0.01, 1.0, 1.0]), diff_step=1e-7, xtol=1e-10, ftol=1e-12,
+                              gtol=1e-10, max_nfev=500)
+        ss = 2.0 * float(sol_k.cost)
+        if best is None or ss < best[0] * (1.0 - TIE_RTOL):
+            best = (ss, sol_k, tau2_s, tau3_s)
+    _, sol, tau2_0, tau3_0 = best
     w_n, zeta, l2, l3 = sol.x
     coef, res = project(sol.x)
     dof = max(1, len(d) - 9)
-    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * (np.sum(res ** 2) / dof)
+    # Gauss-Newton variances by SVD (not the pseudo-inverse, which gives a direction the data do
+    # not determine -- e.g. a time constant shorter than a frame interval -- zero variance instead
+    # of a huge one)
+    _, sv, vt = np.linalg.svd(sol.jac, full_matrices=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var = np.sum(np.where(vt != 0.0, vt ** 2 / sv[:, None] ** 2, 0.0), axis=0) * (np.sum(res ** 2) / dof)
+    cov = np.diag(np.where(np.isfinite(var), var, np.inf))
     tau2, tau3 = math.exp(l2), math.exp(l3)
     se = {"w_n": math.sqrt(cov[0, 0]), "zeta": math.sqrt(cov[1, 1]),
           "tau2": tau2 * math.sqrt(cov[2, 2]), "tau3": tau3 * math.sqrt(cov[3, 3])}
@@ -667,13 +689,18 @@ class ShoulderEstimate:
     def to_json(self) -> dict:
         """The chapter's result file: ``shoulder`` in the ``model.json`` keys and units, with
         standard errors; the swing chapter copies ``shoulder`` into its ``model.json``."""
-        r = lambda x: float(f"{x:.4g}")
+        # every value to two digits beyond what its standard error supports, every standard error
+        # to one (helpers.precision.guarded): the last digits of a fit are noise, and they differ
+        # from one CPU to the next
+        k, b = guarded(self.k_s, self.se[0]), guarded(self.b_s, self.se[1])
+        r = lambda x: guarded(x, x, 1)
+        k_se, b_se = r(self.se[0]), r(self.se[1])
         how = "unweighted, as the paper" if self.weights is None else "each term / its trial-to-trial variance"
         return {
             "about": "Shoulder stiffness and damping from the eigenvalue fit (eq. 4) of book/04_shoulder.ipynb.",
-            "shoulder": {"stiffness": r(self.k_s), "damping": r(self.b_s)},
-            "standard_error": {"stiffness": r(self.se[0]), "damping": r(self.se[1])},
-            "correlation": round(self.correlation, 3),
+            "shoulder": {"stiffness": k, "damping": b},
+            "standard_error": {"stiffness": k_se, "damping": b_se},
+            "correlation": round(self.correlation, 2),
             "standard_error_parts": {
                 "trials_bootstrap": {"stiffness": r(self.se_trials[0]), "damping": r(self.se_trials[1])},
                 "known_constants": {"stiffness": r(self.se_constants[0]), "damping": r(self.se_constants[1])},

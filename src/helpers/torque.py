@@ -77,7 +77,9 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
+from .files import write_json_atomic
 from .io import DataError, read_json
+from .precision import guarded
 
 __all__ = [
     "PARAM_NAMES", "PARAM_UNITS", "PARAM_DOC", "GENERATOR_NAMES", "SLOPE_RATIO", "LOWER", "UPPER",
@@ -641,10 +643,11 @@ def _r(x, digits=6):
     return float(f"{float(x):.{digits}g}")
 
 
-def write_results(path, fits: dict, protocol: dict) -> Path:
-    """Write ``torque.json``: per action the direction, joint, parameters with standard errors
-    (rounded to 6 significant digits), the covariance, fit RMS (N m and % of the maximum isometric
-    torque) and the tested angle and velocity ranges (outside them the function extrapolates)."""
+def results(fits: dict, protocol: dict) -> dict:
+    """The content of ``torque.json``: per action the direction, joint, parameters with standard
+    errors (to the digits the errors support, plus two guard digits), the covariance, fit RMS (N m and % of the maximum
+    isometric torque) and the tested angle and velocity ranges (outside them the function
+    extrapolates)."""
     out = {
         "description": "Fitted nine-parameter maximum-torque functions T_max(theta, omega) "
                        "(helpers.torque.tmax); T = d T_max(theta, d theta') A, A in [0, 1].",
@@ -663,9 +666,12 @@ def write_results(path, fits: dict, protocol: dict) -> Path:
         out["actions"][action] = {
             "joint": entry["joint"],
             "direction": int(entry["direction"]),
-            "params": {n: _r(v) for n, v in zip(PARAM_NAMES, fit.params)},
-            "sigma": {n: _r(v, 3) for n, v in zip(PARAM_NAMES, fit.sigma)},
-            "cov": [[_r(v, 4) for v in row] for row in fit.cov],
+            # values to two guard digits beyond what their standard errors support, the covariance
+            # to about 1e-3 of sigma_i sigma_j: the digits beyond depend on the CPU (helpers.precision)
+            "params": {n: guarded(v, se) for n, v, se in zip(PARAM_NAMES, fit.params, fit.sigma)},
+            "sigma": {n: guarded(se, se, 1) for n, se in zip(PARAM_NAMES, fit.sigma)},
+            "cov": [[guarded(v, si * sj, 1) if si * sj > 0 else 0.0 for v, sj in zip(row, fit.sigma)]
+                    for row, si in zip(fit.cov, fit.sigma)],
             "rms_Nm": _r(fit.rms_Nm, 4),
             "rms_percent_of_iso_max": _r(fit.rms_percent, 4),
             "iso_max_Nm": _r(fit.iso_max_Nm, 5),
@@ -673,9 +679,12 @@ def write_results(path, fits: dict, protocol: dict) -> Path:
             "theta_range_rad": [_r(v, 4) for v in fit.theta_range],
             "omega_range_rad_s": [_r(v, 4) for v in fit.omega_range],
         }
-    path = Path(path)
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    return path
+    return out
+
+
+def write_results(path, fits: dict, protocol: dict) -> Path:
+    """Write :func:`results` to ``path`` (``torque.json``), atomically."""
+    return write_json_atomic(path, results(fits, protocol))
 
 
 def read_results(path) -> dict:
