@@ -23,19 +23,21 @@ JUPYTER_BOOK := $(VENV)/bin/jupyter-book
 SANITIZE     := tools/nbval_sanitize.cfg
 
 .DEFAULT_GOAL := help
-.PHONY: help venv .venv test test-unit test-notebooks book notebooks html chapter bench sweep fits kip clean FORCE
+.PHONY: help venv .venv test test-unit test-notebooks test-cross-cpu book notebooks html chapter bench sweep fits kip results clean FORCE
 
 help:
 	@echo "Targets (each one creates $(VENV) from environment.txt first if needed):"
 	@echo "  make book      execute every notebook of book/_toc.yml in place (papermill), then build the"
 	@echo "                 HTML with jupyter-book -W; result: book/_build/html/index.html"
 	@echo "  make test      unit tests (pytest tests) and nbval: every toc notebook must reproduce its outputs"
+	@echo "  make test-cross-cpu  the same with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic)"
 	@echo "  make chapter NB=book/01_model.ipynb P=\"model_file /path/to/model.json\" [OUT=_run]"
 	@echo "                 run one notebook with papermill parameters; the executed copy goes to OUT/"
 	@echo "  make bench     benchmarks (bench/run_all.py)"
-	@echo "  make sweep     parameter sweep (python -m helpers.sweep)"
-	@echo "  make fits      the swing chapter's Nelder-Mead fits (python -m helpers.swing_fit, ~10 min)"
-	@echo "  make kip       the kip chapter's identifications (python -m helpers.kip --study, ~3 min)"
+	@echo "  make sweep     the blind sweep of the diagnosis (gymbar sweep)"
+	@echo "  make fits      the swing chapter's Nelder-Mead fits (gymbar fit-swing, ~10 min)"
+	@echo "  make kip       the kip chapter's identifications (gymbar kip, ~3 min)"
+	@echo "  make results   the measurement chapters' result files data/{inertia,bar,shoulder,torque}/*.json"
 	@echo "  make venv      only create/update $(VENV)"
 	@echo "  make clean     remove book/_build"
 	@echo "Variables: PYTHON=$(PYTHON) (to create the venv), XDIST='$(XDIST)', NBVAL_XDIST='$(NBVAL_XDIST)', NB_JOBS=$(NB_JOBS)"
@@ -77,6 +79,11 @@ test-notebooks: $(STAMP)
 	    --nbval-sanitize-with $(SANITIZE) -q $(NBVAL_XDIST) $$nbs; \
 	fi
 
+# the book executed with another CPU's rounding, then nbval natively against it; the unit tests with
+# that rounding; data/ unchanged (tools/test_cross_cpu.sh; ~15 min). Not part of CI's `make test`.
+test-cross-cpu: $(STAMP)
+	tools/test_cross_cpu.sh $(PY)
+
 # --- the book -------------------------------------------------------------------------------------
 book: html
 	@echo "HTML: $(CURDIR)/book/_build/html/index.html"
@@ -95,28 +102,31 @@ chapter: $(STAMP)
 
 # --- benchmarks and sweeps --------------------------------------------------------------------------
 bench: $(STAMP)
-	@if [ -f bench/run_all.py ]; then \
-	  $(PY) bench/run_all.py; \
-	else \
-	  echo "make bench: not yet implemented (bench/run_all.py does not exist)"; exit 1; \
-	fi
+	$(PY) bench/run_all.py
 
 sweep: $(STAMP)
-	@if [ -f src/helpers/sweep.py ] || [ -f src/helpers/sweep/__main__.py ]; then \
-	  $(PY) -m helpers.sweep; \
-	else \
-	  echo "make sweep: not yet implemented (src/helpers/sweep.py does not exist)"; exit 1; \
-	fi
+	$(PY) -m helpers sweep --force
 
 # the swing chapter's committed fits (book/06_swing.ipynb reads them)
 SWING_SESSIONS := swing_torque_none swing_torque_spine
 fits: $(STAMP)
-	$(PY) -m helpers.swing_fit $(foreach s,$(SWING_SESSIONS),data/sessions/$(s)) \
-	  --out $(foreach s,$(SWING_SESSIONS),data/swing/fit_$(s).json)
+	$(PY) -m helpers fit-swing $(foreach s,$(SWING_SESSIONS),data/sessions/$(s)) \
+	  --out $(foreach s,$(SWING_SESSIONS),data/swing/fit_$(s).json) --force
+	$(PY) -m helpers lab --check-fits data
+
+# the measurement chapters' committed results (chapter 6 assembles its model from them): run each
+# chapter with result_file set; the executed copies go to _run/, the book's notebooks are left alone
+RESULTS := 02_inertia:inertia/segments.json 03_bar:bar/bar.json 04_shoulder:shoulder/shoulder.json \
+           05_torque:torque/torque.json
+results: $(STAMP)
+	@for r in $(RESULTS); do nb=$${r%%:*}; out=$${r#*:}; \
+	  echo "$(PY) tools/run_notebooks.py book/$$nb.ipynb -p result_file ../data/$$out -o _run"; \
+	  $(PY) tools/run_notebooks.py book/$$nb.ipynb -p result_file ../data/$$out -o _run || exit 1; \
+	done
 
 # the kip chapter's committed identifications (book/08_kip.ipynb reads them)
 kip: $(STAMP)
-	$(PY) -m helpers.kip --study data/kip --out data/kip/identification.json
+	$(PY) -m helpers kip --study data/kip --out data/kip/identification.json --force
 
 clean:
 	rm -rf book/_build
