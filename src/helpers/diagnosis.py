@@ -40,6 +40,7 @@ from scipy.sparse import lil_matrix
 from .codegen import compiled_model
 from .model import ModelOptions
 from .parameters import default_split, model_parameters, parameter_vector
+from .precision import pm
 from .swing import Channels, simulate_arrays
 
 KNOT_SPACING = 0.05      # s, knots of the angle-smoothing splines
@@ -452,8 +453,13 @@ def gain(ev: Evaluation, ref: Evaluation, n) -> float:
     return 1.0 - ev.heldout_rms(n) / ref.heldout_rms(n)
 
 
+#: a held-out trial counts as improved only if its sum of squares drops by more than this fraction
+#: (a tie rule: a candidate that changes nothing must not count 4/5 on one CPU and 5/5 on another)
+FOLD_MARGIN = 1e-3
+
+
 def folds_improved(ev: Evaluation, ref: Evaluation) -> int:
-    return int(sum(ev.heldout_ss[k] < ref.heldout_ss[k] for k in ref.heldout_ss))
+    return int(sum(ev.heldout_ss[k] < (1.0 - FOLD_MARGIN) * ref.heldout_ss[k] for k in ref.heldout_ss))
 
 
 def noise_level(trials) -> float:
@@ -628,7 +634,7 @@ def report(d: Diagnosis) -> str:
         lines.append(f"extended model RMS: {1000 * r['extended']['rms_m']:.2f} mm; "
                      f"held-out gain {100 * r['heldout_gain']:.1f} %")
         for k, v in r["extension_parameters"].items():
-            lines.append(f"  {k} = {v:.4g} +- {r['extension_uncertainty'][k]:.2g} (jackknife SE)")
+            lines.append(f"  {k} = {pm(v, r['extension_uncertainty'][k], group=False)} (jackknife SE)")
     else:
         lines.append(f"verdict: nothing is missing: no candidate gains {100 * MIN_GAIN:.0f} % on held-out trials")
     lines.append(f"remaining RMS / noise: {r['residual_rms_over_noise']:.2f}; time {d.seconds:.1f} s")
