@@ -105,14 +105,14 @@ bench: $(STAMP)
 	$(PY) bench/run_all.py
 
 sweep: $(STAMP)
-	$(PY) -m helpers sweep --force
+	$(PY) -m gymbar sweep --force
 
 # the swing chapter's committed fits (book/06_swing.ipynb reads them)
 SWING_SESSIONS := swing_torque_none swing_torque_spine
 fits: $(STAMP)
-	$(PY) -m helpers fit-swing $(foreach s,$(SWING_SESSIONS),data/sessions/$(s)) \
+	$(PY) -m gymbar fit-swing $(foreach s,$(SWING_SESSIONS),data/sessions/$(s)) \
 	  --out $(foreach s,$(SWING_SESSIONS),data/swing/fit_$(s).json) --force
-	$(PY) -m helpers lab --check-fits data
+	$(PY) -m gymbar lab --check-fits data
 
 # the measurement chapters' committed results (chapter 6 assembles its model from them): run each
 # chapter with result_file set; the executed copies go to _run/, the book's notebooks are left alone
@@ -126,7 +126,7 @@ results: $(STAMP)
 
 # the kip chapter's committed identifications (book/08_kip.ipynb reads them)
 kip: $(STAMP)
-	$(PY) -m helpers kip --study data/kip --out data/kip/identification.json --force
+	$(PY) -m gymbar kip --study data/kip --out data/kip/identification.json --force
 
 clean:
 	rm -rf book/_build

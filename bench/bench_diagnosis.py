@@ -10,11 +10,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from helpers.codegen import compiled_model
-from helpers.diagnosis import CANDIDATES, diagnose
-from helpers.io import read_session
-from helpers.lab import SessionSpec, magnitude_for_signature, make_session
-from helpers.model import ModelOptions
+from gymbar.core.codegen import compiled_model
+from gymbar.analysis.diagnosis import CANDIDATES, diagnose
+from gymbar.session import read_session
+from gymbar.lab.sessions import SessionSpec, magnitude_for_signature, make_session
+from gymbar.core.model import ModelOptions
 
 
 def main() -> dict:

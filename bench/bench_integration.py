@@ -1,4 +1,4 @@
-"""Benchmark: wall time of the integrators of helpers.integration on the conservative swing.
+"""Benchmark: wall time of the integrators of gymbar.methods.integration on the conservative swing.
 
 Same case as ``book/09_methods.ipynb`` section 1 (2 s giant-swing downswing, straight body, no
 friction or damping).  For each method one step size (or tolerance) that gives an ankle error of
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import timeit
 
-from helpers import integration as ig
+from gymbar.methods import integration as ig
 
 RUNS = {"euler_h20us": ("euler", 2e-5), "semi_implicit_h100us": ("semi_implicit", 1e-4),
         "rk4_h10ms": ("rk4", 1e-2), "rk4_h1ms": ("rk4", 1e-3)}

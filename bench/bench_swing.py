@@ -3,7 +3,7 @@
 Same model (base, angle drive, hand friction and shoulder damping on), same technique, same
 initial state, same tolerances (rtol = atol = 1e-9) for both paths:
 
-- fast: :func:`helpers.swing.simulate` (numba code generated from the SymPy model, compiled
+- fast: :func:`gymbar.core.simulate.simulate` (numba code generated from the SymPy model, compiled
   Dormand-Prince 5(4) loop, outputs landed on exactly);
 - naive: ``sympy.lambdify`` of the same mass matrix, forcing and markers, ``numpy.linalg.solve``,
   the friction loop solved with the same formula in Python, and ``scipy.integrate.solve_ivp``
@@ -26,11 +26,12 @@ import sympy as sm
 from scipy.integrate import solve_ivp
 from scipy.interpolate import PPoly
 
-from helpers.codegen import compiled_model
-from helpers.lab import Technique, bottom_time, hanging_start, joint_angles
-from helpers.model import ModelOptions, build_model
-from helpers.parameters import example_model, model_parameters, parameter_vector
-from helpers.swing import Channels, simulate
+from gymbar.core.codegen import compiled_model
+from gymbar.core.technique import Technique, bottom_time, hanging_start, joint_angles
+from gymbar.core.model import ModelOptions, build_model
+from gymbar.core.parameters import example_model, model_parameters, parameter_vector
+from gymbar.core.simulate import simulate
+from gymbar.core.channels import Channels
 
 RTOL = ATOL = 1e-9
 DURATION = 1.5
@@ -96,10 +97,10 @@ def naive_rhs_factory(params, ch):
 def cold_start_seconds() -> float:
     """Generate + compile the base model into an empty cache, in a fresh process."""
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, HELPERS_CACHE_DIR=tmp)
-        code = ("from helpers.codegen import compiled_model; from helpers.model import ModelOptions; "
-                "from helpers.swing import simulate, Channels, initial_state; import numpy as np; "
-                "from helpers.parameters import model_parameters, example_model; m = compiled_model(ModelOptions()); "
+        env = dict(os.environ, GYMBAR_CACHE_DIR=tmp)
+        code = ("from gymbar.core.codegen import compiled_model; from gymbar.core.model import ModelOptions; "
+                "from gymbar.core.simulate import simulate, Channels, initial_state; import numpy as np; "
+                "from gymbar.core.parameters import model_parameters, example_model; m = compiled_model(ModelOptions()); "
                 "simulate(m, model_parameters(example_model()), initial_state(m, theta_a=1.0), np.linspace(0, 0.1, 5), "
                 "Channels.constant(['phi_s', 'phi_h'], [0.0, 0.0]))")
         t0 = time.perf_counter()

@@ -1,7 +1,7 @@
 """Benchmark: the swing chapter's Nelder-Mead fit of one torque-driven trial.
 
 Fits the first trial of ``data/sessions/swing_torque_none`` with the model assembled from the
-measurement chapters' results (``helpers.swing_fit.fit_swing``, default settings) and reports the
+measurement chapters' results (``gymbar.analysis.swing_fit.fit_swing``, default settings) and reports the
 simulations, the wall time, the time per simulation and the RMS reached.  Run:
 ``.venv/bin/python bench/bench_swing_fit.py`` (or ``make bench``).
 """
@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from helpers import io, swing_fit
+from gymbar import session as io
+from gymbar.analysis import swing_fit
 
 ROOT = Path(__file__).resolve().parents[1]
 

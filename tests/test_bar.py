@@ -1,4 +1,4 @@
-"""Bar stiffness and hand friction (helpers.bar, helpers.lab_bar): physics, recovery of the lab's
+"""Bar stiffness and hand friction (gymbar.experiments.bar, gymbar.lab.bar): physics, recovery of the lab's
 truth on fresh seeds (not the committed data), model choice, and clear errors for bad files."""
 from __future__ import annotations
 
@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import bar, lab_bar
-from helpers.files import compare_trees
-from helpers.bar import BarDataError
+from gymbar.experiments import bar
+from gymbar.lab import bar as lab_bar
+from gymbar.files import compare_trees
+from gymbar.experiments.bar import BarDataError
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO / "data"

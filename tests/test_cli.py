@@ -1,11 +1,11 @@
-"""The command line as a reader uses it: python -m helpers {validate,lab,diagnose}."""
+"""The command line as a reader uses it: python -m gymbar {validate,lab,diagnose}."""
 import json
 import subprocess
 import sys
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "helpers", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "gymbar", *args], capture_output=True, text=True)
 
 
 def test_lab_writes_a_session_and_its_truth_apart_and_validate_accepts_it(tmp_path):
@@ -39,7 +39,7 @@ def test_usage_without_a_command():
 
 
 def test_every_command_has_help_with_an_example():
-    from helpers.cli import COMMANDS
+    from gymbar.cli import COMMANDS
 
     for name in COMMANDS:
         p = run(name, "--help")
@@ -72,7 +72,7 @@ def test_diagnose_refuses_to_write_into_the_session_or_over_a_foreign_file(tmp_p
 
 
 def test_a_previous_result_is_replaced_only_with_force(tmp_path):
-    from helpers.files import write_json_atomic
+    from gymbar.files import write_json_atomic
 
     s = _session(tmp_path)
     previous = write_json_atomic(tmp_path / "r.json", {"causes": []}, stamp="gymbar diagnose")

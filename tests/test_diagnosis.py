@@ -1,5 +1,5 @@
 """The diagnosis, tested blind: the virtual lab hides an effect (or none) chosen by a seed, only the
-session is written where the diagnosis can see it, and ``python -m helpers diagnose`` must name it.
+session is written where the diagnosis can see it, and ``python -m gymbar diagnose`` must name it.
 
 The quick subset here covers every cause and none, raw and filtered data, several rates and noise
 levels and subtle cases (signature 1.5-2x the noise); ``make sweep`` runs 40 sessions.
@@ -11,11 +11,11 @@ import sys
 import numpy as np
 import pytest
 
-from helpers.diagnosis import noise_level, prepare_trial, rigid_torso_ratio
-from helpers.io import read_session
-from helpers.lab import SessionSpec, make_session
-from helpers.model import EXTENSIONS
-from helpers.sweep import CLASSES, case_spec, run_case
+from gymbar.analysis.diagnosis import noise_level, prepare_trial, rigid_torso_ratio
+from gymbar.session import read_session
+from gymbar.lab.sessions import SessionSpec, make_session
+from gymbar.core.model import EXTENSIONS
+from gymbar.lab.sweep import CLASSES, case_spec, run_case
 
 # (seed, subtle): seed % 5 picks the class, (seed // 5) % 2 == 1 means low-pass filtered
 CASES = [
@@ -61,7 +61,7 @@ def test_bad_session_exits_non_zero_naming_the_problem(tmp_path):
     trial = tmp_path / "S" / "trials" / "swing_01.csv"
     trial.write_text(trial.read_text().replace("hip_y", "hipy", 1))
     out = tmp_path / "r.json"
-    proc = subprocess.run([sys.executable, "-m", "helpers", "diagnose", str(tmp_path / "S"), "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "gymbar", "diagnose", str(tmp_path / "S"), "--out", str(out)],
                           capture_output=True, text=True)
     assert proc.returncode != 0
     assert "swing_01.csv" in proc.stderr and "hip_y" in proc.stderr
@@ -94,7 +94,7 @@ def test_joint_angles_from_noise_free_markers_are_the_prescribed_ones(tmp_path):
     make_session(SessionSpec(seed=8, n_trials=2, noise=0.0), tmp_path / "S")
     truth = make_session(SessionSpec(seed=8, n_trials=2, noise=0.0), tmp_path / "S2")
     s = read_session(tmp_path / "S")
-    from helpers.lab import Technique, joint_angles
+    from gymbar.core.technique import Technique, joint_angles
     for (name, df), tt in zip(s.trials.items(), truth["trials"]):
         tr = prepare_trial(name, df, s.model)
         tech = Technique(**tt["technique"])

@@ -1,9 +1,9 @@
-"""Safe writing and the numeric comparison of regenerated data (``helpers.files``)."""
+"""Safe writing and the numeric comparison of regenerated data (``gymbar.files``)."""
 import json
 
 import pytest
 
-from helpers.files import (OutputError, check_output, compare_files, compare_trees, last_place,
+from gymbar.files import (OutputError, check_output, compare_files, compare_trees, last_place,
                            write_json_atomic, written_by)
 
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import inertia as I
-from helpers.lab_inertia import MEASUREMENT_FILE, SUBJECT, make_data, yeadon_reference
+from gymbar.experiments import inertia as I
+from gymbar.lab.inertia import MEASUREMENT_FILE, SUBJECT, make_data, yeadon_reference
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 MEAS = DATA / MEASUREMENT_FILE
@@ -149,8 +149,8 @@ def test_limb_mass_correction(segments):
 
 
 def test_segments_json_is_contract_form(segments, tmp_path):
-    from helpers.io import validate_model
-    from helpers.parameters import example_model
+    from gymbar.session import validate_model
+    from gymbar.core.parameters import example_model
 
     corrected, _ = I.correct_limb_masses(segments, SUBJECT["mass_kg"])
     path = I.write_segments(tmp_path / "segments.json", corrected, SUBJECT)

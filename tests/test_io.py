@@ -1,4 +1,4 @@
-"""Tests of helpers.io: reading, validating and writing sessions (session-format.md)."""
+"""Tests of gymbar.session: reading, validating and writing sessions (session-format.md)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import io as sio
-from helpers.io import (
+from gymbar import session as sio
+from gymbar.session import (
     MARKERS,
     TRIAL_COLUMNS,
     Session,
@@ -25,7 +25,7 @@ from helpers.io import (
     validate_trial,
     write_session,
 )
-from helpers.parameters import example_model
+from gymbar.core.parameters import example_model
 
 # The contract's example model.json.
 MODEL = example_model()

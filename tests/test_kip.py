@@ -1,14 +1,15 @@
-"""Tests of the kip chapter's analysis (helpers.kip) and its virtual lab (helpers.lab_kip)."""
+"""Tests of the kip chapter's analysis (gymbar.analysis.kip) and its virtual lab (gymbar.lab.kip)."""
 from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import kip
-from helpers import lab_kip as L
-from helpers.parameters import model_parameters
-from helpers.swing import Channels, initial_state, simulate
+from gymbar.analysis import kip
+from gymbar.lab import kip as L
+from gymbar.core.parameters import model_parameters
+from gymbar.core.simulate import initial_state, simulate
+from gymbar.core.channels import Channels
 
 SPEC = L.KipLabSpec()
 GYM = SPEC.gymnasts[0]

@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers.files import compare_trees
-from helpers.io import read_session, validate_session
-from helpers.lab import (BOOK_DATASETS, Measurement, SessionSpec, make_book_data, make_session,
-                         measure, sha256)
+from gymbar.files import compare_trees
+from gymbar.session import read_session, validate_session
+from gymbar.lab.book import make_book_data, sha256
+from gymbar.lab.sessions import BOOK_DATASETS, Measurement, SessionSpec, make_session, measure
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -31,7 +31,7 @@ def test_committed_data_match_their_manifest():
 def test_regenerated_data_agree_with_the_committed_data(tmp_path):
     import shutil
 
-    from helpers.lab import MANIFEST_EXTRA
+    from gymbar.lab.book import MANIFEST_EXTRA
 
     for extra in MANIFEST_EXTRA:   # inputs the lab does not make (vendored files)
         (tmp_path / extra).parent.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,7 @@
-"""The lab's independent truth simulator (:mod:`helpers.lab_truth`).
+"""The lab's independent truth simulator (:mod:`gymbar.lab.truth`).
 
 1. Cross-check: with the physics both formulations share, it reproduces the project's SymPy/Kane
-   model (:mod:`helpers.model`, compiled integrator) swing for swing, option by option.
+   model (:mod:`gymbar.core.model`, compiled integrator) swing for swing, option by option.
 2. Its richer features, from independent facts: energy conservation, statics, a straight
    two-segment limb is the one-segment limb, the chord of an off-line spine, mirror symmetry,
    the energy balance of prescribed joints.
@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 from scipy.integrate import simpson
 
-from helpers import lab_truth as lt
-from helpers.model import ModelOptions
-from helpers.parameters import example_model, model_parameters, split_torso
-from helpers.swing import Channels, initial_state, simulate
+from gymbar.lab import truth as lt
+from gymbar.core.model import ModelOptions
+from gymbar.core.parameters import example_model, model_parameters, split_torso
+from gymbar.core.simulate import initial_state, simulate
+from gymbar.core.channels import Channels
 
 MODEL = example_model()
 SEG = MODEL["segments"]

@@ -1,4 +1,4 @@
-"""Tests of the methods chapter's modules: helpers.integration and helpers.handstand.
+"""Tests of the methods chapter's modules: gymbar.methods.integration and gymbar.methods.handstand.
 
 Each test checks physics or an independent derivation: convergence orders against the theory of
 the methods, energy against a conservative system, the inverse dynamics (Newton-Euler rows) against
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from helpers import handstand as hs
-from helpers import integration as ig
+from gymbar.methods import handstand as hs
+from gymbar.methods import integration as ig
 
 
 # -- integrators on the swing model ------------------------------------------------------------------
@@ -77,9 +77,10 @@ def test_cost_to_reach_interpolates():
 
 
 def test_joint_torques_drive_the_torque_model_along_the_angle_swing():
-    from helpers.model import ModelOptions
-    from helpers.parameters import example_model, model_parameters
-    from helpers.swing import Channels, simulate
+    from gymbar.core.model import ModelOptions
+    from gymbar.core.parameters import example_model, model_parameters
+    from gymbar.core.simulate import simulate
+    from gymbar.core.channels import Channels
 
     params = model_parameters(example_model())
     ch = Channels.from_functions(["phi_s", "phi_h"], [lambda t: 0.3 * np.sin(2 * t), lambda t: 0.4 * np.sin(3 * t)],

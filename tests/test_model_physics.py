@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 import sympy as sm
 
-from helpers.codegen import compiled_model
-from helpers.model import ModelOptions, build_model
-from helpers.parameters import example_model, model_parameters, parameter_vector
-from helpers.swing import Channels, initial_state, simulate
+from gymbar.core.codegen import compiled_model
+from gymbar.core.model import ModelOptions, build_model
+from gymbar.core.parameters import example_model, model_parameters, parameter_vector
+from gymbar.core.simulate import initial_state, simulate
+from gymbar.core.channels import Channels
 
 MODEL = example_model()
 GYMNAST_MASS = sum(s["mass"] for s in MODEL["segments"].values())

@@ -1,5 +1,5 @@
 """Shoulder stiffness and damping by eigenvalues: the symbolic model, the eq.-1 and eq.-4 fits, the
-virtual lab and the data checks (``helpers.shoulder``, ``helpers.lab_shoulder``)."""
+virtual lab and the data checks (``gymbar.experiments.shoulder``, ``gymbar.lab.shoulder``)."""
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import sympy as sm
 
-from helpers import shoulder as S
-from helpers.lab_shoulder import BOOK_SPEC, ShoulderLabSpec, make_data, make_dataset, simulate, simulate_trial, \
+from gymbar.experiments import shoulder as S
+from gymbar.lab.shoulder import BOOK_SPEC, ShoulderLabSpec, make_data, make_dataset, simulate, simulate_trial, \
     static_position, true_eigen
 
 DATA = Path(__file__).resolve().parents[1] / "data"

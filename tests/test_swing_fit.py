@@ -1,20 +1,21 @@
-"""The torque-driven swing (muscle drive) and its Nelder-Mead fit (helpers.swing_fit), the
-torque-driven virtual lab (helpers.lab_swing) and the residual tests (helpers.evaluation)."""
+"""The torque-driven swing (muscle drive) and its Nelder-Mead fit (gymbar.analysis.swing_fit), the
+torque-driven virtual lab (gymbar.lab.swing) and the residual tests (gymbar.analysis.evaluation)."""
 import math
 
 import numpy as np
 import pytest
 from scipy.interpolate import PPoly
 
-from helpers import evaluation as ev
-from helpers import lab_swing as ls
-from helpers import swing_fit as sf
-from helpers import torque as tq
-from helpers.codegen import compiled_model
-from helpers.lab import Measurement, measure
-from helpers.model import GENERATORS, ModelOptions
-from helpers.parameters import parameter_vector
-from helpers.swing import initial_state, simulate
+from gymbar.analysis import evaluation as ev
+from gymbar.lab import swing as ls
+from gymbar.analysis import swing_fit as sf
+from gymbar.core import generators
+from gymbar.core.codegen import compiled_model
+from gymbar.lab.sessions import Measurement, measure
+from gymbar.core.generators import GENERATORS
+from gymbar.core.model import ModelOptions
+from gymbar.core.parameters import parameter_vector
+from gymbar.core.simulate import initial_state, simulate
 
 MUSCLE = ModelOptions(drive="muscle")
 
@@ -29,9 +30,9 @@ def test_activation_channels_are_the_profiles_exactly():
     rng = np.random.default_rng(0)
     lo, hi = sf.profile_bounds(1.5)
     P = sf.bounded(rng.normal(0, 2, 16), lo, hi).reshape(4, 4)
-    ch = sf.activation_channels(P, -0.1, 1.6)
+    ch = generators.activation_channels(P, -0.1, 1.6)
     t = np.linspace(-0.1, 1.6, 3001)
-    assert np.allclose(ch(t), sf.activation_values(P, t), atol=1e-12)
+    assert np.allclose(ch(t), generators.activation_values(P, t), atol=1e-12)
     # C1: the first derivative is continuous across every break
     pp = PPoly(ch.c, ch.x)
     for b in ch.x[1:-1]:
@@ -46,7 +47,7 @@ def test_activations_never_leave_0_1_whatever_the_simplex_does():
         z = rng.normal(0.0, 50.0, 16)          # far outside any principal branch
         P = sf.bounded(z, lo, hi).reshape(4, 4)
         assert np.all(P.ravel() >= lo - 1e-15) and np.all(P.ravel() <= hi + 1e-15)
-        A = sf.activation_channels(P, t[0], t[-1])(t)
+        A = generators.activation_channels(P, t[0], t[-1])(t)
         assert A.min() >= -1e-12 and A.max() <= 1.0 + 1e-12
     # and the inverse transformation round-trips inside the bounds
     p = lo + (hi - lo) * rng.random(16)
@@ -59,14 +60,14 @@ def test_symbolic_tmax_equals_numpy_tmax():
 
     th, om = sm.symbols("theta omega", real=True)
     params = [float(v) for v in ls.generators()["actions"]["hip_flexion"]["params"].values()]
-    f = sm.lambdify((th, om), tq.tmax_symbolic(th, om, params), "math")
+    f = sm.lambdify((th, om), generators.tmax_symbolic(th, om, params), "math")
     rng = np.random.default_rng(2)
     for theta, omega in zip(rng.uniform(-1, 3, 300), rng.uniform(-12, 40, 300)):
-        assert math.isclose(f(theta, omega), float(tq.tmax(theta, omega, params)), rel_tol=1e-12, abs_tol=1e-9)
+        assert math.isclose(f(theta, omega), float(generators.tmax(theta, omega, params)), rel_tol=1e-12, abs_tol=1e-9)
 
 
 def test_muscle_drive_equals_torque_drive_with_numpy_generator_torques(truth_model):
-    """The generated generator torques (SymPy -> numba) against helpers.torque's numpy functions:
+    """The generated generator torques (SymPy -> numba) against gymbar.experiments.dynamometer's numpy functions:
     the torque drive given those torques must accelerate the same state identically."""
     sm_ = truth_model
     rng = np.random.default_rng(3)
@@ -90,7 +91,7 @@ def test_muscle_drive_without_activation_or_losses_conserves_energy(truth_model)
     cm = compiled_model(MUSCLE)
     x0 = initial_state(cm, theta_a=2.8, phi_s=0.2, phi_h=-0.3, u_theta_a=-1.0)
     t = np.linspace(0.0, 1.5, 301)
-    f = simulate(cm, p, x0, t, sf.activation_channels(np.zeros((4, 4)) + [0, 0, 0, 0.1], -1, 2), rtol=1e-10,
+    f = simulate(cm, p, x0, t, generators.activation_channels(np.zeros((4, 4)) + [0, 0, 0, 0.1], -1, 2), rtol=1e-10,
                  atol=1e-11).frame
     E = f["energy"].to_numpy()
     assert np.ptp(E) < 1e-6 * np.abs(E).max()
@@ -105,7 +106,7 @@ def test_active_generators_do_the_work_the_energy_gains(truth_model):
     P = ls.NOMINAL.copy()
     x0 = initial_state(cm, **dict(zip(cm.state_names, ls.NOMINAL_STATE)))
     t = np.linspace(0.0, 1.2, 4801)
-    ch = sf.activation_channels(P, -0.1, 1.3)
+    ch = generators.activation_channels(P, -0.1, 1.3)
     f = simulate(cm, p, x0, t, ch, rtol=1e-10, atol=1e-11).frame
     X = f[list(cm.state_names)].to_numpy()
     T = sf.joint_torques(sm_, X, ch(t))
@@ -124,7 +125,7 @@ def test_inverse_dynamics_returns_the_torques_that_drove_the_swing(truth_model):
     P = ls.NOMINAL.copy()
     x0 = initial_state(cm, **dict(zip(cm.state_names, ls.NOMINAL_STATE)))
     t = np.linspace(0.0, 1.4, 141)
-    ch = sf.activation_channels(P, -0.1, 1.5)
+    ch = generators.activation_channels(P, -0.1, 1.5)
     f = simulate(cm, sm_.params, x0, t, ch, rtol=1e-10, atol=1e-11).frame
     X = f[list(cm.state_names)].to_numpy()
     acc = f[["ud_" + q for q in cm.q_names]].to_numpy()
@@ -167,11 +168,11 @@ def test_fit_recovers_activations_and_initial_state_of_a_torque_driven_lab_swing
     r = sf.fit_swing(truth_model, kin, restarts=3, maxfev=2500)
     assert r.rms < 1.5 * noise
     P_true = np.array(truth["profiles_from_window"])
-    A_true = sf.activation_values(P_true, kin.t)
-    A_fit = sf.activation_values(r.profiles, kin.t)
+    A_true = generators.activation_values(P_true, kin.t)
+    A_fit = generators.activation_values(r.profiles, kin.t)
     X_true = sf.simulate_fit(truth_model, kin, P_true, [truth["state_at_window"][n] for n in truth_model.cm.state_names])
     env = sf.tmax_envelopes(truth_model, X_true[list(truth_model.cm.state_names)].to_numpy())
-    for j, ch in enumerate(sf.ACTIVATION_CHANNELS):
+    for j, ch in enumerate(generators.ACTIVATION_CHANNELS):
         w = np.abs(env[ch]) / np.abs(env[ch]).max()
         err = np.sqrt(np.mean((w * (A_fit[:, j] - A_true[:, j])) ** 2))
         assert err < 0.06, (ch, err)
@@ -234,7 +235,7 @@ def test_torque_lab_sessions_are_valid_and_realistic(name):
     import json
     from pathlib import Path
 
-    from helpers.io import validate_session
+    from gymbar.session import validate_session
 
     data = Path(__file__).resolve().parents[1] / "data"
     assert validate_session(data / "sessions" / name) == []

@@ -1,4 +1,4 @@
-"""Torque generators (helpers.torque) and the virtual dynamometer (helpers.lab_torque).
+"""Torque generators (gymbar.experiments.dynamometer) and the virtual dynamometer (gymbar.lab.dynamometer).
 
 Physics of the nine-parameter function (continuity and C1 through omega = 0, Hill hyperbola,
 eccentric plateau, angle factor, activation clipping), recovery of a known surface from a fresh
@@ -14,8 +14,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from helpers import lab_torque as L
-from helpers import torque as T
+from gymbar.lab import dynamometer as L
+from gymbar.core import generators
+from gymbar.experiments import dynamometer as T
 
 P = np.array([80.0, 1.4, 18.0, 0.35, 0.7, -0.5, 0.9, 1.0, 2.5])
 
@@ -28,7 +29,7 @@ P = np.array([80.0, 1.4, 18.0, 0.35, 0.7, -0.5, 0.9, 1.0, 2.5])
 def test_continuous_and_c1_through_zero_velocity(p):
     theta = p[7] + 0.3
     for h in (1e-3, 1e-4, 1e-5):
-        left, mid, right = T.tmax(theta, [-h, 0.0, h], p)
+        left, mid, right = generators.tmax(theta, [-h, 0.0, h], p)
         assert abs(right - left) < 10 * h * p[0]          # continuous (O(h))
         slope_left = (mid - left) / h
         slope_right = (right - mid) / h
@@ -38,42 +39,42 @@ def test_continuous_and_c1_through_zero_velocity(p):
     h = 1e-6
     expected = -p[0] * (1 + p[3]) / (p[3] * p[2])
     for side in (-1, 1):
-        s = (T.tetanic(side * h, *p[:4]) - T.tetanic(0.0, *p[:4])) / (side * h)
+        s = (generators.tetanic(side * h, *p[:4]) - generators.tetanic(0.0, *p[:4])) / (side * h)
         assert s == pytest.approx(expected, rel=1e-4)
 
 
 def test_hill_hyperbola_and_zero_beyond_omega_max():
     T0, r, wmax, g = P[:4]
     w = np.linspace(0.0, wmax, 50)
-    tt = T.tetanic(w, T0, r, wmax, g)
+    tt = generators.tetanic(w, T0, r, wmax, g)
     wc, tc = g * wmax, g * T0
     assert np.allclose((tt + tc) * (w + wc), (T0 + tc) * wc)   # (T + Tc)(w + wc) = const
-    assert T.tetanic(0.0, T0, r, wmax, g) == pytest.approx(T0)
-    assert T.tetanic(wmax, T0, r, wmax, g) == pytest.approx(0.0, abs=1e-9)
-    assert np.all(T.tetanic(np.array([1.2, 3.0]) * wmax, T0, r, wmax, g) == 0.0)
+    assert generators.tetanic(0.0, T0, r, wmax, g) == pytest.approx(T0)
+    assert generators.tetanic(wmax, T0, r, wmax, g) == pytest.approx(0.0, abs=1e-9)
+    assert np.all(generators.tetanic(np.array([1.2, 3.0]) * wmax, T0, r, wmax, g) == 0.0)
     # the tetanic curve decreases with velocity everywhere; T_max need not (the activation ramp
     # rises across low concentric speeds: Yeadon et al.'s "differential activation")
-    assert np.all(np.diff(T.tetanic(np.linspace(-20, 20, 401), T0, r, wmax, g)) <= 1e-12)
+    assert np.all(np.diff(generators.tetanic(np.linspace(-20, 20, 401), T0, r, wmax, g)) <= 1e-12)
 
 
 def test_eccentric_plateau_ratio():
     T0, r = P[0], P[1]
     for w in (-1e4, -1e6):
-        assert T.tetanic(w, *P[:4]) / T0 == pytest.approx(r, rel=1e-2 if w == -1e4 else 1e-4)
+        assert generators.tetanic(w, *P[:4]) / T0 == pytest.approx(r, rel=1e-2 if w == -1e4 else 1e-4)
     # with the activation ramp the voluntary plateau is r * a_min * T0 (at the optimum angle)
-    assert T.tmax(P[7], -1e6, P) / T0 == pytest.approx(r * P[4], rel=1e-4)
+    assert generators.tmax(P[7], -1e6, P) / T0 == pytest.approx(r * P[4], rel=1e-4)
     # the plateau is approached from below and never exceeded
     w = -np.logspace(-2, 4, 200)
-    assert np.all(T.tetanic(w, *P[:4]) < r * T0)
+    assert np.all(generators.tetanic(w, *P[:4]) < r * T0)
 
 
 def test_angle_factor_and_isometric_max():
-    assert T.angle_factor(P[7], P[7], P[8]) == 1.0
-    assert T.angle_factor(P[7] + P[8], P[7], P[8]) == pytest.approx(0.0)
-    assert T.angle_factor(P[7] - 2 * P[8], P[7], P[8]) == 0.0          # clipped, never negative
+    assert generators.angle_factor(P[7], P[7], P[8]) == 1.0
+    assert generators.angle_factor(P[7] + P[8], P[7], P[8]) == pytest.approx(0.0)
+    assert generators.angle_factor(P[7] - 2 * P[8], P[7], P[8]) == 0.0          # clipped, never negative
     th = np.linspace(P[7] - 3, P[7] + 3, 301)
-    iso = T.tmax(th, 0.0, P)
-    assert iso.max() == pytest.approx(T.isometric_max(P))
+    iso = generators.tmax(th, 0.0, P)
+    assert iso.max() == pytest.approx(generators.isometric_max(P))
     assert th[np.argmax(iso)] == pytest.approx(P[7], abs=0.011)
 
 
@@ -82,26 +83,26 @@ def test_joint_torque_clips_activation_and_handles_direction():
     ext = np.concatenate([[-1.0], P])
     theta, omega = np.full(5, 1.2), np.full(5, 2.0)
     A = np.array([-0.5, 0.0, 0.4, 1.0, 3.0])
-    tq = T.joint_torque(theta, omega, A, flex)
-    full = T.tmax(1.2, 2.0, P)
+    tq = generators.joint_torque(theta, omega, A, flex)
+    full = generators.tmax(1.2, 2.0, P)
     assert np.allclose(tq, full * np.array([0.0, 0.0, 0.4, 1.0, 1.0]))
     assert np.all(tq >= 0)
     # extensors: torque negative in the flexion convention; concentric when the joint extends
-    assert T.joint_torque(1.2, -2.0, 1.0, ext) == pytest.approx(-full)
-    assert T.joint_torque(1.2, 2.0, 1.0, ext) == pytest.approx(-T.tmax(1.2, -2.0, P))
-    assert abs(T.joint_torque(1.2, 2.0, 1.0, ext)) > abs(T.joint_torque(1.2, -2.0, 1.0, ext))  # eccentric > concentric
+    assert generators.joint_torque(1.2, -2.0, 1.0, ext) == pytest.approx(-full)
+    assert generators.joint_torque(1.2, 2.0, 1.0, ext) == pytest.approx(-generators.tmax(1.2, -2.0, P))
+    assert abs(generators.joint_torque(1.2, 2.0, 1.0, ext)) > abs(generators.joint_torque(1.2, -2.0, 1.0, ext))  # eccentric > concentric
     # generator_vector from a torque.json entry
-    entry = {"direction": -1, "params": dict(zip(T.PARAM_NAMES, P))}
-    assert np.array_equal(T.generator_vector(entry), ext)
+    entry = {"direction": -1, "params": dict(zip(generators.PARAM_NAMES, P))}
+    assert np.array_equal(generators.generator_vector(entry), ext)
 
 
 def test_model_to_anatomical():
-    th, rate, s = T.model_to_anatomical("shoulder", 0.0, 1.0)
+    th, rate, s = generators.model_to_anatomical("shoulder", 0.0, 1.0)
     assert th == pytest.approx(np.pi) and rate == -1.0 and s == -1.0    # arms overhead: 180 deg flexion
-    th, rate, s = T.model_to_anatomical("hip", 0.4, 2.0)
+    th, rate, s = generators.model_to_anatomical("hip", 0.4, 2.0)
     assert th == 0.4 and rate == 2.0 and s == 1.0
     with pytest.raises(ValueError, match="joint"):
-        T.model_to_anatomical("knee", 0.0)
+        generators.model_to_anatomical("knee", 0.0)
 
 
 # --------------------------------------------------------------------------- recovery
@@ -141,7 +142,7 @@ def test_fit_recovers_the_surface_within_its_uncertainty(nine_lab, nine_fits):
 def test_fit_recovers_well_determined_parameters(nine_lab, nine_fits):
     """theta_opt is well determined by isokinetic data; compare it within 4 of its sigmas."""
     _, truth = nine_lab
-    i = T.PARAM_NAMES.index("theta_opt_rad")
+    i = generators.PARAM_NAMES.index("theta_opt_rad")
     for action, (_, fit) in nine_fits.items():
         true = truth["actions"][action]["nine_parameter"]["theta_opt_rad"]
         assert abs(fit.params[i] - true) < 4 * fit.sigma[i] + 1e-9, action
@@ -154,7 +155,7 @@ def test_best_repetition_is_the_least_biased_estimator(nine_lab):
     bias = {}
     for how in ("best", "max", "mean"):
         rel = []
-        for action in T.ACTIONS:
+        for action in generators.ACTIONS:
             pts = T.load_action(data_dir, action, how=how)
             true = L.truth_tmax(truth["actions"][action], pts["theta_rad"], pts["omega_rad_s"], "nine_parameter")
             rel.append(np.asarray(pts["torque_Nm"] / true - 1.0))
@@ -179,8 +180,8 @@ def test_results_roundtrip(tmp_path, nine_lab, nine_fits):
     path = T.write_results(tmp_path / "torque.json", nine_fits, proto)
     back = T.read_results(path)
     for action, (_, fit) in nine_fits.items():
-        v = T.generator_vector(back["actions"][action])
-        assert v[0] == T.ACTIONS[action]
+        v = generators.generator_vector(back["actions"][action])
+        assert v[0] == generators.ACTIONS[action]
         # stored two digits beyond what the standard errors support: within 1 % of a standard error
         # (a parameter at a bound, with no standard error, to 1e-6)
         assert np.all(np.abs(v[1:] - fit.params) <= np.maximum(0.01 * fit.sigma, 1e-6))

@@ -11,7 +11,8 @@
 #   3. nothing under data/ changed.
 # Usage: tools/test_cross_cpu.sh PYTHON   (the venv's python; `make test-cross-cpu` passes it)
 set -euo pipefail
-PY=$(realpath "${1:-.venv/bin/python}")
+PY_ARG="${1:-.venv/bin/python}"
+PY="$(cd "$(dirname "$PY_ARG")" && pwd)/$(basename "$PY_ARG")"   # absolute, not resolved: the venv is the link
 REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 WORK=$(mktemp -d "${TMPDIR:-/tmp}/gymbar-cross-cpu.XXXXXX")
 trap 'rm -rf "$WORK"' EXIT
@@ -23,8 +24,8 @@ mkdir -p "$COPY"
 cp -r "$COPY/data" "$WORK/data.before"
 
 generic=(env OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic PYTHONPATH="$COPY/src"
-         HELPERS_CACHE_DIR="$WORK/cache-generic" NUMBA_CACHE_DIR="$WORK/numba-generic")
-native=(env PYTHONPATH="$COPY/src" HELPERS_CACHE_DIR="$WORK/cache-native" NUMBA_CACHE_DIR="$WORK/numba-native")
+         GYMBAR_CACHE_DIR="$WORK/cache-generic" NUMBA_CACHE_DIR="$WORK/numba-generic")
+native=(env PYTHONPATH="$COPY/src" GYMBAR_CACHE_DIR="$WORK/cache-native" NUMBA_CACHE_DIR="$WORK/numba-native")
 cd "$COPY"
 
 echo "== 1/3 the book executed with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic)"

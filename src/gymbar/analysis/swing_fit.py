@@ -1,0 +1,549 @@
+"""The torque-driven swing and its fit by the downhill simplex method (the source paper's method).
+
+The swing paper (``000_…``) drives its gymnast with torque generators at the shoulder and the hips,
+``T = T_max(theta, omega) A(t)``, and finds the activation histories ``A(t)`` and the simulation's
+initial conditions with the downhill simplex method (Nelder-Mead), minimising the difference between
+the measured and simulated bar-centre, shoulder, hip and ankle positions over the whole swing.  This
+module does the same with the muscle drive of :func:`gymbar.core.model.build_model`.
+
+Activation histories: :mod:`gymbar.core.generators` (:func:`~gymbar.core.generators.activation_channels`).
+
+The fit
+-------
+The unknowns are the 16 activation parameters and the initial state (12 numbers: bar position and
+velocity, arm angle, shoulder elongation, shoulder and hip angles, and their rates).
+
+* **A sensible start from the measured kinematics** (:func:`start_from_kinematics`): the state along
+  the swing is estimated from the markers (least-squares quintic splines); the joint torques that
+  would produce the measured joint accelerations are found by inverse dynamics with the torque-drive
+  model (:func:`required_torques`); divided by the generators' ``T_max`` they give the activations
+  the swing needs, to which the four-parameter histories are fitted by bounded least squares.
+* **Bounds by transformation**: the simplex works on unbounded variables ``z``; a bounded parameter
+  is ``lo + (hi - lo) (1 + sin z) / 2`` (the transformation of ``fminsearchbnd``).  The initial
+  state is searched in scaled offsets from the kinematic estimate.
+* **Restarts**: Nelder-Mead's simplex can collapse before the minimum; the fit restarts from the
+  best point with a fresh simplex (:data:`RESTARTS` times), the standard remedy.
+* **Fast**: every objective evaluation is one compiled simulation (:mod:`gymbar.core.codegen`); the
+  number of simulations and the time are recorded.
+
+Units: SI (m, s, rad, N m); activations dimensionless.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares, minimize
+
+from gymbar.core.codegen import compiled_model
+from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines
+from gymbar.session import DataError, read_json
+from gymbar.core.generators import ACTIVATION_CHANNELS, GENERATORS, activation_channels, activation_values
+from gymbar.core.model import ModelOptions
+from gymbar.core.parameters import model_parameters, parameter_vector
+from gymbar.core import generators
+from gymbar.experiments.dynamometer import generator_parameters
+
+__all__ = [
+    "PROFILE_BOUNDS", "RESTARTS", "STATE_SCALE", "bounded", "unbounded",
+    "profile_bounds", "fit_session", "fit_session_with", "CHAPTER_FILES",
+    "assemble_model", "SwingModel", "Kinematics", "kinematics", "facing", "required_torques",
+    "required_activations", "fit_profiles", "start_from_kinematics", "SwingFitResult", "fit_swing",
+    "simulate_fit", "joint_torques", "tmax_envelopes", "result_to_dict", "result_from_dict",
+]
+
+#: bounds of each profile parameter; onset is relative to the first frame, in units of the
+#: window's duration (``onset_fraction``), ramp in s
+PROFILE_BOUNDS = {"a0": (0.0, 1.0), "a1": (0.0, 1.0), "onset": (-0.2, 1.0), "ramp": (0.04, 0.8)}
+#: scale of the initial-state search (offsets from the kinematic estimate), state order of the
+#: muscle drive: x_b, y_b, theta_a, e, phi_s, phi_h and their rates
+STATE_SCALE = np.array([0.002, 0.002, 0.01, 0.001, 0.01, 0.01, 0.02, 0.02, 0.05, 0.01, 0.1, 0.1])
+RESTARTS = 2
+POLISH_NFEV = 40          # least-squares iterations of the polish (each a 28-simulation Jacobian)
+POLISH_RTOL = 1e-8        # tighter integration for finite differences
+START_WINDOW = 0.08      # s, frames used for the first state's position and rate
+RTOL, ATOL = 1e-6, 1e-8
+FAIL_COST = 1.0          # m^2, mean squared error of a failed simulation
+MUSCLE = ModelOptions(drive="muscle")
+TORQUE = ModelOptions(drive="torque")
+
+
+# ------------------------------------------------------------------------------------------------
+# the model, assembled from the measurement chapters
+# ------------------------------------------------------------------------------------------------
+def _read_json(path) -> dict:
+    return read_json(path)
+
+
+@dataclass
+class SwingModel:
+    """The muscle-driven swing model with its numbers: ``model`` is a contract-style model.json
+    dict, ``params`` every named parameter (:data:`gymbar.core.model.PARAMETER_DOC`), ``sources`` says
+    where each group of values came from."""
+
+    model: dict
+    params: dict
+    sources: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.cm = compiled_model(MUSCLE)
+        self.ct = compiled_model(TORQUE)
+        self.p = parameter_vector(self.cm.param_names, self.params)
+        self.pt = parameter_vector(self.ct.param_names, self.params)
+
+    def generator(self, channel: str) -> np.ndarray:
+        """The 10-vector of :func:`gymbar.experiments.dynamometer.joint_torque` for one activation channel."""
+        d = GENERATORS[channel][1]
+        return np.array([d] + [self.params[f"{channel[2:]}_{n}"] for n in generators.PARAM_NAMES])
+
+
+def assemble_model(session_model: dict, segments_file=None, bar_file=None, shoulder_file=None,
+                   torque_file=None, torque_results: dict | None = None) -> SwingModel:
+    """The swing model assembled from the measurement chapters' result files: segments
+    (``02_inertia``: ``segments``), bar stiffness and radius and the hand friction (``03_bar``),
+    the shoulder stiffness and damping (``04_shoulder``) and the torque generators (``05_torque``).
+    Whatever a file does not give (gravity, the bar's effective mass) comes from the session's
+    ``model.json``; a ``None`` file leaves the session's value."""
+    model = json.loads(json.dumps(session_model))
+    sources = {k: "session model.json" for k in ("segments", "bar", "hand", "shoulder")}
+    if segments_file is not None:
+        seg = _read_json(segments_file)
+        if "segments" not in seg:
+            raise DataError(f"{segments_file}: key 'segments': missing; expected arms/torso/legs")
+        model["segments"] = seg["segments"]
+        sources["segments"] = str(segments_file)
+    if bar_file is not None:
+        b = _read_json(bar_file)
+        for key in ("stiffness", "radius"):
+            if key not in b.get("bar", {}):
+                raise DataError(f"{bar_file}: key 'bar.{key}': missing")
+            model["bar"][key] = b["bar"][key]
+        if "friction_coefficient" not in b.get("hand", {}):
+            raise DataError(f"{bar_file}: key 'hand.friction_coefficient': missing")
+        model["hand"]["friction_coefficient"] = b["hand"]["friction_coefficient"]
+        sources["bar"] = sources["hand"] = str(bar_file)
+    if shoulder_file is not None:
+        s = _read_json(shoulder_file)
+        for key in ("stiffness", "damping"):
+            if key not in s.get("shoulder", {}):
+                raise DataError(f"{shoulder_file}: key 'shoulder.{key}': missing")
+            model["shoulder"][key] = s["shoulder"][key]
+        sources["shoulder"] = str(shoulder_file)
+    if torque_results is None:
+        if torque_file is None:
+            raise DataError("the torque generators need the torque chapter's results (torque_file)")
+        torque_results = _read_json(torque_file)
+        sources["torque"] = str(torque_file)
+    else:
+        sources["torque"] = "given"
+    params = model_parameters(model)
+    params.update(generator_parameters(torque_results, str(torque_file or "torque results")))
+    return SwingModel(model, params, sources)
+
+
+# ------------------------------------------------------------------------------------------------
+# kinematics from the markers
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class Kinematics:
+    """A trial's markers and the state estimated from them (times from the first frame).
+
+    ``markers`` (n, 8) in :data:`gymbar.core.markers.MARKER_COLUMNS` order, mirrored if the gymnast
+    faces the clockwise side (``mirrored``); ``state`` (n, 12) and ``accel`` (n, 6) in the muscle
+    drive's state order, from least-squares quintic splines (knots every 50 ms)."""
+
+    name: str
+    t: np.ndarray
+    markers: np.ndarray
+    state: np.ndarray
+    accel: np.ndarray
+    mirrored: bool
+    t_offset: float
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+
+def facing(frame) -> int:
+    """+1 if the gymnast's front is on the counter-clockwise side of the model (the convention of
+    :mod:`gymbar.experiments.dynamometer`), -1 if on the clockwise side.  A body bends to its front: the shoulder
+    closes (the arms come down from overhead towards the front) and the hip pikes much further than
+    either over-extends.  With the front counter-clockwise both ``phi_s`` and ``phi_h`` then swing
+    further positive than negative; the sign of the summed asymmetry ``max + min`` of the two
+    angles decides."""
+    M = frame[list(MARKER_COLUMNS)].to_numpy(float)
+    B, S, H, K = M[:, 0:2], M[:, 2:4], M[:, 4:6], M[:, 6:8]
+    score = 0.0
+    for phi in (line_angle(*(H - S).T) - line_angle(*(S - B).T), line_angle(*(K - H).T) - line_angle(*(H - S).T)):
+        phi = phi - 2 * np.pi * np.round(np.median(phi) / (2 * np.pi))
+        score += np.max(phi) + np.min(phi)
+    return 1 if score >= 0 else -1
+
+
+def kinematics(name: str, frame: pd.DataFrame, model: dict) -> Kinematics:
+    """Estimate the swing's state from one trial's markers (see :class:`Kinematics`)."""
+    frame = frame.copy()
+    mirrored = facing(frame) < 0
+    if mirrored:
+        for c in MARKER_COLUMNS[0::2]:
+            frame[c] = -frame[c]
+    t = frame["t"].to_numpy(float)
+    t = t - t[0]
+    M = frame[list(MARKER_COLUMNS)].to_numpy(float)
+    lines = marker_lines(M)
+    B, S = M[:, 0:2], M[:, 2:4]
+    L_a = model["segments"]["arms"]["length"]
+    series = [B[:, 0], B[:, 1], line_angle(*(S - B).T),
+              np.hypot(*(S - B).T) - L_a]
+    splines = [lsq_spline(t, y) for y in series + [lines["phi_s"], lines["phi_h"]]]
+    q = np.column_stack([s(t) for s in splines])
+    u = np.column_stack([s(t, 1) for s in splines])
+    a = np.column_stack([s(t, 2) for s in splines])
+    # a spline's end derivative is at the mercy of the last few noisy frames: the first state comes
+    # from a quadratic over the first START_WINDOW s instead (position and rate at t = 0)
+    m0 = max(int(np.searchsorted(t, START_WINDOW)), 6)
+    raw = series + [line_angle(*(M[:, 4:6] - S).T) - series[2], line_angle(*(M[:, 6:8] - M[:, 4:6]).T) - line_angle(*(M[:, 4:6] - S).T)]
+    for i, y in enumerate(raw):
+        y = y - 2 * np.pi * np.round((y[0] - q[0, i]) / (2 * np.pi))
+        c = np.polyfit(t[:m0], y[:m0], 2)
+        q[0, i], u[0, i] = c[2], c[1]
+    return Kinematics(name, t, M, np.hstack([q, u]), a, mirrored, float(frame["t"].iloc[0]))
+
+
+# ------------------------------------------------------------------------------------------------
+# a sensible start: inverse dynamics of the measured kinematics
+# ------------------------------------------------------------------------------------------------
+def required_torques(sm: SwingModel, kin: Kinematics) -> np.ndarray:
+    """Joint torques ``(n, 2)`` (model's ``T_s``, ``T_h``, N m) that give the measured joint angular
+    accelerations at the measured state (torque drive; the joint accelerations are linear in the
+    torques apart from the friction loop, so two Newton steps per sample suffice)."""
+    m = sm.ct.module
+    out = np.zeros((kin.n, 2))
+    ud = np.empty(6)
+    s = np.zeros(3 * 2 + 1)
+    idx = [sm.ct.q_names.index("phi_s"), sm.ct.q_names.index("phi_h")]
+    T = np.zeros(2)
+    for k in range(kin.n):
+        x = np.ascontiguousarray(kin.state[k])
+        target = kin.accel[k, idx]
+        for _ in range(2):
+            s[:2] = T
+            m.accelerations(x, s, sm.pt, ud)
+            f0 = ud[idx].copy()
+            J = np.empty((2, 2))
+            for j in range(2):
+                s[:2] = T
+                s[j] += 1.0
+                m.accelerations(x, s, sm.pt, ud)
+                J[:, j] = ud[idx] - f0
+            T = T + np.linalg.solve(J, target - f0)
+        out[k] = T
+    return out
+
+
+def joint_torques(sm: SwingModel, state: np.ndarray, activations: np.ndarray) -> dict:
+    """Each generator's torque (N m, in the model's joint-torque sign: ``T_s`` on the torso from the
+    arms, ``T_h`` on the legs from the torso) along a simulated swing; keys are the activation
+    channels, plus ``T_s`` and ``T_h`` (the sums)."""
+    qn = sm.cm.q_names
+    n = len(qn)
+    out = {}
+    for joint, col in (("shoulder", "phi_s"), ("hip", "phi_h")):
+        theta, rate, sign = generators.model_to_anatomical(joint, state[:, qn.index(col)], state[:, n + qn.index(col)])
+        total = np.zeros(len(state))
+        for j, (ch, (jn, d, _)) in enumerate(GENERATORS.items()):
+            if jn != joint:
+                continue
+            out[ch] = sign * generators.joint_torque(theta, rate, activations[:, j], sm.generator(ch))
+            total += out[ch]
+        out["T_s" if joint == "shoulder" else "T_h"] = total
+    return out
+
+
+def tmax_envelopes(sm: SwingModel, state: np.ndarray) -> dict:
+    """``T_max`` of each generator along the swing (N m, in the model's joint-torque sign): the
+    most the generator could give at that angle and speed (its activation at 1)."""
+    ones = np.ones((len(state), 4))
+    return joint_torques(sm, state, ones)
+
+
+def required_activations(sm: SwingModel, kin: Kinematics, torques: np.ndarray | None = None) -> np.ndarray:
+    """Activations ``(n, 4)`` that would give the inverse-dynamics torques: the flexors carry a
+    positive flexion torque, the extensors a negative one (the other generator of the pair off),
+    each divided by its ``T_max`` at the measured angle and speed and clipped into [0, 1]."""
+    T = required_torques(sm, kin) if torques is None else torques
+    env = tmax_envelopes(sm, kin.state)
+    A = np.zeros((kin.n, 4))
+    for j, ch in enumerate(ACTIVATION_CHANNELS):
+        joint = GENERATORS[ch][0]
+        Tj = T[:, 0] if joint == "shoulder" else T[:, 1]
+        e = env[ch]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(np.abs(e) > 1e-6, Tj / e, 0.0)
+        A[:, j] = np.clip(ratio, 0.0, 1.0)
+    return A
+
+
+def fit_profiles(t: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """Bounded least-squares fit of the four-parameter histories to activations ``A`` (n, 4); a few
+    onsets are tried for each generator and the best kept.  Returns the 4 x 4 profiles."""
+    T = float(t[-1] - t[0])
+    out = np.zeros((4, 4))
+    lo, hi = (b[:4] for b in profile_bounds(T, float(t[0])))
+    for j in range(4):
+        y = A[:, j]
+        best = None
+        for frac in (0.15, 0.35, 0.55, 0.75):
+            p0 = [np.clip(y[:10].mean(), 0, 1), np.clip(y[-10:].mean(), 0, 1), t[0] + frac * T, 0.2]
+            r = least_squares(lambda p: activation_values(np.tile(p, (4, 1)), t)[:, 0] - y, p0,
+                              bounds=(lo, hi))
+            if best is None or r.cost < best.cost:
+                best = r
+        out[j] = best.x
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# the fit
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class SwingFitResult:
+    """What :func:`fit_swing` found: the activation ``profiles`` (4 x 4), the initial ``state``
+    (12), the RMS marker error (m), the number of simulations, the time (s), and the start."""
+
+    name: str
+    profiles: np.ndarray
+    state: np.ndarray
+    rms: float
+    n_sim: int
+    seconds: float
+    start_profiles: np.ndarray
+    start_state: np.ndarray
+    start_rms: float
+    history: list = field(default_factory=list)   # (simulations so far, RMS) after each stage
+    nelder_mead: tuple = (0, float("nan"))         # (simulations, RMS) when Nelder-Mead stopped
+
+
+def bounded(z, lo, hi):
+    """The sine transformation: any real ``z`` -> ``lo + (hi - lo) (1 + sin z) / 2`` in ``[lo, hi]``."""
+    return lo + (hi - lo) * (1.0 + np.sin(z)) / 2.0
+
+
+def unbounded(p, lo, hi):
+    """The inverse of :func:`bounded` on its principal branch (``p`` clipped into the bounds)."""
+    u = np.clip(2.0 * (np.asarray(p, float) - lo) / (hi - lo) - 1.0, -1.0, 1.0)
+    return np.arcsin(u)
+
+
+def profile_bounds(duration: float, t0: float = 0.0):
+    """Lower and upper bounds (16 each, row-major 4 x 4 profiles) for a trial of ``duration`` s:
+    levels in [0, 1], onsets from ``t0 - 0.2 duration`` to ``t0 + duration``, ramps 0.04-0.8 s."""
+    (a_lo, a_hi), (on_lo, on_hi), (r_lo, r_hi) = (PROFILE_BOUNDS[n] for n in ("a0", "onset", "ramp"))
+    lo = np.array([[a_lo, a_lo, t0 + on_lo * duration, r_lo]] * 4).ravel()
+    hi = np.array([[a_hi, a_hi, t0 + on_hi * duration, r_hi]] * 4).ravel()
+    return lo, hi
+
+
+def _simulate(sm: SwingModel, profiles, x0, t):
+    ch = activation_channels(profiles, t[0] - 0.05, t[-1] + 0.05)
+    X, status, _ = sm.cm.module.integrate(t, np.ascontiguousarray(x0), ch.x, ch.c, sm.p, RTOL, ATOL, 200_000)
+    if status != 0:
+        return X, None
+    return X, sm.cm.module.evaluate(t, X, ch.x, ch.c, sm.p)
+
+
+def start_from_kinematics(sm: SwingModel, kin: Kinematics):
+    """The fit's start: profiles fitted to the inverse-dynamics activations and the kinematic state
+    at the first frame.  Returns ``(profiles, state, required_activations)``."""
+    A = required_activations(sm, kin)
+    return fit_profiles(kin.t, A), kin.state[0].copy(), A
+
+
+def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev: int = 3000,
+              start=None, progress=None, polish: bool = True) -> SwingFitResult:
+    """Fit the activation profiles and the initial state to one trial's markers by Nelder-Mead
+    (scipy's adaptive variant, suited to this many dimensions), with bounds by the sine
+    transformation.
+
+    The initial state is fitted first on its own (12 dimensions, with the start's activations),
+    then everything, restarting ``restarts`` times from the best point with a fresh simplex;
+    ``maxfev`` simulations per run.  A least-squares polish ends it (``polish``).  (Fitting a
+    growing window of the swing first, a continuation, was tried and ended in worse valleys.)"""
+    t = kin.t
+    T = float(t[-1] - t[0])
+    lo, hi = profile_bounds(T, float(t[0]))
+    if start is None:
+        P0, x0, _ = start_from_kinematics(sm, kin)
+    else:
+        P0, x0 = start
+    P0 = np.clip(np.asarray(P0, float).reshape(4, 4), lo.reshape(4, 4), hi.reshape(4, 4))
+    x0 = np.asarray(x0, float)
+    Mk = kin.markers
+    count = [0]
+
+    def decode(z):
+        return bounded(z[:16], lo, hi).reshape(4, 4), x0 + z[16:] * STATE_SCALE
+
+    def encode(P, x):
+        return np.concatenate([unbounded(np.ravel(P), lo, hi), (np.asarray(x) - x0) / STATE_SCALE])
+
+    def make_cost(n):
+        tn = t[:n]
+
+        def cost(z):
+            count[0] += 1
+            P, x = decode(z)
+            X, Y = _simulate(sm, P, x, tn)
+            if Y is None or not np.all(np.isfinite(Y[:, :8])):
+                return FAIL_COST
+            return float(np.mean((Y[:, :8] - Mk[:n]) ** 2))
+        return cost
+
+    def run(cost, z, free=slice(None)):
+        """One Nelder-Mead run over the variables ``free`` (the others held), from ``z``."""
+        steps = np.concatenate([np.full(16, 0.4), np.full(12, 2.0)])[free]
+        zf = z[free]
+        simplex = np.vstack([zf] + [zf + np.eye(len(zf))[i] * steps[i] for i in range(len(zf))])
+
+        def sub(y):
+            w = z.copy()
+            w[free] = y
+            return cost(w)
+
+        res = minimize(sub, zf, method="Nelder-Mead",
+                       options={"initial_simplex": simplex, "maxfev": maxfev, "adaptive": True,
+                                "xatol": 1e-4, "fatol": 1e-12})
+        out = z.copy()
+        out[free] = res.x
+        return float(res.fun), out
+
+    clock = time.perf_counter()
+    full = make_cost(kin.n)
+    z = encode(P0, x0)
+    start_rms = float(np.sqrt(full(z)))
+    history = [(count[0], start_rms)]
+    # the initial state first, with the start's activations: the state is what the kinematic
+    # estimate gets most wrong (rates at the first frame), and 12 dimensions converge fast
+    f, z = run(full, z, slice(16, None))
+    history.append((count[0], float(np.sqrt(f))))
+    if progress:
+        progress(f"{kin.name}: initial state alone: RMS {1e3 * history[-1][1]:.2f} mm after {count[0]} simulations")
+    best = (history[-1][1] ** 2, z)
+    for k in range(restarts + 1):
+        f, z = run(full, best[1])
+        if f < best[0]:
+            best = (f, z)
+        history.append((count[0], float(np.sqrt(best[0]))))
+        if progress:
+            progress(f"{kin.name}: whole swing, run {k + 1}: RMS {1e3 * np.sqrt(best[0]):.2f} mm after {count[0]} simulations")
+        if k > 0 and history[-2][1] - history[-1][1] < 1e-3 * history[-1][1]:
+            break
+    P, x = decode(best[1])
+    nm = (count[0], float(np.sqrt(best[0])))
+    if polish:
+        P, x, f = _polish(sm, kin, P, x, lo, hi, count)
+        if f < best[0]:
+            best = (f, None)
+        else:
+            P, x = decode(best[1])
+        history.append((count[0], float(np.sqrt(best[0]))))
+        if progress:
+            progress(f"{kin.name}: least-squares polish: RMS {1e3 * np.sqrt(best[0]):.2f} mm after {count[0]} simulations")
+    return SwingFitResult(kin.name, P, x, float(np.sqrt(best[0])), count[0], time.perf_counter() - clock,
+                          P0, x0, start_rms, history, nm)
+
+
+def _polish(sm: SwingModel, kin: Kinematics, P, x, lo, hi, count, max_nfev: int = POLISH_NFEV):
+    """Gauss-Newton polish (scipy's trust-region reflective least squares, bounds kept) of a
+    Nelder-Mead result: the simplex finds the valley, but crawls along its floor; near the minimum
+    a least-squares method with finite-difference Jacobians converges in a few dozen of them."""
+    t, Mk = kin.t, kin.markers
+    scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
+    p0 = np.concatenate([np.ravel(P), x])
+    lower = np.concatenate([lo, np.full(12, -np.inf)])
+    upper = np.concatenate([hi, np.full(12, np.inf)])
+    p0 = np.clip(p0, lower, upper)
+
+    def fun(y):
+        count[0] += 1
+        p = p0 + y * scale
+        ch = activation_channels(p[:16].reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
+        X, status, _ = sm.cm.module.integrate(t, p[16:], ch.x, ch.c, sm.p, POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
+        if status != 0:
+            return np.full(Mk.size, 1.0)
+        Y = sm.cm.module.evaluate(t, X, ch.x, ch.c, sm.p)
+        return (Y[:, :8] - Mk).ravel()
+
+    res = least_squares(fun, np.zeros_like(p0), bounds=((lower - p0) / scale, (upper - p0) / scale),
+                        method="trf", diff_step=1e-4, x_scale=1.0, max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
+    p = p0 + res.x * scale
+    f = float(np.mean(res.fun ** 2))
+    return p[:16].reshape(4, 4), p[16:], f
+
+
+def simulate_fit(sm: SwingModel, kin: Kinematics, profiles, state) -> pd.DataFrame:
+    """The fitted swing at the trial's frames: state, markers, outputs (contact force ...) and the
+    activations, as a DataFrame (times from the first frame)."""
+    from gymbar.core.simulate import simulate
+
+    ch = activation_channels(profiles, kin.t[0] - 0.05, kin.t[-1] + 0.05)
+    sw = simulate(sm.cm, sm.params, state, kin.t, ch, rtol=RTOL, atol=ATOL)
+    return sw.frame
+
+
+def result_to_dict(r: SwingFitResult) -> dict:
+    return {"name": r.name, "profiles": np.round(r.profiles, 6).tolist(), "state": np.round(r.state, 8).tolist(),
+            "rms_m": round(r.rms, 7), "n_sim": r.n_sim, "seconds": round(r.seconds, 1),
+            "start_profiles": np.round(r.start_profiles, 6).tolist(), "start_state": np.round(r.start_state, 8).tolist(),
+            "start_rms_m": round(r.start_rms, 7), "history": [[int(a), round(b, 7)] for a, b in r.history],
+            "nelder_mead": {"n_sim": int(r.nelder_mead[0]), "rms_m": round(float(r.nelder_mead[1]), 7)}}
+
+
+def result_from_dict(d: dict) -> SwingFitResult:
+    return SwingFitResult(d["name"], np.array(d["profiles"]), np.array(d["state"]), d["rms_m"], d["n_sim"],
+                          d["seconds"], np.array(d["start_profiles"]), np.array(d["start_state"]),
+                          d["start_rms_m"], [tuple(h) for h in d["history"]],
+                          (d["nelder_mead"]["n_sim"], d["nelder_mead"]["rms_m"]))
+
+
+# ------------------------------------------------------------------------------------------------
+# a whole session, from the command line
+# ------------------------------------------------------------------------------------------------
+CHAPTER_FILES = {"segments_file": "data/inertia/segments.json", "bar_file": "data/bar/bar.json",
+                 "shoulder_file": "data/shoulder/shoulder.json", "torque_file": "data/torque/torque.json"}
+
+
+def fit_session(session, files: dict | None = None, trials=None, restarts: int = RESTARTS, maxfev: int = 3000,
+                progress=None) -> dict:
+    """Fit every trial (or ``trials``) of a session with the model assembled from ``files``
+    (:data:`CHAPTER_FILES` keys); returns a JSON-ready dict: the files, the assembled parameters
+    and one :func:`result_to_dict` per trial, with ``mirrored`` and the total simulations and time."""
+    from gymbar.session import read_session
+
+    s = read_session(session)
+    files = dict(CHAPTER_FILES if files is None else files)
+    sm = assemble_model(s.model, **files)
+    return fit_session_with(s, sm, files, trials, restarts, maxfev, progress)
+
+
+def fit_session_with(s, sm: "SwingModel", files: dict, trials=None, restarts: int = RESTARTS, maxfev: int = 3000,
+                     progress=None) -> dict:
+    """:func:`fit_session` for a read session ``s`` and an assembled model ``sm``."""
+    session = s.path
+    out = {"about": "Torque-driven swing fits (gymbar.analysis.swing_fit.fit_session, Nelder-Mead)",
+           "session": str(session), "files": {k: str(v) for k, v in files.items()},
+           "settings": {"restarts": restarts, "maxfev": maxfev, "rtol": RTOL, "atol": ATOL},
+           "parameters": {k: sm.params[k] for k in sm.cm.param_names}, "trials": {}}
+    names = list(s.trials) if trials is None else list(trials)
+    for name in names:
+        kin = kinematics(name, s.trials[name], sm.model)
+        r = fit_swing(sm, kin, restarts=restarts, maxfev=maxfev, progress=progress)
+        out["trials"][name] = {**result_to_dict(r), "mirrored": kin.mirrored}
+    out["n_sim"] = int(sum(v["n_sim"] for v in out["trials"].values()))
+    out["seconds"] = round(sum(v["seconds"] for v in out["trials"].values()), 1)
+    return out

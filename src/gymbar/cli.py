@@ -1,0 +1,221 @@
+"""The one command line: ``gymbar COMMAND ...`` (also ``python -m gymbar COMMAND ...``).
+
+Every command that writes takes ``--out`` and refuses, before it computes anything, to write inside
+what it reads (a session), over a file it did not write itself, or over its own previous result
+without ``--force`` (:func:`gymbar.files.check_output`).  Bad input ends with one clear message
+naming the file, the column or key and what was expected, and a non-zero exit status; no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+PROG = "gymbar"
+
+
+def _parser(name: str, description: str, example: str) -> argparse.ArgumentParser:
+    return argparse.ArgumentParser(prog=f"{PROG} {name}", description=description,
+                                   epilog="example:\n  " + example.strip().replace("\n", "\n  "),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def _fail(command: str, err) -> int:
+    print(f"{PROG} {command}: {err}", file=sys.stderr)
+    return 1
+
+
+# ------------------------------------------------------------------------------------------------
+def cmd_validate(argv) -> int:
+    from gymbar.session import main_validate
+
+    if any(a in ("-h", "--help") for a in argv):
+        _parser("validate", "Check a session folder against the session format (docs/session-format.md) "
+                            "and print every problem at once.",
+                f"{PROG} validate data/sessions/swing_none").print_help()
+        return 0
+    return main_validate(argv)
+
+
+def cmd_diagnose(argv) -> int:
+    ap = _parser("diagnose", "Fit the base model and the candidate extensions to a session, name the missing "
+                             "effect(s) and measure the gain on held-out trials; writes RESULT.json.",
+                 f"{PROG} diagnose data/sessions/swing_mystery --out mystery_result.json")
+    ap.add_argument("session", type=Path, help="session folder (model.json + trials/*.csv)")
+    ap.add_argument("--out", type=Path, required=True, help="where to write RESULT.json (outside the session)")
+    ap.add_argument("--force", action="store_true", help="replace a previous result of this command")
+    ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    a = ap.parse_args(argv)
+    from gymbar.files import OutputError, check_output, write_json_atomic
+    from gymbar.session import SessionError, read_session
+
+    stamp = f"{PROG} diagnose"
+    try:
+        check_output(a.out, stamp, reads=[a.session], force=a.force)
+        session = read_session(a.session)
+    except OutputError as err:
+        return _fail("diagnose", err)
+    except SessionError as err:
+        return _fail("diagnose", f"the session is not valid:\n{err}")
+    from gymbar.analysis.diagnosis import diagnose, report
+
+    d = diagnose(session, quiet=a.quiet)
+    print(report(d))
+    write_json_atomic(a.out, d.result, stamp=stamp)
+    print(f"wrote {a.out}")
+    return 0
+
+
+def cmd_lab(argv) -> int:
+    from gymbar.lab.sessions import BOOK_DATASETS, EFFECTS
+
+    ap = _parser("lab", "The virtual lab: simulate swings with a richer model and measure them like a lab; "
+                        "the session goes to --out, what was hidden to --truth (keep it apart).",
+                 f"{PROG} lab --out S --truth S_truth.json --seed 3 --effect nonlinear_shoulder --magnitude 0.3\n"
+                 f"{PROG} lab --book data          # remake the book's data sets")
+    ap.add_argument("--book", metavar="DATA_DIR", type=Path,
+                    help="remake the book's data sets (%s and the experiments) under DATA_DIR and its "
+                         "MANIFEST.sha256" % ", ".join(BOOK_DATASETS))
+    ap.add_argument("--check-fits", metavar="DATA_DIR", type=Path,
+                    help="refit the swing chapter's sessions with the lab gymnast's true torque generators "
+                         "(writes DATA_DIR/swing/fit_*_lab_generators.json; part of `make fits`)")
+    ap.add_argument("--out", type=Path, help="session folder to write")
+    ap.add_argument("--truth", type=Path, help="where to write the truth JSON (keep it apart from the data)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--effect", choices=["none", *EFFECTS], default="none")
+    ap.add_argument("--magnitude", type=float, default=0.0,
+                    help="; ".join(f"{k}: {v['magnitude']}" for k, v in EFFECTS.items()).replace("%", "%%"))
+    ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--rate", type=float, default=200.0, help="sampling rate, Hz")
+    ap.add_argument("--noise", type=float, default=0.002, help="marker noise (SD), m")
+    ap.add_argument("--cutoff", type=float, default=None, help="zero-lag low-pass cut-off, Hz (default raw)")
+    ap.add_argument("--duration", type=float, default=1.5, help="trial length, s")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="replace a session (and truth file) this command wrote before")
+    a = ap.parse_args(argv)
+    from gymbar.files import OutputError, check_output
+    from gymbar.lab.sessions import SessionSpec, make_session
+    from gymbar.lab.book import make_book_data
+
+    if a.book:
+        files = make_book_data(a.book)
+        print(f"wrote {len(files)} files under {a.book} and {a.book / 'MANIFEST.sha256'}")
+        return 0
+    if a.check_fits:
+        from gymbar.lab.swing import check_fits
+
+        for p in check_fits(a.check_fits):
+            print(f"wrote {p}")
+        return 0
+    if a.out is None:
+        ap.error("give --out SESSION (or --book DATA_DIR)")
+    try:
+        check_output(a.out, f"{PROG} lab", directory=True)
+        if a.truth is not None:
+            check_output(a.truth, f"{PROG} lab", reads=[a.out], force=a.overwrite)
+    except OutputError as err:
+        return _fail("lab", err)
+    spec = SessionSpec(seed=a.seed, effect=None if a.effect == "none" else a.effect, magnitude=a.magnitude,
+                       n_trials=a.trials, rate=a.rate, noise=a.noise, cutoff=a.cutoff, duration=a.duration)
+    try:
+        truth = make_session(spec, a.out, a.truth, overwrite=a.overwrite)
+    except FileExistsError as err:
+        return _fail("lab", f"{err} (pass --overwrite to replace a session written by this command)")
+    peaks = ", ".join(f"{t['peak_bar_force_bw']:.2f}" for t in truth["trials"])
+    print(f"wrote {a.out} ({a.trials} trials; peak bar force {peaks} body weights)"
+          + (f"; truth in {a.truth}" if a.truth else ""))
+    return 0
+
+
+def cmd_fit_swing(argv) -> int:
+    from gymbar.analysis.swing_fit import CHAPTER_FILES, RESTARTS
+
+    ap = _parser("fit-swing", "Fit the torque-driven swing model to every trial of a session (Nelder-Mead over "
+                              "activations and initial state, then a least-squares polish).",
+                 f"{PROG} fit-swing data/sessions/swing_torque_none --out fit_none.json")
+    ap.add_argument("session", nargs="+", type=Path, help="session folder(s) (contract format)")
+    ap.add_argument("--out", nargs="+", type=Path, required=True, help="result JSON file(s), one per session")
+    ap.add_argument("--force", action="store_true", help="replace previous results of this command")
+    for key, default in CHAPTER_FILES.items():
+        ap.add_argument("--" + key.replace("_file", ""), default=default, help=f"default {default}")
+    ap.add_argument("--restarts", type=int, default=RESTARTS)
+    ap.add_argument("--maxfev", type=int, default=3000)
+    a = ap.parse_args(argv)
+    if len(a.out) != len(a.session):
+        ap.error("give one --out file per session")
+    from gymbar.files import OutputError, check_output, write_json_atomic
+    from gymbar.session import DataError
+    from gymbar.analysis.swing_fit import fit_session
+
+    stamp = f"{PROG} fit-swing"
+    files = {key: getattr(a, key.replace("_file", "")) for key in CHAPTER_FILES}
+    try:
+        for out in a.out:
+            check_output(out, stamp, reads=[*a.session, *files.values()], force=a.force)
+    except OutputError as err:
+        return _fail("fit-swing", err)
+    for session, out in zip(a.session, a.out):
+        try:
+            result = fit_session(session, files, restarts=a.restarts, maxfev=a.maxfev,
+                                 progress=lambda m: print(m, flush=True))
+        except DataError as err:
+            return _fail("fit-swing", err)
+        write_json_atomic(out, result, stamp=stamp)
+        print(f"{session}: {result['n_sim']} simulations, {result['seconds']} s -> {out}")
+    return 0
+
+
+def cmd_kip(argv) -> int:
+    ap = _parser("kip", "Identify the bar (m0, B, K, b) from every kip of a study by Nelder-Mead on the "
+                        "kip paper's eq. 3, with the FIG checks and held-out errors.",
+                 f"{PROG} kip --study data/kip --out kip_identification.json")
+    ap.add_argument("--study", type=Path, required=True, help="kip data folder (data/kip)")
+    ap.add_argument("--out", type=Path, required=True, help="results JSON to write (outside the study's trials)")
+    ap.add_argument("--force", action="store_true", help="replace a previous result of this command")
+    a = ap.parse_args(argv)
+    from gymbar.files import OutputError, check_output, write_json_atomic
+    from gymbar.session import DataError
+    from gymbar.analysis.kip import run_study
+
+    stamp = f"{PROG} kip"
+    try:
+        reads = [p for p in Path(a.study).iterdir() if p.resolve() != Path(a.out).resolve()] if a.study.is_dir() else [a.study]
+        check_output(a.out, stamp, reads=reads, force=a.force)
+        res = run_study(a.study)
+    except (OutputError, DataError) as err:
+        return _fail("kip", err)
+    write_json_atomic(a.out, res, stamp=stamp, indent=1)
+    print(f"wrote {a.out}")
+    return 0
+
+
+def cmd_sweep(argv) -> int:
+    from gymbar.lab.sweep import main as sweep_main
+
+    return sweep_main(argv, prog=f"{PROG} sweep")
+
+
+COMMANDS = {
+    "validate": (cmd_validate, "check a session folder against the format; print every problem"),
+    "diagnose": (cmd_diagnose, "fit, name the missing effect, measure the gain: diagnose SESSION --out RESULT.json"),
+    "lab": (cmd_lab, "make virtual-lab sessions (or the book's data sets)"),
+    "fit-swing": (cmd_fit_swing, "torque-driven Nelder-Mead fit of every trial of a session (chapter 6)"),
+    "kip": (cmd_kip, "identify the bar from kips (chapter 8)"),
+    "sweep": (cmd_sweep, "the blind sweep of the diagnosis over virtual-lab sessions"),
+}
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        if argv and argv[0] not in ("-h", "--help"):
+            print(f"{PROG}: unknown command {argv[0]!r}\n", file=sys.stderr)
+        print(f"usage: {PROG} COMMAND ...   ({PROG} COMMAND --help for its options and an example)\n\ncommands:")
+        for name, (_, text) in COMMANDS.items():
+            print(f"  {name:10s} {text}")
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    return COMMANDS[argv[0]][0](argv[1:])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,64 @@
+"""From marker positions to what the model needs: marker names, line angles, joint angles, splines.
+
+The four markers of a swing are the bar centre, the shoulder, the hip and the ankle (the order of
+the session contract's columns).  The *marker lines* are arm (bar -> shoulder), torso (shoulder ->
+hip) and legs (hip -> ankle); the angles follow :mod:`gymbar.core.model`: absolute angles
+counter-clockwise from the downward vertical (a direction ``(sin a, -cos a)`` has angle ``a``), and
+joint angles are the differences of the absolute angles of the lines they join (shoulder: arm line
+-> torso line; hip: torso line -> leg line).  Units: m, s, rad.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import BSpline, make_lsq_spline
+
+__all__ = ["MARKERS", "MARKER_COLUMNS", "TRIAL_COLUMNS", "line_angle", "wrap_relative", "marker_lines",
+           "lsq_spline", "knot_spline"]
+
+MARKERS = ("bar", "shoulder", "hip", "ankle")
+#: the eight marker coordinates, in the contract's order
+MARKER_COLUMNS = tuple(f"{m}_{c}" for m in MARKERS for c in ("x", "y"))
+#: the columns of a trial file: time, then the marker coordinates
+TRIAL_COLUMNS = ("t",) + MARKER_COLUMNS
+
+
+def line_angle(dx, dy) -> np.ndarray:
+    """Absolute angle (rad) from the downward vertical of the directions ``(dx, dy)``, unwrapped."""
+    return np.unwrap(np.arctan2(dx, -dy))
+
+
+def wrap_relative(a) -> np.ndarray:
+    """A relative angle series (rad) brought to ``(-pi, pi]`` at its first sample, continuous after."""
+    a = np.asarray(a, float)
+    return a - 2 * np.pi * np.round(a[0] / (2 * np.pi))
+
+
+def marker_lines(M) -> dict:
+    """Line angles and joint angles of a marker array ``M`` (n x 8, :data:`MARKER_COLUMNS` order):
+    ``theta_a, theta_t, theta_l`` (arm, torso and leg lines), ``phi_s, phi_h`` (shoulder and hip
+    joint angles) and the line lengths ``arm, torso, legs`` (m)."""
+    M = np.asarray(M, float)
+    B, S, H, K = M[:, 0:2], M[:, 2:4], M[:, 4:6], M[:, 6:8]
+    th_a, th_t, th_l = line_angle(*(S - B).T), line_angle(*(H - S).T), line_angle(*(K - H).T)
+    return {"theta_a": th_a, "theta_t": th_t, "theta_l": th_l,
+            "phi_s": wrap_relative(th_t - th_a), "phi_h": wrap_relative(th_l - th_t),
+            "arm": np.hypot(*(S - B).T), "torso": np.hypot(*(H - S).T), "legs": np.hypot(*(K - H).T)}
+
+
+def lsq_spline(t, y, spacing: float = 0.05, k: int = 5) -> BSpline:
+    """Least-squares spline of degree ``k`` through samples ``y(t)`` with interior knots every
+    ``spacing`` s (evenly spread over the span)."""
+    t = np.asarray(t, float)
+    n_int = max(int(np.floor((t[-1] - t[0]) / spacing)), 1)
+    interior = np.linspace(t[0], t[-1], n_int + 1)[1:-1]
+    knots = np.concatenate([[t[0]] * (k + 1), interior, [t[-1]] * (k + 1)])
+    return make_lsq_spline(t, np.asarray(y, float), knots, k=k)
+
+
+def knot_spline(t, y, n_knots: int, k: int = 5) -> BSpline:
+    """Least-squares spline of degree ``k`` with ``n_knots`` knots evenly spaced in time, the two
+    ends included (the kip paper's 20-knot quintic splines)."""
+    t = np.asarray(t, float)
+    knots = np.linspace(t[0], t[-1], n_knots)
+    full = np.concatenate([[t[0]] * k, knots, [t[-1]] * k])
+    return make_lsq_spline(t, np.asarray(y, float), full, k=k)
