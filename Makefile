@@ -23,13 +23,13 @@ JUPYTER_BOOK := $(VENV)/bin/jupyter-book
 SANITIZE     := tools/nbval_sanitize.cfg
 
 .DEFAULT_GOAL := help
-.PHONY: help venv .venv test test-unit test-notebooks test-cross-cpu book notebooks html chapter bench sweep fits kip results clean FORCE
+.PHONY: help venv .venv test lint test-unit test-notebooks test-cross-cpu book notebooks html chapter bench sweep fits kip results clean FORCE
 
 help:
 	@echo "Targets (each one creates $(VENV) from environment.txt first if needed):"
 	@echo "  make book      execute every notebook of book/_toc.yml in place (papermill), then build the"
 	@echo "                 HTML with jupyter-book -W; result: book/_build/html/index.html"
-	@echo "  make test      unit tests (pytest tests) and nbval: every toc notebook must reproduce its outputs"
+	@echo "  make test      layers and lint, unit tests (pytest tests), nbval: every toc notebook must reproduce its outputs"
 	@echo "  make test-cross-cpu  the same with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic)"
 	@echo "  make chapter NB=book/01_model.ipynb P=\"model_file /path/to/model.json\" [OUT=_run]"
 	@echo "                 run one notebook with papermill parameters; the executed copy goes to OUT/"
@@ -58,26 +58,22 @@ $(STAMP): environment.txt pyproject.toml $(if $(wildcard $(PY)),,FORCE)
 FORCE:
 
 # --- tests ----------------------------------------------------------------------------------------
-test: test-unit test-notebooks
+test: lint test-unit test-notebooks
+
+# the package's layers (import-linter, contracts in pyproject.toml) and a small ruff rule set
+lint: $(STAMP)
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/ruff check src tests bench tools
 
 test-unit: $(STAMP)
-	@if find tests -name 'test_*.py' -o -name '*_test.py' 2>/dev/null | grep -q .; then \
-	  echo "$(PY) -m pytest tests -q $(XDIST)"; \
-	  $(PY) -m pytest tests -q $(XDIST); \
-	else \
-	  echo "test-unit: no test files in tests/ yet: skipped"; \
-	fi
+	$(PY) -m pytest tests -q $(XDIST)
 
-# nbval over exactly the notebooks of the toc (not book/_build's copies); skipped while there are none.
+# nbval over exactly the notebooks of the toc (not book/_build's copies)
 test-notebooks: $(STAMP)
 	@nbs="$$($(PY) tools/run_notebooks.py --list)" || exit 1; \
-	if [ -z "$$nbs" ]; then \
-	  echo "test-notebooks: no notebooks in book/_toc.yml yet: skipped"; \
-	else \
-	  echo "PYTHONHASHSEED=0 $(PY) -m pytest --nbval -p no:cacheprovider --nbval-current-env --nbval-sanitize-with $(SANITIZE) -q $(NBVAL_XDIST)" $$nbs; \
-	  PYTHONHASHSEED=0 $(PY) -m pytest --nbval -p no:cacheprovider --nbval-current-env \
-	    --nbval-sanitize-with $(SANITIZE) -q $(NBVAL_XDIST) $$nbs; \
-	fi
+	echo "PYTHONHASHSEED=0 $(PY) -m pytest --nbval -p no:cacheprovider --nbval-current-env --nbval-sanitize-with $(SANITIZE) -q $(NBVAL_XDIST)" $$nbs; \
+	PYTHONHASHSEED=0 $(PY) -m pytest --nbval -p no:cacheprovider --nbval-current-env \
+	  --nbval-sanitize-with $(SANITIZE) -q $(NBVAL_XDIST) $$nbs
 
 # the book executed with another CPU's rounding, then nbval natively against it; the unit tests with
 # that rounding; data/ unchanged (tools/test_cross_cpu.sh; ~15 min). Not part of CI's `make test`.

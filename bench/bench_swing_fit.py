@@ -10,7 +10,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import numpy as np
 
 from gymbar import session as io
 from gymbar.analysis import swing_fit

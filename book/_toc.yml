@@ -21,3 +21,6 @@ parts:
   - caption: Methods
     chapters:
       - file: 09_methods
+  - caption: Appendix
+    chapters:
+      - file: session_format

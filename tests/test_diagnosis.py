@@ -4,7 +4,6 @@ session is written where the diagnosis can see it, and ``python -m gymbar diagno
 The quick subset here covers every cause and none, raw and filtered data, several rates and noise
 levels and subtle cases (signature 1.5-2x the noise); ``make sweep`` runs 40 sessions.
 """
-import json
 import subprocess
 import sys
 
@@ -14,7 +13,7 @@ import pytest
 from gymbar.analysis.diagnosis import noise_level, prepare_trial, rigid_torso_ratio
 from gymbar.session import read_session
 from gymbar.lab.sessions import SessionSpec, make_session
-from gymbar.core.model import EXTENSIONS
+from gymbar.core.options import EXTENSIONS
 from gymbar.lab.sweep import CLASSES, case_spec, run_case
 
 # (seed, subtle): seed % 5 picks the class, (seed // 5) % 2 == 1 means low-pass filtered

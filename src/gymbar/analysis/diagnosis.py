@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import BSpline, PPoly, make_lsq_spline
+from scipy.interpolate import BSpline, PPoly
 from scipy.optimize import least_squares
 from scipy.sparse import lil_matrix
 

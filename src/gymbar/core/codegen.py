@@ -28,7 +28,7 @@ from gymbar.files import write_text_atomic
 from gymbar.core.model import ModelOptions, SymbolicModel, build_model
 
 _HERE = Path(__file__).resolve().parent
-_SOURCES = ("model.py", "codegen.py", "_ode_template.py", "generators.py", "markers.py")
+_SOURCES = ("options.py", "model.py", "codegen.py", "_ode_template.py", "generators.py", "markers.py")
 
 OUTPUT_NAMES = MARKER_COLUMNS + ("energy", "shoulder_tension")
 

@@ -44,104 +44,8 @@ from functools import lru_cache
 import sympy as sm
 import sympy.physics.mechanics as me
 
-from gymbar.core.generators import GENERATORS, PARAM_DOC as TORQUE_DOC, PARAM_NAMES as TORQUE_NAMES, tmax_symbolic
-
-EXTENSIONS = ("bar_damping", "nonlinear_shoulder", "active_shoulder", "two_segment_torso")
-DRIVES = ("angle", "torque", "muscle")
-MARKERS = ("bar", "shoulder", "hip", "ankle")
-
-#: the laws each extension can follow; the first is the diagnosis's candidate law (``True``).
-#: The others exist so that the virtual lab's "real" effects need not match a candidate's formula.
-LAWS = {
-    "bar_damping": ("viscous", "anisotropic"),
-    "nonlinear_shoulder": ("cubic", "exponential"),
-    "active_shoulder": ("shift",),
-    "two_segment_torso": ("spine",),
-}
-
-
-@dataclass(frozen=True)
-class ModelOptions:
-    """Which model to build.  Each extension is ``False`` (off), ``True`` (its candidate law) or the
-    name of a law in :data:`LAWS`.
-
-    drive
-        ``"angle"`` (joint angles prescribed) or ``"torque"`` (joint torques are inputs).
-    bar_damping
-        ``"viscous"``: isotropic damping of the bar, force ``-c_b v`` (parameter ``bar_damping``,
-        N s/m); ``"anisotropic"``: ``-(c_b v_x, c_y v_y)`` (``bar_damping``, ``bar_damping_y``).
-    nonlinear_shoulder
-        a stiffening shoulder spring.  ``"cubic"``: tension ``k_s e + k3 e^3`` (``shoulder_k3``,
-        N/m^3); ``"exponential"``: ``k_s e + k_n e0 (exp(e/e0) - 1 - e/e0)`` (``shoulder_kn``, N/m,
-        ``shoulder_e0``, m).
-    active_shoulder
-        the shoulder spring's rest point moved by a time function ``u_s(t)`` (m): tension
-        ``k_s (e - u_s) + b_s (e' - u_s')``.  ``u_s`` is an input channel.
-    two_segment_torso
-        the torso split at a spine joint (angle ``phi_p``, prescribed or driven; with the muscle
-        drive the spine is a passive rotational spring-damper, ``k_spine``, ``b_spine``).
-
-    Two further switches change the model's structure rather than add an effect (they are not in
-    the diagnosis's vocabulary; the kip chapter uses them):
-
-    viscous_hand
-        a viscous hand-bar torque ``-hand_damping * theta_a'`` (N m s/rad) on the arms, besides
-        the Coulomb friction (set ``mu = 0`` for a purely viscous grip).
-    rigid_shoulder
-        no shoulder elongation coordinate ``e``: the arm is rigid from the bar to the shoulder.
-
-    Drives: ``"angle"`` (joint angles prescribed), ``"torque"`` (joint torques ``T_s``, ``T_h``
-    (``T_p``) are input channels) or ``"muscle"``: torque generators ``T = T_max(theta, omega) A(t)``
-    at shoulder and hip (:data:`GENERATORS`, :func:`gymbar.core.generators.tmax_symbolic`), the four
-    activations ``A_sf, A_se, A_hf, A_he`` being the input channels.
-    """
-
-    drive: str = "angle"
-    bar_damping: bool | str = False
-    nonlinear_shoulder: bool | str = False
-    active_shoulder: bool | str = False
-    two_segment_torso: bool | str = False
-    viscous_hand: bool = False
-    rigid_shoulder: bool = False
-
-    def __post_init__(self):
-        if self.drive not in DRIVES:
-            raise ValueError(f"drive must be one of {DRIVES}, got {self.drive!r}")
-        for name, laws in LAWS.items():
-            value = getattr(self, name)
-            if value is True:
-                object.__setattr__(self, name, laws[0])
-            elif value not in (False, None) and value not in laws:
-                raise ValueError(f"{name} must be True, False or one of {laws}, got {value!r}")
-            elif value is None:
-                object.__setattr__(self, name, False)
-        if self.rigid_shoulder and (self.nonlinear_shoulder or self.active_shoulder):
-            raise ValueError("a rigid shoulder has no spring: nonlinear_shoulder and active_shoulder need it")
-
-    @classmethod
-    def with_extensions(cls, extensions=(), drive="angle") -> "ModelOptions":
-        """Options from a list of extension names (candidate laws) or a dict name -> law."""
-        items = dict(extensions) if isinstance(extensions, dict) else {n: True for n in extensions}
-        unknown = set(items) - set(EXTENSIONS)
-        if unknown:
-            raise ValueError(f"unknown extension(s) {sorted(unknown)}; known: {EXTENSIONS}")
-        return cls(drive=drive, **items)
-
-    @property
-    def extensions(self) -> tuple[str, ...]:
-        return tuple(name for name in EXTENSIONS if getattr(self, name))
-
-    @property
-    def key(self) -> str:
-        parts = [self.drive]
-        for name in self.extensions:
-            law = getattr(self, name)
-            parts.append(name if law == LAWS[name][0] else f"{name}={law}")
-        for name in ("viscous_hand", "rigid_shoulder"):
-            if getattr(self, name):
-                parts.append(name)
-        return "-".join(parts)
-
+from gymbar.core.generators import GENERATORS, PARAM_NAMES as TORQUE_NAMES, tmax_symbolic
+from gymbar.core.options import GENERATOR_PARAMETER_DOC, PARAMETER_DOC, ModelOptions
 
 @dataclass
 class SymbolicModel:
@@ -198,59 +102,53 @@ class SymbolicModel:
         return len(self.q)
 
 
-# Parameter names and their meaning (units).  The numeric vector follows ``SymbolicModel.param_names``.
-PARAMETER_DOC = {
-    "g": "gravitational acceleration, m/s^2",
-    "m_bar": "bar point mass, kg",
-    "k_bar": "bar stiffness, N/m",
-    "r_bar": "bar radius, m",
-    "mu": "hand friction coefficient, -",
-    "L_a": "arm length, bar centre to shoulder at e = 0, m",
-    "m_a": "arm mass (both arms), kg",
-    "c_a": "arm mass-centre distance from the bar centre, m",
-    "I_a": "arm moment of inertia about its mass centre, kg m^2",
-    "L_t": "torso length, shoulder to hip, m",
-    "m_t": "torso mass, kg",
-    "c_t": "torso mass-centre distance from the shoulder, m",
-    "I_t": "torso moment of inertia about its mass centre, kg m^2",
-    "L_u": "upper-torso length, shoulder to spine joint, m",
-    "m_u": "upper-torso mass, kg",
-    "c_u": "upper-torso mass-centre distance from the shoulder, m",
-    "I_u": "upper-torso moment of inertia, kg m^2",
-    "L_w": "lower-torso length, spine joint to hip, m",
-    "m_w": "lower-torso mass, kg",
-    "c_w": "lower-torso mass-centre distance from the spine joint, m",
-    "I_w": "lower-torso moment of inertia, kg m^2",
-    "L_l": "leg length, hip to ankle, m",
-    "m_l": "leg mass (both legs), kg",
-    "c_l": "leg mass-centre distance from the hip, m",
-    "I_l": "leg moment of inertia about its mass centre, kg m^2",
-    "k_s": "shoulder stiffness, N/m",
-    "b_s": "shoulder damping, N s/m",
-    "bar_damping": "bar viscous damping (horizontal, for the anisotropic law), N s/m",
-    "bar_damping_y": "bar viscous damping, vertical (anisotropic law), N s/m",
-    "shoulder_k3": "cubic shoulder stiffness, N/m^3",
-    "shoulder_kn": "exponential shoulder stiffening, N/m",
-    "shoulder_e0": "exponential shoulder stiffening length, m",
-    "friction_eps": "angular speed below which sign() is smoothed (tanh), rad/s",
-    "hand_damping": "viscous hand-bar torque coefficient (viscous_hand), N m s/rad",
-    "k_spine": "passive spine stiffness (muscle drive, two-segment torso), N m/rad",
-    "b_spine": "passive spine damping (muscle drive, two-segment torso), N m s/rad",
-}
+def _generator_torques(o: ModelOptions, P: dict, joints: dict, speed: dict, activations: dict, joint_names) -> dict:
+    """Joint torques of the muscle drive: at each joint the sum of its generators'
+    ``d T_max(theta, d theta') A`` in the anatomical flexion angle (shoulder: ``pi - phi_s``, hip:
+    ``phi_h``; :func:`gymbar.core.generators.model_to_anatomical`), turned into the model's sign; a
+    two-segment torso's spine is a passive spring-damper."""
+    anatomy = {"shoulder": (sm.pi - joints["phi_s"], -speed["phi_s"], -1),
+               "hip": (joints["phi_h"], speed["phi_h"], 1)}
+    flexion = {"shoulder": sm.S.Zero, "hip": sm.S.Zero}
+    for channel, (joint, d, _) in GENERATORS.items():
+        theta, rate, _s = anatomy[joint]
+        gp = [P[f"{channel[2:]}_{n}"] for n in TORQUE_NAMES]
+        flexion[joint] += d * tmax_symbolic(theta, d * rate, gp) * activations[channel]
+    torques = {"phi_s": anatomy["shoulder"][2] * flexion["shoulder"], "phi_h": anatomy["hip"][2] * flexion["hip"]}
+    if o.two_segment_torso:
+        torques["phi_p"] = -P["k_spine"] * joints["phi_p"] - P["b_spine"] * speed["phi_p"]
+    return {name: torques[name] for name in joint_names}
 
 
-def _generator_parameters():
-    out = {}
-    for channel, (joint, direction, action) in GENERATORS.items():
-        for name in TORQUE_NAMES:
-            out[f"{channel[2:]}_{name}"] = f"{action.replace('_', ' ')} generator: {TORQUE_DOC[name]}"
-    return out
-
-
-#: the torque generators' parameters (muscle drive): ``<sf|se|hf|he>_<name>`` for each name of
-#: :data:`gymbar.core.generators.PARAM_NAMES`
-GENERATOR_PARAMETER_DOC = _generator_parameters()
-PARAMETER_DOC.update(GENERATOR_PARAMETER_DOC)
+def _used_parameters(o: ModelOptions) -> list:
+    """The names of the parameters the model of ``o`` has, in :data:`PARAMETER_DOC` order
+    (``friction_eps`` last)."""
+    used = [name for name in PARAMETER_DOC if name != "friction_eps"]
+    if o.two_segment_torso:
+        used = [n for n in used if n not in ("L_t", "m_t", "c_t", "I_t")]
+    else:
+        used = [n for n in used if n not in ("L_u", "m_u", "c_u", "I_u", "L_w", "m_w", "c_w", "I_w")]
+    if not o.bar_damping:
+        used.remove("bar_damping")
+    if o.bar_damping != "anisotropic":
+        used.remove("bar_damping_y")
+    if o.nonlinear_shoulder != "cubic":
+        used.remove("shoulder_k3")
+    if o.nonlinear_shoulder != "exponential":
+        used.remove("shoulder_kn")
+        used.remove("shoulder_e0")
+    if o.rigid_shoulder:
+        used.remove("k_s")
+        used.remove("b_s")
+    if not o.viscous_hand:
+        used.remove("hand_damping")
+    if not (o.drive == "muscle" and o.two_segment_torso):
+        used.remove("k_spine")
+        used.remove("b_spine")
+    if o.drive != "muscle":
+        used = [n for n in used if n not in GENERATOR_PARAMETER_DOC]
+    used.append("friction_eps")
+    return used
 
 
 @lru_cache(maxsize=None)
@@ -301,21 +199,7 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     u = me.dynamicsymbols(" ".join("u_" + n for n in q_names), seq=True)
     u = list(u)
     if o.drive == "muscle":
-        # T = sum over the joint's generators of d T_max(theta, d theta') A, in anatomical flexion
-        # angle theta (shoulder: pi - phi_s, hip: phi_h; see gymbar.core.generators.model_to_anatomical)
-        speed = dict(zip(q_names, u))
-        anatomy = {"shoulder": (sm.pi - joints["phi_s"], -speed["phi_s"], -1),
-                   "hip": (joints["phi_h"], speed["phi_h"], 1)}
-        flexion = {"shoulder": sm.S.Zero, "hip": sm.S.Zero}
-        for channel, (joint, d, _) in GENERATORS.items():
-            theta, rate, _s = anatomy[joint]
-            gp = [P[f"{channel[2:]}_{n}"] for n in TORQUE_NAMES]
-            flexion[joint] += d * tmax_symbolic(theta, d * rate, gp) * activations[channel]
-        torques["phi_s"] = anatomy["shoulder"][2] * flexion["shoulder"]
-        torques["phi_h"] = anatomy["hip"][2] * flexion["hip"]
-        if o.two_segment_torso:
-            torques["phi_p"] = -P["k_spine"] * joints["phi_p"] - P["b_spine"] * speed["phi_p"]
-        torques = {name: torques[name] for name in joint_names}
+        torques = _generator_torques(o, P, joints, dict(zip(q_names, u)), activations, joint_names)
 
     # -- kinematics ---------------------------------------------------------------------------
     N = me.ReferenceFrame("N")
@@ -465,31 +349,7 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     def plain(expr):
         return me.msubs(me.msubs(expr, repl), repl_fn)
 
-    used = [name for name in PARAMETER_DOC if name != "friction_eps"]
-    if o.two_segment_torso:
-        used = [n for n in used if n not in ("L_t", "m_t", "c_t", "I_t")]
-    else:
-        used = [n for n in used if n not in ("L_u", "m_u", "c_u", "I_u", "L_w", "m_w", "c_w", "I_w")]
-    if not o.bar_damping:
-        used.remove("bar_damping")
-    if o.bar_damping != "anisotropic":
-        used.remove("bar_damping_y")
-    if o.nonlinear_shoulder != "cubic":
-        used.remove("shoulder_k3")
-    if o.nonlinear_shoulder != "exponential":
-        used.remove("shoulder_kn")
-        used.remove("shoulder_e0")
-    if o.rigid_shoulder:
-        used.remove("k_s")
-        used.remove("b_s")
-    if not o.viscous_hand:
-        used.remove("hand_damping")
-    if not (o.drive == "muscle" and o.two_segment_torso):
-        used.remove("k_spine")
-        used.remove("b_spine")
-    if o.drive != "muscle":
-        used = [n for n in used if n not in GENERATOR_PARAMETER_DOC]
-    used.append("friction_eps")
+    used = _used_parameters(o)
 
     return SymbolicModel(
         options=o,

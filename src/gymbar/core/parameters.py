@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gymbar.core.model import PARAMETER_DOC
+from gymbar.core.options import PARAMETER_DOC
 
 #: values of the extension parameters at zero magnitude
 EXTENSION_DEFAULTS = {"bar_damping": 0.0, "bar_damping_y": 0.0, "shoulder_k3": 0.0, "shoulder_kn": 0.0,

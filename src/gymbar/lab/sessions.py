@@ -22,8 +22,6 @@ Units: SI (m, s, kg, N, rad).
 """
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -33,7 +31,8 @@ from scipy.signal import butter, sosfiltfilt
 
 from gymbar.files import write_json_atomic
 from gymbar.session import TRIAL_COLUMNS, write_session
-from gymbar.core.model import EXTENSIONS, ModelOptions
+from gymbar.core.model import ModelOptions
+from gymbar.core.options import EXTENSIONS
 from gymbar.core.parameters import example_model, model_parameters, split_torso
 from gymbar.core.simulate import initial_state, simulate
 from gymbar.core.technique import SIM_SPAN, Technique, bottom_time, bump, hanging_start, joint_angles
