@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path
 from typing import Iterable
 
-__all__ = ["OutputError", "STAMP_KEY", "write_text_atomic", "write_json_atomic", "written_by", "check_output",
+__all__ = ["OutputError", "STAMP_KEY", "write_text_atomic", "write_json_atomic", "write_table_atomic", "written_by", "check_output",
            "compare_files", "compare_trees", "compare_with_file", "agreement"]
 
 #: the key of the stamp :func:`write_json_atomic` adds to a JSON object
@@ -57,6 +57,23 @@ def write_json_atomic(path, obj, stamp: str | None = None, indent: int = 2) -> P
     if stamp is not None and isinstance(obj, dict):
         obj = {STAMP_KEY: stamp, **{k: v for k, v in obj.items() if k != STAMP_KEY}}
     return write_text_atomic(path, json.dumps(obj, indent=indent, allow_nan=False) + "\n")
+
+
+def write_table_atomic(path, columns, rows, formats=None) -> Path:
+    """Write a CSV table atomically: a header of ``columns``, then one line per row of ``rows``
+    (sequences of values in column order).  ``formats`` maps a column to a ``str.format`` pattern
+    (``"{:.5f}"``); a column without one is written with Python's shortest round-trip ``repr`` for
+    floats and ``str`` otherwise, so that a reader gets the same float64 back."""
+    formats = dict(formats or {})
+    fmt = [formats.get(c) for c in columns]
+
+    def cell(f, v):
+        if f is not None:
+            return f.format(v)
+        return repr(float(v)) if isinstance(v, float) else str(v)
+
+    lines = [",".join(columns)] + [",".join(cell(f, v) for f, v in zip(fmt, row)) for row in rows]
+    return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
 def written_by(path) -> str | None:

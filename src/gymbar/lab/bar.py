@@ -48,7 +48,6 @@ angle_rad``).
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +55,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
+
+from gymbar.files import write_json_atomic, write_table_atomic
+from gymbar.lab import STAMP
 
 #: the paper's values, also the truth of the swing data sets (``data/truth/swing_none.json``)
 STIFFNESS = 15000.0        # N/m
@@ -201,30 +203,21 @@ def pendulum_trials(seed: int, n_trials: int = 6, law: str = "coulomb", value: f
 # --------------------------------------------------------------------------- files
 
 
-def _write_csv(frame: pd.DataFrame, path: Path, formats: dict) -> None:
-    lines = [",".join(frame.columns)]
-    cols = [frame[c].tolist() for c in frame.columns]
-    for row in zip(*cols):
-        lines.append(",".join(formats[c].format(v) for c, v in zip(frame.columns, row)))
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-
-
 def write_static(frame: pd.DataFrame, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _write_csv(frame, path, {"load_N": "{:.1f}", "deflection_m": "{:.5f}", "repeat": "{:d}", "direction": "{}"})
-    return path
+    return write_table_atomic(path, list(frame.columns), zip(*[frame[c].tolist() for c in frame.columns]),
+                              {"load_N": "{:.1f}", "deflection_m": "{:.5f}", "repeat": "{:d}", "direction": "{}"})
 
 
 def write_pendulum(frames, app: dict, folder: Path) -> list[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    written = [folder / "pendulum.json"]
-    written[0].write_text(json.dumps(app, indent=2) + "\n", encoding="utf-8")
+    written = [write_json_atomic(folder / "pendulum.json", app)]
     for i, frame in enumerate(frames):
-        path = folder / f"trial_{i + 1:02d}.csv"
-        _write_csv(frame, path, {"t_s": "{:.2f}", "angle_rad": "{:.6f}"})
-        written.append(path)
+        written.append(write_table_atomic(folder / f"trial_{i + 1:02d}.csv", list(frame.columns),
+                                          zip(*[frame[c].tolist() for c in frame.columns]),
+                                          {"t_s": "{:.2f}", "angle_rad": "{:.6f}"}))
     return written
 
 
@@ -244,7 +237,6 @@ def make_data(root: Path) -> list[Path]:
     truth = {"about": "The truth behind data/bar/ (virtual lab, gymbar.lab.bar). The analysis never reads it.",
              "static": static_truth, "pendulum": pendulum_truth}
     truth_path = root / "truth" / "bar.json"
-    truth_path.parent.mkdir(parents=True, exist_ok=True)
-    truth_path.write_text(json.dumps(truth, indent=2) + "\n", encoding="utf-8")
+    write_json_atomic(truth_path, truth, stamp=STAMP)
     written.append(truth_path)
     return written

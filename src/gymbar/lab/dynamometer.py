@@ -33,7 +33,6 @@ Files (:func:`write_dataset`): ``<action>.csv`` (columns
 """
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -42,7 +41,10 @@ import pandas as pd
 from scipy.signal import butter, sosfiltfilt
 from scipy.special import ndtr
 
-from gymbar.experiments.dynamometer import ACTIONS, DYNAMOMETER_COLUMNS, GRAVITY_COLUMNS, PARAM_NAMES, tmax
+from gymbar.core.generators import ACTIONS, PARAM_NAMES, tmax
+from gymbar.experiments.dynamometer import DYNAMOMETER_COLUMNS, GRAVITY_COLUMNS
+from gymbar.files import write_json_atomic, write_text_atomic
+from gymbar.lab import STAMP
 
 SEED = 20260505
 CONCENTRIC_DEG_S = (30, 60, 90, 120, 180, 240, 300, 350, 400)
@@ -266,22 +268,11 @@ def _csv_bytes(df: pd.DataFrame) -> str:
 def write_dataset(folder: Path, truth_path: Path, spec: DynoSpec = DynoSpec()) -> list[Path]:
     """Run the lab and write its files into ``folder`` and the truth to ``truth_path``."""
     folder, truth_path = Path(folder), Path(truth_path)
-    folder.mkdir(parents=True, exist_ok=True)
-    truth_path.parent.mkdir(parents=True, exist_ok=True)
     frames, protocol, truth = run_dynamometer(spec)
-    written = []
-    for name, df in frames.items():
-        p = folder / name
-        p.write_text(_csv_bytes(df))
-        written.append(p)
-    p = folder / "protocol.json"
-    p.write_text(json.dumps(protocol, indent=2) + "\n")
-    written.append(p)
-    p = folder / "README.md"
-    p.write_text(README.format(seed=spec.seed, rate=spec.rate_hz))
-    written.append(p)
-    truth_path.write_text(json.dumps(truth, indent=2) + "\n")
-    written.append(truth_path)
+    written = [write_text_atomic(folder / name, _csv_bytes(df)) for name, df in frames.items()]
+    written.append(write_json_atomic(folder / "protocol.json", protocol))
+    written.append(write_text_atomic(folder / "README.md", README.format(seed=spec.seed, rate=spec.rate_hz)))
+    written.append(write_json_atomic(truth_path, truth, stamp=STAMP))
     return written
 
 

@@ -26,13 +26,15 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io as _stdio
-import json
 import warnings
 from pathlib import Path
 
 import numpy as np
 import yaml
 import yeadon
+
+from gymbar.files import write_json_atomic
+from gymbar.lab import STAMP
 
 __all__ = ["SUBJECT", "MEASUREMENT_FILE", "MEASUREMENT_SHA256", "make_data", "yeadon_reference"]
 
@@ -98,7 +100,7 @@ def make_data(root: Path) -> list[Path]:
         raise ValueError(f"{meas}: SHA-256 {digest} differs from the yeadon sample's {MEASUREMENT_SHA256}; "
                          f"restore it from {SOURCE}")
     subject_path = root / "inertia" / "subject.json"
-    subject_path.write_text(json.dumps(SUBJECT, indent=2) + "\n")
+    write_json_atomic(subject_path, SUBJECT)
     truth = {
         "what": "Anthropometry session of the virtual lab: scale and stadiometer readings, and the provenance "
                 "of the 95 Yeadon measurements.  The inertia model is deterministic, so the 'truth' is an "
@@ -118,6 +120,5 @@ def make_data(root: Path) -> list[Path]:
                    **yeadon_reference(meas)},
     }
     truth_path = root / "truth" / "inertia.json"
-    truth_path.parent.mkdir(parents=True, exist_ok=True)
-    truth_path.write_text(json.dumps(truth, indent=2) + "\n")
+    write_json_atomic(truth_path, truth, stamp=STAMP)
     return [subject_path, truth_path]

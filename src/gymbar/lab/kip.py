@@ -35,7 +35,6 @@ vertical, counter-clockwise; joint angles relative).
 """
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -48,6 +47,7 @@ from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import model_parameters
 from gymbar.core.simulate import initial_state, simulate
 from gymbar.core.channels import Channels
+from gymbar.files import write_json_atomic, write_table_atomic
 from gymbar.lab.sessions import write_truth
 
 #: the trial files' columns (SI units: s and m)
@@ -241,10 +241,7 @@ def body_file(spec: KipLabSpec, gymnast: KipGymnast, rng) -> dict:
 
 
 def _write_csv(path: Path, frame: pd.DataFrame) -> None:
-    with open(path, "w", newline="\n") as fh:
-        fh.write(",".join(KIP_COLUMNS) + "\n")
-        for row in frame[list(KIP_COLUMNS)].itertuples(index=False):
-            fh.write(",".join(repr(float(v)) for v in row) + "\n")
+    write_table_atomic(path, KIP_COLUMNS, frame[list(KIP_COLUMNS)].itertuples(index=False))
 
 
 def make_dataset(spec: KipLabSpec, folder: Path, truth_path: Path | None = None) -> list[Path]:
@@ -258,8 +255,7 @@ def make_dataset(spec: KipLabSpec, folder: Path, truth_path: Path | None = None)
     for gymnast in spec.gymnasts:
         body = body_file(spec, gymnast, rng)
         path = folder / f"{gymnast.name}.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(body, indent=2) + "\n")
+        write_json_atomic(path, body)
         written.append(path)
         techs = [draw_technique(spec, gymnast, rng) for _ in range(spec.n_trials)]
         for truth in TRUTH_OPTIONS:

@@ -28,7 +28,6 @@ Units: SI (m, s, kg, N/m, N s/m).
 """
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -37,6 +36,7 @@ import pandas as pd
 from scipy.linalg import expm
 
 from gymbar.experiments.shoulder import CONSTANTS, TRIAL_COLUMNS, model_eigen, state_matrix
+from gymbar.files import write_json_atomic, write_table_atomic
 from gymbar.lab.sessions import write_truth
 
 
@@ -173,16 +173,10 @@ def make_dataset(spec: ShoulderLabSpec, folder: Path, truth_path: Path | None = 
         if old.stem not in trials:
             old.unlink()
     written = []
-    path = folder / "constants.json"
-    path.write_text(json.dumps(constants, indent=2) + "\n")
-    written.append(path)
+    written.append(write_json_atomic(folder / "constants.json", constants))
     for name, frame in trials.items():
-        path = folder / "trials" / f"{name}.csv"
-        with open(path, "w", newline="\n") as fh:
-            fh.write(",".join(TRIAL_COLUMNS) + "\n")
-            for t, d in zip(frame["t_s"], frame["distance_m"]):
-                fh.write(f"{t!r},{d!r}\n")
-        written.append(path)
+        written.append(write_table_atomic(folder / "trials" / f"{name}.csv", TRIAL_COLUMNS,
+                                          zip(frame["t_s"].tolist(), frame["distance_m"].tolist())))
     if truth_path is not None:
         truth = {
             "about": "The truth behind the virtual-lab shoulder data (data/shoulder). "
