@@ -64,7 +64,7 @@ def residual_tests(r, lags: int = 10, alpha: float = ALPHA) -> dict:
       statsmodels' ``acorr_ljungbox``.
 
     ``holds`` is True when none of the three rejects at ``alpha``: the residual looks like
-    measurement noise.  ``tests/test_evaluation.py`` checks the numbers against hand calculations.
+    measurement noise.  ``tests/test_swing_fit.py`` checks the numbers against hand calculations.
     """
     from scipy import stats
     from statsmodels.sandbox.stats.runs import runstest_1samp

@@ -2,7 +2,7 @@
 
 Everything the book, the virtual lab and the diagnosis simulate is derived here, once, with
 :mod:`sympy.physics.mechanics` (Kane's method).  The physics is the *base model* of
-``shared/contract/session-format.md``; each effect the diagnosis tests is an option that adds its
+``docs/session-format.md``; each effect the diagnosis tests is an option that adds its
 terms to the same derivation and defaults to off.
 
 Units and conventions

@@ -1,8 +1,9 @@
 """The virtual lab for the kip chapter: two lab gymnasts kip on a compliant bar, filmed at 90 fps.
 
 There is no gymnastics lab behind this project; this module plays the experiment of the kip paper
-(``shared/seeds/001``: two male gymnasts, eight kips each, joint markers digitised from 90 fps video,
-3rd-order Butterworth low-pass at 5 Hz), and the book says so.
+("A dynamic simulation of high bar movements with bar strain": two male gymnasts, eight kips each,
+joint markers digitised from 90 fps video, 3rd-order Butterworth low-pass at 5 Hz), and the book
+says so.
 
 1. **The gymnast kips.**  From the bottom of a forward glide swing (arm line at the downward
    vertical, swinging forward at ``glide_speed``) he pikes (hip flexion), then, on the backswing,
