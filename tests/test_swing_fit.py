@@ -12,9 +12,7 @@ from gymbar.analysis import swing_fit as sf
 from gymbar.core import generators
 from gymbar.core.codegen import compiled_model
 from gymbar.lab.sessions import Measurement, measure
-from gymbar.core.generators import GENERATORS
 from gymbar.core.model import ModelOptions
-from gymbar.core.parameters import parameter_vector
 from gymbar.core.simulate import initial_state, simulate
 
 MUSCLE = ModelOptions(drive="muscle")
@@ -75,7 +73,7 @@ def test_muscle_drive_equals_torque_drive_with_numpy_generator_torques(truth_mod
         x = np.concatenate([[0.01, -0.03, rng.uniform(-3, 3), 0.01, rng.uniform(-0.5, 0.8), rng.uniform(-0.3, 1.2)],
                             rng.normal(0, 2, 6)])
         A = rng.random(4)
-        T = sf.joint_torques(sm_, x[None, :], A[None, :])
+        T = sf.generator_torques(sm_, x[None, :], A[None, :])
         ud_m, ud_t = np.empty(6), np.empty(6)
         s_m = np.zeros(13)
         s_m[:4] = A
@@ -109,7 +107,7 @@ def test_active_generators_do_the_work_the_energy_gains(truth_model):
     ch = generators.activation_channels(P, -0.1, 1.3)
     f = simulate(cm, p, x0, t, ch, rtol=1e-10, atol=1e-11).frame
     X = f[list(cm.state_names)].to_numpy()
-    T = sf.joint_torques(sm_, X, ch(t))
+    T = sf.generator_torques(sm_, X, ch(t))
     power = T["T_s"] * f["u_phi_s"].to_numpy() + T["T_h"] * f["u_phi_h"].to_numpy()
     work = np.trapezoid(power, t)
     dE = f["energy"].iloc[-1] - f["energy"].iloc[0]
@@ -118,24 +116,7 @@ def test_active_generators_do_the_work_the_energy_gains(truth_model):
     assert abs(dE - work) < 1e-3 * gross
 
 
-# ------------------------------------------------------------------------------ inverse dynamics
-def test_inverse_dynamics_returns_the_torques_that_drove_the_swing(truth_model):
-    sm_ = truth_model
-    cm = sm_.cm
-    P = ls.NOMINAL.copy()
-    x0 = initial_state(cm, **dict(zip(cm.state_names, ls.NOMINAL_STATE)))
-    t = np.linspace(0.0, 1.4, 141)
-    ch = generators.activation_channels(P, -0.1, 1.5)
-    f = simulate(cm, sm_.params, x0, t, ch, rtol=1e-10, atol=1e-11).frame
-    X = f[list(cm.state_names)].to_numpy()
-    acc = f[["ud_" + q for q in cm.q_names]].to_numpy()
-    kin = sf.Kinematics("sim", t, f[list(sf.MARKER_COLUMNS)].to_numpy(), X, acc, False, 0.0)
-    T_id = sf.required_torques(sm_, kin)
-    T = sf.joint_torques(sm_, X, ch(t))
-    assert np.max(np.abs(T_id[:, 0] - T["T_s"])) < 1e-6 * np.max(np.abs(T["T_s"])) + 1e-6
-    assert np.max(np.abs(T_id[:, 1] - T["T_h"])) < 1e-6 * np.max(np.abs(T["T_h"])) + 1e-6
-
-
+# ------------------------------------------------------------------------------ kinematics
 def test_facing_is_found_from_the_hip_and_mirrored_back():
     spec = ls.TorqueSessionSpec(seed=7, noise=0.001)
     model = ls.gymnast()

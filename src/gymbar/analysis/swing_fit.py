@@ -16,8 +16,9 @@ velocity, arm angle, shoulder elongation, shoulder and hip angles, and their rat
 * **A sensible start from the measured kinematics** (:func:`start_from_kinematics`): the state along
   the swing is estimated from the markers (least-squares quintic splines); the joint torques that
   would produce the measured joint accelerations are found by inverse dynamics with the torque-drive
-  model (:func:`required_torques`); divided by the generators' ``T_max`` they give the activations
-  the swing needs, to which the four-parameter histories are fitted by bounded least squares.
+  model (:func:`required_torques`, :func:`gymbar.core.inverse.joint_torques`); divided by the
+  generators' ``T_max`` they give the activations the swing needs, to which the four-parameter
+  histories are fitted by bounded least squares.
 * **Bounds by transformation**: the simplex works on unbounded variables ``z``; a bounded parameter
   is ``lo + (hi - lo) (1 + sin z) / 2`` (the transformation of ``fminsearchbnd``).  The initial
   state is searched in scaled offsets from the kinematic estimate.
@@ -33,7 +34,6 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -45,7 +45,7 @@ from gymbar.session import DataError, read_json
 from gymbar.core.generators import ACTIVATION_CHANNELS, GENERATORS, activation_channels, activation_values
 from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import model_parameters, parameter_vector
-from gymbar.core import generators
+from gymbar.core import generators, inverse
 from gymbar.experiments.dynamometer import generator_parameters
 
 __all__ = [
@@ -53,7 +53,7 @@ __all__ = [
     "profile_bounds", "fit_session", "fit_session_with", "CHAPTER_FILES",
     "assemble_model", "SwingModel", "Kinematics", "kinematics", "facing", "required_torques",
     "required_activations", "fit_profiles", "start_from_kinematics", "SwingFitResult", "fit_swing",
-    "simulate_fit", "joint_torques", "tmax_envelopes", "result_to_dict", "result_from_dict",
+    "simulate_fit", "generator_torques", "tmax_envelopes", "result_to_dict", "result_from_dict",
 ]
 
 #: bounds of each profile parameter; onset is relative to the first frame, in units of the
@@ -220,36 +220,22 @@ def kinematics(name: str, frame: pd.DataFrame, model: dict) -> Kinematics:
 # ------------------------------------------------------------------------------------------------
 def required_torques(sm: SwingModel, kin: Kinematics) -> np.ndarray:
     """Joint torques ``(n, 2)`` (model's ``T_s``, ``T_h``, N m) that give the measured joint angular
-    accelerations at the measured state (torque drive; the joint accelerations are linear in the
-    torques apart from the friction loop, so two Newton steps per sample suffice)."""
-    m = sm.ct.module
-    out = np.zeros((kin.n, 2))
-    ud = np.empty(6)
-    s = np.zeros(3 * 2 + 1)
-    idx = [sm.ct.q_names.index("phi_s"), sm.ct.q_names.index("phi_h")]
-    T = np.zeros(2)
-    for k in range(kin.n):
-        x = np.ascontiguousarray(kin.state[k])
-        target = kin.accel[k, idx]
-        for _ in range(2):
-            s[:2] = T
-            m.accelerations(x, s, sm.pt, ud)
-            f0 = ud[idx].copy()
-            J = np.empty((2, 2))
-            for j in range(2):
-                s[:2] = T
-                s[j] += 1.0
-                m.accelerations(x, s, sm.pt, ud)
-                J[:, j] = ud[idx] - f0
-            T = T + np.linalg.solve(J, target - f0)
-        out[k] = T
-    return out
+    accelerations at the measured state, with the torque drive: :func:`gymbar.core.inverse.joint_torques`
+    with ``given="joints"`` (the bar, arm and shoulder accelerations are the model's response, the
+    friction loop solved exactly; the measured ones are too noisy to impose)."""
+    nq = sm.ct.n
+    if tuple(sm.cm.q_names) != tuple(sm.ct.q_names):
+        raise ValueError("the muscle and torque drives must share their coordinates")
+    T, _ = inverse.joint_torques(sm.params, kin.t, kin.state[:, :nq], kin.state[:, nq:], kin.accel,
+                                 model=sm.ct, given="joints")
+    return T
 
 
-def joint_torques(sm: SwingModel, state: np.ndarray, activations: np.ndarray) -> dict:
-    """Each generator's torque (N m, in the model's joint-torque sign: ``T_s`` on the torso from the
-    arms, ``T_h`` on the legs from the torso) along a simulated swing; keys are the activation
-    channels, plus ``T_s`` and ``T_h`` (the sums)."""
+def generator_torques(sm: SwingModel, state: np.ndarray, activations: np.ndarray) -> dict:
+    """Each generator's torque ``d T_max(theta, omega) A`` (N m, in the model's joint-torque sign:
+    ``T_s`` on the torso from the arms, ``T_h`` on the legs from the torso) along a simulated swing,
+    summed forward from the activations (not inverse dynamics); keys are the activation channels,
+    plus ``T_s`` and ``T_h`` (the sums)."""
     qn = sm.cm.q_names
     n = len(qn)
     out = {}
@@ -269,7 +255,7 @@ def tmax_envelopes(sm: SwingModel, state: np.ndarray) -> dict:
     """``T_max`` of each generator along the swing (N m, in the model's joint-torque sign): the
     most the generator could give at that angle and speed (its activation at 1)."""
     ones = np.ones((len(state), 4))
-    return joint_torques(sm, state, ones)
+    return generator_torques(sm, state, ones)
 
 
 def required_activations(sm: SwingModel, kin: Kinematics, torques: np.ndarray | None = None) -> np.ndarray:

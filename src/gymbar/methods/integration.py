@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+from gymbar.core import inverse
 from gymbar.core.codegen import CompiledModel, compiled_model
 from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import example_model, model_parameters, parameter_vector
@@ -252,13 +253,13 @@ def joint_torques(params: dict, t, X, channels: Channels, angle_model: CompiledM
     torque-driven model needs to move exactly as the angle-driven one did.
 
     ``X`` are the angle-driven states at the times ``t`` (s) (``x_b, y_b, theta_a, e`` and their
-    speeds), ``channels`` its prescribed ``phi_s, phi_h``.  At every sample the full coordinates,
-    speeds and accelerations of the torque-driven model are assembled (the free accelerations from
-    the angle-driven model, the joint ones from the prescribed angles), and its equations
-    ``M(q) q'' = f(q, q', T) + f_b tau_f``, linear in ``T``, are solved for ``T`` by least squares
-    over all six rows (with the angle-driven run's friction torque ``tau_f``).  Four rows have no
-    torque in them; their residual (returned, N or N m, largest over the rows) checks that the two
-    models are the same mechanics.  Returns ``(T (n, 2), residual (n,))``.
+    speeds), ``channels`` its prescribed ``phi_s, phi_h``.  This wrapper only assembles the motion
+    in the torque-driven model's coordinates (the free accelerations from the angle-driven model,
+    the joint ones from the prescribed angles) and hands it to :func:`gymbar.core.inverse.joint_torques`,
+    which solves the equations ``M(q) q'' = f(q, q', T) + f_b tau_f``, linear in ``T``, at every
+    sample (with the friction torque ``tau_f`` of the motion's own contact force).  Four rows have
+    no torque in them; their residual (returned, N or N m, largest over the rows) checks that the
+    two models are the same mechanics.  Returns ``(T (n, 2), residual (n,))``.
     """
     am = angle_model or compiled_model(ModelOptions(drive="angle"))
     tm = torque_model or compiled_model(ModelOptions(drive="torque"))
@@ -266,30 +267,11 @@ def joint_torques(params: dict, t, X, channels: Channels, angle_model: CompiledM
         raise ValueError("expects the base angle and torque models (x_b, y_b, theta_a, e; T_s, T_h)")
     t = np.asarray(t, dtype=float)
     ch = channels.select(am.channels)
-    pa = parameter_vector(am.param_names, params)
-    pt = parameter_vector(tm.param_names, params)
-    Y = am.module.evaluate(t, X, ch.x, ch.c, pa)
-    names = am.output_names
-    ud = Y[:, [names.index(f"ud_{q}") for q in am.q_names]]
-    tau = Y[:, names.index("friction_torque")]
-    ang = ch(t), ch(t, 1), ch(t, 2)
-    n, nq = len(t), tm.n
-    T = np.empty((n, 2))
-    res = np.empty(n)
-    M = np.empty((nq, nq))
-    f0 = np.empty(nq)
-    fb = np.empty(nq)
-    for k in range(n):
-        x = np.concatenate([X[k, :4], ang[0][k], X[k, 4:], ang[1][k]])
-        qdd = np.concatenate([ud[k], ang[2][k]])
-        cols = []
-        for T_try in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)):
-            s = np.zeros(3 * 2 + 1)
-            s[:2] = T_try
-            tm.module.mass_forcing(x, s, pt, M, f0, fb)
-            cols.append(f0.copy())
-        lhs = M @ qdd - cols[0] - fb * tau[k]
-        G = np.column_stack([cols[1] - cols[0], cols[2] - cols[0]])
-        T[k] = np.linalg.lstsq(G, lhs, rcond=None)[0]
-        res[k] = np.abs(G @ T[k] - lhs).max()
-    return T, res
+    Y = am.module.evaluate(t, X, ch.x, ch.c, parameter_vector(am.param_names, params))
+    ud = Y[:, [am.output_names.index(f"ud_{q}") for q in am.q_names]]
+    nf = am.n
+    q = np.hstack([X[:, :nf], ch(t)])
+    u = np.hstack([X[:, nf:], ch(t, 1)])
+    qdd = np.hstack([ud, ch(t, 2)])
+    T, residual = inverse.joint_torques(params, t, q, u, qdd, model=tm)
+    return T, np.abs(residual).max(axis=1)
