@@ -94,11 +94,26 @@ def strip_volatile_metadata(path: Path) -> None:
     for cell in nb.cells:
         cell.metadata.pop("papermill", None)
         cell.metadata.pop("execution", None)
+        if cell.cell_type == "code":
+            cell.outputs = merge_streams(cell.outputs)
     pm = nb.metadata.get("papermill")
     if pm is not None:
         for key in VOLATILE_NB_KEYS:
             pm.pop(key, None)
     nbformat.write(nb, path)
+
+
+def merge_streams(outputs: list) -> list:
+    """Consecutive stream outputs of the same stream as one: where the kernel happens to flush
+    stdout splits the text into pieces, which would make a re-run differ in structure only."""
+    merged: list = []
+    for out in outputs:
+        if (out.get("output_type") == "stream" and merged and merged[-1].get("output_type") == "stream"
+                and merged[-1].get("name") == out.get("name")):
+            merged[-1]["text"] = merged[-1]["text"] + out["text"]
+        else:
+            merged.append(out)
+    return merged
 
 
 def resolve_value(text: str):
