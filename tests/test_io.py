@@ -183,7 +183,7 @@ def test_unknown_extra_column(session):
     p = trial_path(session)
     edit_lines(p, lambda ls: [ls[0] + ",knee_x"] + [l + ",0.5" for l in ls[1:]])
     msg = one(validate_trial(p), "'knee_x'")
-    assert str(p) in msg and "not part of the contract" in msg and "expected only t, bar_x" in msg
+    assert str(p) in msg and "unknown column 'knee_x'" in msg and "expected only t, bar_x" in msg
 
 
 def test_non_numeric_cell(session):

@@ -134,7 +134,8 @@ def test_readers_give_clear_errors(tmp_path):
     bad = good.copy()
     bad.loc[10, "t"] = bad.loc[9, "t"]
     bad.to_csv(tmp_path / "b.csv", index=False)
-    with pytest.raises(kip.KipDataError, match="'t' is not strictly increasing"):
+    with pytest.raises(kip.KipDataError, match=r"b\.csv: line 12, column 't': time \S+ s is not greater than \S+ s "
+                                               r"at line 11; expected strictly increasing time"):
         kip.read_trial(tmp_path / "b.csv")
     bad = good.copy()
     bad["bar_y"] = bad["bar_y"] * 1000       # millimetres

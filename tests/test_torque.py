@@ -253,14 +253,16 @@ def test_nan_is_reported_with_file_column_and_line(good_csv):
     with pytest.raises(T.TorqueDataError) as e:
         T.read_dynamometer(path)
     msg = str(e.value)
-    assert "nan.csv" in msg and "'torque_Nm'" in msg and "line(s) 7" in msg and "finite" in msg
+    assert "nan.csv: line 7, column 'torque_Nm': 'NaN' is not a finite number" in msg
+    assert "expected a finite number in N m" in msg
 
 
 def test_bad_mode_and_protocol(good_csv, nine_lab):
     d, df = good_csv
     path = d / "mode.csv"
     df.assign(mode="isometric").to_csv(path, index=False)
-    with pytest.raises(T.TorqueDataError, match=r"mode\.csv: column 'mode'.*isometric"):
+    with pytest.raises(T.TorqueDataError, match=r"mode\.csv: line 2, column 'mode': 'isometric' is not allowed "
+                                                r"\(here and on 199 more lines\); expected 'concentric' or 'eccentric'"):
         T.read_dynamometer(path)
     proto = json.loads((nine_lab[0] / "protocol.json").read_text())
     del proto["actions"]["hip_flexion"]["gravity_file"]

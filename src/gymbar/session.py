@@ -38,26 +38,24 @@ Reading never modifies anything: files are only opened read-only (``"rb"``).
 from __future__ import annotations
 
 import argparse
-import csv
 import ctypes
-import difflib
-import io as _stdio
 import json
 import math
 import numbers
 import os
-import re
 import shutil
 import sys
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
 
 from gymbar.core.markers import MARKERS, TRIAL_COLUMNS
+from gymbar.files import (MAX_REPORTS, DataError, Table, check_frame, min_rate, min_rows, read_json, read_table,
+                          read_text, strictly_increasing, uniform_step)
 
 __all__ = [
     "TRIAL_COLUMNS",
@@ -66,8 +64,10 @@ __all__ = [
     "MIN_RATE_HZ",
     "MIN_FRAMES",
     "MIN_TRIALS",
+    "DataError",
     "SessionError",
     "Session",
+    "read_json",
     "validate_model",
     "validate_trial",
     "read_trial",
@@ -91,7 +91,7 @@ MAX_POSITION_M = 20.0
 #: Segment masses must add up to ``subject.mass`` within this relative tolerance.
 MASS_SUM_RTOL = 0.01
 #: At most this many cell problems of one kind are listed per column; the rest are counted.
-MAX_CELL_REPORTS = 5
+MAX_CELL_REPORTS = MAX_REPORTS
 
 _MODEL_NAME = "model.json"
 _TRIALS_NAME = "trials"
@@ -111,32 +111,8 @@ MODEL_SCHEMA: dict[str, Any] = {
 
 # --------------------------------------------------------------------------- errors, data
 
-
-class DataError(ValueError):
-    """A data file is not as expected.  ``.problems`` lists every problem found (one message each,
-    naming the file, the column or key and what was expected); ``str()`` gives them one per line.
-    The measurement chapters' readers raise subclasses of it."""
-
-    def __init__(self, problems: Iterable[str] | str):
-        if isinstance(problems, str):
-            problems = [problems]
-        self.problems: list[str] = list(problems)
-        super().__init__("\n".join(self.problems))
-
-    def __str__(self) -> str:
-        return "\n".join(self.problems)
-
-
-def read_json(path, missing: str = "file not found", error: type = DataError):
-    """The JSON content of ``path``; ``error`` (a :class:`DataError`) naming the file if it is
-    missing (message ``missing``) or not valid JSON.  Opens the file read-only."""
-    path = Path(path)
-    if not path.is_file():
-        raise error(f"{path}: {missing}")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise error(f"{path}: not valid JSON ({exc})") from exc
+# DataError and read_json live in gymbar.files (one error policy for every reader); imported above,
+# so `from gymbar.session import DataError` keeps working.
 
 
 class SessionError(DataError):
@@ -263,21 +239,11 @@ def validate_model(model: dict, source: str) -> list[str]:
 
 def _load_model_file(path: Path) -> tuple[list[str], dict | None]:
     src = str(path)
-    if not path.exists():
-        return [f"{src}: missing; expected the base-model parameters file {_MODEL_NAME}"], None
-    if path.is_dir():
-        return [f"{src}: is a directory; expected a JSON file"], None
     try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        return [f"{src}: cannot read file ({exc.strerror or exc}); expected a readable JSON file"], None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        return [f"{src}: unreadable, not UTF-8 text (byte {exc.start}); expected a JSON file"], None
-    if not text.strip():
-        return [f"{src}: is empty; expected a JSON object with keys {', '.join(MODEL_SCHEMA)}"], None
+        text = read_text(path, f"the base-model parameters file {_MODEL_NAME}, a JSON object with keys "
+                               f"{', '.join(MODEL_SCHEMA)}", SessionError)
+    except SessionError as err:
+        return err.problems, None
 
     duplicates: list[str] = []
 
@@ -309,290 +275,40 @@ def read_model(path: str | os.PathLike) -> dict:
 
 # --------------------------------------------------------------------------- trials
 
-_NUMBER_RE = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
-_GAP_TOKENS = {"", "nan", "-nan", "+nan", "na", "n/a", "null", "none"}
-_INF_TOKENS = {"inf", "+inf", "-inf", "infinity", "+infinity", "-infinity"}
+#: every position column is in metres, time in seconds (quoted in the messages; nothing is converted)
+_UNITS = {"t": "s", **{c: "m" for c in POSITION_COLUMNS}}
 
 
-def _check_columns(src: str, names: Sequence[str]) -> list[str]:
-    problems: list[str] = []
-    expected = ", ".join(TRIAL_COLUMNS)
-    seen: set[str] = set()
-    for name in names:
-        if name in seen and name in TRIAL_COLUMNS:
-            problems.append(f"{src}: duplicate column '{name}'; expected each column once")
-        seen.add(name)
-    present = set(names)
-    unknown = [n for n in dict.fromkeys(names) if n not in TRIAL_COLUMNS]
-    missing = [c for c in TRIAL_COLUMNS if c not in present]
-    if names and all(_NUMBER_RE.fullmatch(n) for n in names):
-        problems.append(f"{src}: line 1 looks like data, not a header; expected the header row {','.join(TRIAL_COLUMNS)}")
-        return problems
-    if len(names) == 1 and any(d in names[0] for d in ";\t|"):
-        problems.append(f"{src}: line 1: the header has a single column {names[0]!r}; expected comma-separated columns {expected}")
-        return problems
-    explained: set[str] = set()
-    lowered = {n.lower().strip(): n for n in unknown}
-    for col in missing:
-        hint = ""
-        candidates = [n for n in lowered if lowered[n] not in explained]
-        match = difflib.get_close_matches(col, candidates, n=1, cutoff=0.6)
-        if match:
-            original = lowered[match[0]]
-            explained.add(original)
-            hint = f" (found unknown column {original!r}: did you mean '{col}'?)"
-        problems.append(f"{src}: missing column '{col}'{hint}; expected columns {expected}")
-    for name in unknown:
-        if name in explained:
-            continue
-        problems.append(f"{src}: unknown column {name!r} is not part of the contract; expected only {expected}")
-    return problems
-
-
-class _CellReport:
-    """Collects cell problems of one column, listing at most MAX_CELL_REPORTS per kind."""
-
-    def __init__(self, src: str, col: str, problems: list[str]):
-        self.src, self.col, self.problems = src, col, problems
-        self.counts: dict[str, int] = {}
-
-    def add(self, kind: str, line: int, text: str) -> None:
-        n = self.counts.get(kind, 0) + 1
-        self.counts[kind] = n
-        if n <= MAX_CELL_REPORTS:
-            self.problems.append(f"{self.src}: line {line}, column '{self.col}': {text}")
-
-    def close(self) -> None:
-        labels = {"nonnum": "non-numeric", "gap": "empty/NaN (gap)", "inf": "infinite"}
-        for kind, n in self.counts.items():
-            if n > MAX_CELL_REPORTS:
-                self.problems.append(
-                    f"{self.src}: column '{self.col}': ... and {n - MAX_CELL_REPORTS} more {labels[kind]} cells "
-                    f"({n} in all); expected a finite number in every cell"
-                )
-
-
-def _parse_cells(src: str, col: str, cells: Sequence[Any], lines: Sequence[int], problems: list[str]) -> np.ndarray:
-    """Parse one column of text or objects into float64 (NaN where a cell is bad), reporting problems."""
-    out = np.full(len(cells), np.nan)
-    report = _CellReport(src, col, problems)
-    for i, cell in enumerate(cells):
-        line = lines[i]
-        if cell is None:
-            report.add("gap", line, "empty cell (gap); expected a finite number")
-            continue
-        if isinstance(cell, str):
-            text = cell.strip()
-            if _NUMBER_RE.fullmatch(text):
-                out[i] = float(text)
-                continue
-            low = text.lower()
-            if low in _GAP_TOKENS:
-                what = "empty cell" if not text else f"NaN value {text!r}"
-                report.add("gap", line, f"{what} (gap); expected a finite number")
-            elif low in _INF_TOKENS:
-                report.add("inf", line, f"infinite value {text!r}; expected a finite number")
-            else:
-                shown = text if len(text) <= 40 else text[:37] + "..."
-                report.add("nonnum", line, f"non-numeric value {shown!r}; expected a number")
-            continue
-        if _is_number(cell):
-            x = float(cell)
-            if math.isnan(x):
-                report.add("gap", line, "NaN value (gap); expected a finite number")
-            elif math.isinf(x):
-                report.add("inf", line, f"infinite value {x!r}; expected a finite number")
-            else:
-                out[i] = x
-            continue
-        if cell is pd.NA or cell is pd.NaT:
-            report.add("gap", line, "missing value (gap); expected a finite number")
-            continue
-        report.add("nonnum", line, f"non-numeric value {_describe(cell)}; expected a number")
-    report.close()
-    return out
-
-
-def _check_values(src: str, data: Mapping[str, np.ndarray], lines: np.ndarray, n: int) -> list[str]:
-    """Frame count, time base and unit plausibility of parsed columns (NaN = already-reported bad cell)."""
-    problems: list[str] = []
-    if n < MIN_FRAMES:
-        problems.append(f"{src}: has {n} frames; expected at least {MIN_FRAMES}")
-
-    t = data.get("t")
-    if t is not None and n >= 2:
-        prev, cur = t[:-1], t[1:]
-        both = np.isfinite(prev) & np.isfinite(cur)
-        steps = cur - prev
-        bad = np.flatnonzero(both & ~(steps > 0))
-        for k in bad[:MAX_CELL_REPORTS]:
-            problems.append(
-                f"{src}: line {lines[k + 1]}, column 't': time {float(cur[k])!r} s is not greater than "
-                f"{float(prev[k])!r} s at line {lines[k]}; expected strictly increasing time"
-            )
-        if len(bad) > MAX_CELL_REPORTS:
-            problems.append(
-                f"{src}: column 't': ... and {len(bad) - MAX_CELL_REPORTS} more non-increasing steps; "
-                f"expected strictly increasing time"
-            )
-        good = steps[both]
-        if good.size:
-            median = float(np.median(good))
-            if median > 0:
-                if len(bad) == 0:
-                    tol = STEP_RTOL * median + STEP_ATOL
-                    off = np.flatnonzero(both & (np.abs(steps - median) > tol))
-                    if off.size:
-                        k = off[0]
-                        problems.append(
-                            f"{src}: line {lines[k + 1]}, column 't': time step {steps[k]:.9g} s differs from the "
-                            f"median step {median:.9g} s (by more than {STEP_RTOL:g} of it + {STEP_ATOL:g} s; "
-                            f"{off.size} such step(s)); expected uniform sampling"
-                        )
-                rate = 1.0 / median
-                if rate < MIN_RATE_HZ:
-                    problems.append(
-                        f"{src}: column 't': sampling rate {rate:.4g} Hz (median step {median:.6g} s) is below "
-                        f"the minimum; expected >= {MIN_RATE_HZ:g} Hz"
-                    )
-
-    # positions that look like millimetres
-    worst_col, worst_val, worst_line = None, 0.0, 0
-    for col in POSITION_COLUMNS:
-        v = data.get(col)
-        if v is None or not np.isfinite(v).any():
-            continue
-        a = np.abs(np.where(np.isfinite(v), v, 0.0))
-        k = int(np.argmax(a))
-        if a[k] > worst_val:
-            worst_col, worst_val, worst_line = col, float(a[k]), int(lines[k])
-    reasons = []
-    if worst_col is not None and worst_val > MAX_POSITION_M:
-        reasons.append(f"|{worst_col}| = {worst_val:.6g} at line {worst_line}")
+def _positions_in_metres(table: Table) -> list[str]:
+    """The millimetre check: a position beyond :data:`MAX_POSITION_M`, or a median bar->ankle
+    distance beyond it, means the file is not in metres (one message for all the columns)."""
+    data, reasons = table.data, []
+    worst = [(float(np.nanmax(np.abs(data[c]))), c, int(np.nanargmax(np.abs(data[c]))))
+             for c in POSITION_COLUMNS if c in data and np.isfinite(data[c]).any()]
+    if worst:
+        value, col, k = max(worst, key=lambda w: w[0])
+        if value > MAX_POSITION_M:
+            reasons.append(f"|{col}| = {value:.6g} at line {table.lines[k]}")
     if all(c in data for c in ("bar_x", "bar_y", "ankle_x", "ankle_y")):
         d = np.hypot(data["ankle_x"] - data["bar_x"], data["ankle_y"] - data["bar_y"])
         d = d[np.isfinite(d)]
         if d.size and float(np.median(d)) > MAX_POSITION_M:
             reasons.append(f"median bar->ankle distance {float(np.median(d)):.6g}")
-    if reasons:
-        problems.append(
-            f"{src}: columns {', '.join(POSITION_COLUMNS)}: values look ~1000x too large ({'; '.join(reasons)}); "
-            f"positions must be metres (expected |position| <= {MAX_POSITION_M:g} m)"
-        )
-    return problems
+    if not reasons:
+        return []
+    return [f"{table.src}: columns {', '.join(POSITION_COLUMNS)}: values look ~1000x too large "
+            f"({'; '.join(reasons)}); positions must be metres (expected |position| <= {MAX_POSITION_M:g} m)"]
 
 
-def _load_trial_file(path: Path) -> tuple[list[str], pd.DataFrame | None]:
-    src = str(path)
-    if not path.exists():
-        return [f"{src}: missing; expected a trial CSV file"], None
-    if path.is_dir():
-        return [f"{src}: unreadable: is a directory, not a file; expected a trial CSV file"], None
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        return [f"{src}: unreadable ({exc.strerror or exc}); expected a readable trial CSV file"], None
-    if not raw.strip():
-        return [f"{src}: is empty; expected a header row ({','.join(TRIAL_COLUMNS)}) and at least {MIN_FRAMES} frames"], None
-    if b"\x00" in raw:
-        return [f"{src}: unreadable: contains NUL bytes (binary data?); expected a UTF-8 text CSV file"], None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        return [f"{src}: unreadable: not UTF-8 text (invalid byte at offset {exc.start}); expected a text CSV file"], None
-
-    problems: list[str] = []
-    try:
-        reader = csv.reader(_stdio.StringIO(text, newline=""), strict=True)
-        records: list[tuple[int, list[str]]] = []
-        for row in reader:
-            if not row or all(not c.strip() for c in row):
-                continue  # blank line
-            records.append((reader.line_num, row))
-    except csv.Error as exc:
-        return [f"{src}: unreadable CSV ({exc}) near line {reader.line_num}; expected comma-separated values"], None
-    if not records:
-        return [f"{src}: is empty; expected a header row ({','.join(TRIAL_COLUMNS)}) and at least {MIN_FRAMES} frames"], None
-
-    header_line, header = records[0]
-    names = [h.strip() for h in header]
-    problems += _check_columns(src, names)
-
-    index = {}
-    for j, name in enumerate(names):
-        if name in TRIAL_COLUMNS and name not in index:
-            index[name] = j
-    body = records[1:]
-    ncols = len(names)
-    bad_width = 0
-    lines: list[int] = []
-    cells: dict[str, list[Any]] = {c: [] for c in index}
-    for line, row in body:
-        lines.append(line)
-        if len(row) != ncols:
-            bad_width += 1
-            if bad_width <= MAX_CELL_REPORTS:
-                problems.append(
-                    f"{src}: line {line}: {len(row)} fields but the header has {ncols}; expected one value per column "
-                    f"(comma as separator, '.' as decimal point)"
-                )
-            for c in index:
-                cells[c].append(_SKIP)
-            continue
-        for c, j in index.items():
-            cells[c].append(row[j])
-    if bad_width > MAX_CELL_REPORTS:
-        problems.append(f"{src}: ... and {bad_width - MAX_CELL_REPORTS} more lines with a wrong number of fields")
-
-    line_arr = np.asarray(lines, dtype=int)
-    data: dict[str, np.ndarray] = {}
-    for c in TRIAL_COLUMNS:
-        if c not in cells:
-            continue
-        col = cells[c]
-        keep = [i for i, v in enumerate(col) if v is not _SKIP]
-        parsed = np.full(len(col), np.nan)
-        if keep:
-            parsed[keep] = _parse_cells(src, c, [col[i] for i in keep], [lines[i] for i in keep], problems)
-        data[c] = parsed
-    problems += _check_values(src, data, line_arr, len(body))
-    if problems:
-        return problems, None
-    return [], pd.DataFrame({c: data[c] for c in TRIAL_COLUMNS})
-
-
-_SKIP = object()
+#: the trial CSV of the contract, for :func:`gymbar.files.read_table` and :func:`gymbar.files.check_frame`
+_TRIAL = dict(columns=TRIAL_COLUMNS, units=_UNITS,
+              rules=(min_rows(MIN_FRAMES, "frames"), strictly_increasing("t"), uniform_step("t", STEP_RTOL, STEP_ATOL),
+                     min_rate("t", MIN_RATE_HZ), _positions_in_metres))
 
 
 def _check_frame(src: str, df: Any) -> list[str]:
     """Every problem of an in-memory trial DataFrame (lines as in the file it would be written to)."""
-    if not isinstance(df, pd.DataFrame):
-        return [f"{src}: expected a pandas DataFrame with columns {', '.join(TRIAL_COLUMNS)}; got {type(df).__name__}"]
-    names = [str(c) for c in df.columns]
-    problems = _check_columns(src, names)
-    n = len(df)
-    lines = np.arange(2, n + 2)
-    data: dict[str, np.ndarray] = {}
-    for c in TRIAL_COLUMNS:
-        if c not in names:
-            continue
-        col = df.loc[:, [c]].iloc[:, 0] if names.count(c) > 1 else df[c]
-        if pd.api.types.is_float_dtype(col.dtype) or pd.api.types.is_integer_dtype(col.dtype):
-            values = col.to_numpy(dtype=float, na_value=np.nan)
-            report = _CellReport(src, c, problems)
-            for i in np.flatnonzero(~np.isfinite(values)):
-                if np.isnan(values[i]):
-                    report.add("gap", int(lines[i]), "NaN value (gap); expected a finite number")
-                else:
-                    report.add("inf", int(lines[i]), f"infinite value {float(values[i])!r}; expected a finite number")
-            report.close()
-            values = np.where(np.isfinite(values), values, np.nan)
-        else:
-            values = _parse_cells(src, c, list(col.astype(object)), list(lines), problems)
-        data[c] = values
-    problems += _check_values(src, data, lines, n)
-    return problems
+    return check_frame(df, src=src, **_TRIAL)
 
 
 def _frame_for_writing(df: pd.DataFrame) -> np.ndarray:
@@ -601,16 +317,16 @@ def _frame_for_writing(df: pd.DataFrame) -> np.ndarray:
 
 def validate_trial(path: str | os.PathLike) -> list[str]:
     """Every problem of one trial CSV file (empty list if it is valid)."""
-    return _load_trial_file(Path(path))[0]
+    try:
+        read_trial(path)
+    except SessionError as err:
+        return err.problems
+    return []
 
 
 def read_trial(path: str | os.PathLike) -> pd.DataFrame:
     """Read one trial CSV: float64 columns :data:`TRIAL_COLUMNS`; raises :class:`SessionError`."""
-    problems, df = _load_trial_file(Path(path))
-    if problems:
-        raise SessionError(problems)
-    assert df is not None
-    return df
+    return read_table(path, what="a trial CSV file", error=SessionError, **_TRIAL)
 
 
 # --------------------------------------------------------------------------- sessions
@@ -649,10 +365,10 @@ def _load_session(path: Path) -> tuple[list[str], dict | None, dict[str, pd.Data
             f"{tdir}: found {len(files)} trial CSV file(s){extra}; expected at least {MIN_TRIALS} files named <name>.csv"
         )
     for f in files:
-        p, df = _load_trial_file(f)
-        problems += p
-        if df is not None:
-            trials[f.stem] = df
+        try:
+            trials[f.stem] = read_trial(f)
+        except SessionError as err:
+            problems += err.problems
     return problems, model, trials
 
 

@@ -1,5 +1,6 @@
-"""The kip on a compliant bar: the rigid three-link model of the kip paper (``shared/seeds/001``),
-its forward-dynamics-like simulation, the identification of the bar and the FIG-norm checks.
+"""The kip on a compliant bar: the rigid three-link model of the kip paper ("A dynamic simulation of
+high bar movements with bar strain"), its forward-dynamics-like simulation, the identification of the
+bar and the FIG-norm checks.
 
 Model (:func:`gymbar.core.model.build_model`, never re-derived here): hands on the bar, shoulder and hip
 joints; the bar a point mass ``m0`` on an isotropic spring ``K`` and damper ``B`` in the sagittal
@@ -53,7 +54,7 @@ from scipy.optimize import minimize
 from scipy.signal import butter, sosfiltfilt
 
 from gymbar.core.codegen import compiled_model
-from gymbar.session import DataError
+from gymbar.files import DataError, max_abs, min_rows, read_json, read_table, strictly_increasing, uniform_step
 from gymbar.core.markers import TRIAL_COLUMNS, knot_spline, line_angle, wrap_relative
 from gymbar.core.model import ModelOptions, build_model
 from gymbar.core.parameters import model_parameters, parameter_vector
@@ -101,53 +102,18 @@ class KipDataError(DataError):
 # ------------------------------------------------------------------------------------------------
 def read_trial(path) -> pd.DataFrame:
     """A kip trial CSV: columns :data:`KIP_COLUMNS` (s, m), strictly increasing uniform ``t``,
-    at least 40 frames, finite numbers, |coordinate| < 5 m."""
-    path = Path(path)
-    try:
-        raw = pd.read_csv(path)
-    except FileNotFoundError:
-        raise KipDataError(f"{path}: no such file") from None
-    except Exception as exc:  # pandas parser errors
-        raise KipDataError(f"{path}: not a readable CSV ({exc})") from None
-    problems = []
-    missing = [c for c in KIP_COLUMNS if c not in raw.columns]
-    if missing:
-        problems.append(f"{path}: missing column(s) {missing}; expected {list(KIP_COLUMNS)} (t in s, markers in m)")
-        raise KipDataError(problems)
-    out = {}
-    for c in KIP_COLUMNS:
-        v = pd.to_numeric(raw[c], errors="coerce").to_numpy(float)
-        bad = np.flatnonzero(~np.isfinite(v))
-        if len(bad):
-            problems.append(f"{path}: column {c!r} has non-numeric or missing values (first at data row {bad[0] + 1})")
-        elif c != "t" and np.any(np.abs(v) > 5.0):
-            problems.append(f"{path}: column {c!r} has |value| > 5 m: expected marker coordinates in metres")
-        out[c] = v
-    if not problems:
-        t = out["t"]
-        if len(t) < 40:
-            problems.append(f"{path}: {len(t)} frames; a kip needs at least 40")
-        else:
-            dt = np.diff(t)
-            if np.any(dt <= 0):
-                problems.append(f"{path}: column 't' is not strictly increasing (row {np.flatnonzero(dt <= 0)[0] + 2})")
-            elif np.max(np.abs(dt - np.median(dt))) > 1e-3 * np.median(dt) + 1e-6:
-                problems.append(f"{path}: column 't' is not uniformly sampled (steps {dt.min():.6g}-{dt.max():.6g} s)")
-    if problems:
-        raise KipDataError(problems)
-    return pd.DataFrame(out)
+    at least 40 frames, finite numbers, |coordinate| <= 5 m (:func:`gymbar.files.read_table`)."""
+    return read_table(
+        path, KIP_COLUMNS, units={"t": "s", **{c: "m" for c in KIP_COLUMNS[1:]}}, what="a kip trial CSV file",
+        rules=(min_rows(40, "frames", " for a kip"), strictly_increasing("t"), uniform_step("t", 1e-3, 1e-6),
+               max_abs(KIP_COLUMNS[1:], 5.0, "they look like millimetres, not metres")),
+        error=KipDataError)
 
 
 def read_body(path) -> dict:
     """A gymnast's body file: ``gravity``, ``subject.mass``, ``segments.{arms,torso,legs}.{length,
     mass, com, inertia}``, ``bar.radius`` and ``shoulder.{stiffness, damping}`` (all positive)."""
-    path = Path(path)
-    try:
-        body = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise KipDataError(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise KipDataError(f"{path}: not valid JSON ({exc})") from None
+    body = read_json(path, "no such file", KipDataError)
     keys = [("gravity",), ("subject", "mass"), ("bar", "radius"), ("shoulder", "stiffness"),
             ("shoulder", "damping")]
     keys += [("segments", s, k) for s in ("arms", "torso", "legs") for k in ("length", "mass", "com", "inertia")]

@@ -18,8 +18,8 @@ counter-clockwise; mass ``m``, mass centre at ``l`` from the bar axis, moment of
 about the mass centre, ``J = I_c + m l^2``; bar radius ``r``; the bar is taken as rigid (the
 pendulum's loads are tens of newtons).
 
-Data files (read with the clear-error style of :mod:`gymbar.session`: every message names the file,
-the column or key and what was expected; nothing is ever rescaled):
+Data files (read with :func:`gymbar.files.read_table`: every problem at once, each message naming the
+file, the line and column or key, and what was expected; nothing is ever rescaled):
 
 * static CSV: columns ``load_N`` (>= 0), ``deflection_m`` (m; ``|value| < 0.5 m``), optionally
   ``repeat`` (integer) and ``direction`` (``loading``/``unloading``);
@@ -35,7 +35,6 @@ which gives the same turning points to far better than the measurement noise; se
 """
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import os
@@ -47,8 +46,8 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from gymbar.files import write_json_atomic
-from gymbar.session import DataError
+from gymbar.files import (DataError, max_abs, min_rows, min_value, one_of, read_table, strictly_increasing,
+                          uniform_step, whole_numbers, write_json_atomic)
 from gymbar.precision import guarded
 
 __all__ = [
@@ -92,90 +91,29 @@ _UNIT_HINTS = {
 }
 
 
-def _read_table(path, required, optional=()) -> tuple[pd.DataFrame, list[str]]:
-    """Read a CSV as strings; check the header.  Returns the raw table and the problems found."""
-    src = str(path)
-    path = Path(path)
-    if not path.is_file():
-        return pd.DataFrame(), [f"{src}: no such file; expected a CSV file with columns {', '.join(required)}"]
-    try:
-        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        return pd.DataFrame(), [f"{src}: not a readable CSV ({str(exc).splitlines()[0]}); expected a header row "
-                                f"{','.join(required)} and one row per reading"]
-    raw = raw.fillna("")                      # short rows: the missing cells are empty
-    problems = []
-    names = [str(c).strip() for c in raw.columns]
-    raw.columns = names
-    allowed = list(required) + list(optional)
-    for col in required:
-        if col not in names:
-            hint = ""
-            close = [n for n in names if n not in allowed]
-            match = [n for n in close if n in _UNIT_HINTS and n.split("_")[0] == col.split("_")[0]]
-            match = match or difflib.get_close_matches(col, close, n=1, cutoff=0.5)
-            if match:
-                hint = f" (found column '{match[0]}': " + _UNIT_HINTS.get(match[0], f"did you mean '{col}'?") + ")"
-            problems.append(f"{src}: missing column '{col}'{hint}; expected columns {', '.join(allowed)}")
-    for name in names:
-        if name not in allowed and not any(f"'{name}'" in p for p in problems):
-            problems.append(f"{src}: unknown column '{name}'; expected only {', '.join(allowed)}")
-    if not problems and len(raw) == 0:
-        problems.append(f"{src}: has a header but no rows; expected one row per reading")
-    return raw, problems
-
-
-def _numeric(raw: pd.DataFrame, src: str, col: str, unit: str, problems: list[str]) -> np.ndarray:
-    """Column ``col`` as float64; every empty, non-numeric or non-finite cell is reported with its line."""
-    values = pd.to_numeric(raw[col].str.strip(), errors="coerce").to_numpy(dtype=float)
-    bad = np.flatnonzero(~np.isfinite(values))
-    for i in bad[:5]:
-        cell = raw[col].iloc[i]
-        what = "empty" if cell.strip() == "" else f"{cell.strip()!r}"
-        problems.append(f"{src}: line {i + 2}, column '{col}': {what} is not a finite number; expected {unit}")
-    if bad.size > 5:
-        problems.append(f"{src}: column '{col}': ... and {bad.size - 5} more cells that are not finite numbers")
-    return values
+def _three_loads(table):
+    """At least three distinct loads: a line needs them."""
+    load = table.data.get("load_N")
+    if load is None or not len(load):
+        return []
+    n = np.unique(load[np.isfinite(load)]).size
+    if n >= 3:
+        return []
+    return [f"{table.src}: column 'load_N': only {n} distinct load(s); expected at least 3 to fit a line"]
 
 
 def read_static(path: str | os.PathLike) -> pd.DataFrame:
     """Read the static test (``load_N``, ``deflection_m`` [, ``repeat``, ``direction``]); raises
     :class:`BarDataError` listing every problem.  Deflections must be in metres (a bar that sags
     by more than 0.5 m is taken for a file in millimetres and rejected, not rescaled)."""
-    src = str(path)
-    raw, problems = _read_table(path, STATIC_COLUMNS, STATIC_OPTIONAL)
-    if problems:
-        raise BarDataError(problems)
-    load = _numeric(raw, src, "load_N", "a load in N", problems)
-    defl = _numeric(raw, src, "deflection_m", "a deflection in m", problems)
-    out = pd.DataFrame({"load_N": load, "deflection_m": defl})
-    if not problems:
-        if (load < 0).any():
-            i = int(np.flatnonzero(load < 0)[0])
-            problems.append(f"{src}: line {i + 2}, column 'load_N': {load[i]:g} is negative; expected a load >= 0 N "
-                            "(a weight hung on the bar)")
-        big = np.abs(defl).max()
-        if big > MAX_DEFLECTION_M:
-            problems.append(f"{src}: column 'deflection_m': values up to {big:g} look like millimetres (1000x too "
-                            f"big for metres: a bar does not sag by {big:g} m); expected metres, |value| < "
-                            f"{MAX_DEFLECTION_M} m")
-        if np.unique(load).size < 3:
-            problems.append(f"{src}: column 'load_N': only {np.unique(load).size} distinct load(s); expected at least "
-                            "3 to fit a line")
-    if "repeat" in raw.columns:
-        rep = _numeric(raw, src, "repeat", "an integer repeat number", problems)
-        if np.isfinite(rep).all() and (rep != np.round(rep)).any():
-            problems.append(f"{src}: column 'repeat': non-integer values; expected integer repeat numbers")
-        out["repeat"] = rep
-    if "direction" in raw.columns:
-        direction = raw["direction"].str.strip()
-        wrong = np.flatnonzero(~direction.isin(["loading", "unloading"]).to_numpy())
-        for i in wrong[:5]:
-            problems.append(f"{src}: line {i + 2}, column 'direction': {direction.iloc[i]!r}; expected 'loading' or "
-                            "'unloading'")
-        out["direction"] = direction.to_numpy()
-    if problems:
-        raise BarDataError(problems)
+    out = read_table(
+        path, STATIC_COLUMNS, optional=STATIC_OPTIONAL, text_columns=("direction",),
+        units={"load_N": "N", "deflection_m": "m"}, hints=_UNIT_HINTS, what="the static test's CSV file",
+        rules=(min_rows(1, "readings"), min_value("load_N", 0.0, why=" (a weight hung on the bar)"),
+               max_abs("deflection_m", MAX_DEFLECTION_M, "they look like millimetres (1000x too big for metres: "
+                                                         "a bar does not sag that far)"),
+               _three_loads, whole_numbers("repeat"), one_of("direction", ("loading", "unloading"))),
+        error=BarDataError)
     if "repeat" in out:
         out["repeat"] = out["repeat"].astype(int)
     return out
@@ -213,30 +151,12 @@ def read_apparatus(path: str | os.PathLike) -> dict:
 def read_pendulum_trial(path: str | os.PathLike) -> pd.DataFrame:
     """Read one pendulum trial (``t_s``, ``angle_rad``); raises :class:`BarDataError`.  Time must
     increase in uniform steps; angles must be in radians (``|value| > pi`` looks like degrees)."""
-    src = str(path)
-    raw, problems = _read_table(path, TRIAL_COLUMNS)
-    if problems:
-        raise BarDataError(problems)
-    t = _numeric(raw, src, "t_s", "a time in s", problems)
-    angle = _numeric(raw, src, "angle_rad", "an angle in rad", problems)
-    if not problems:
-        if t.size < 10:
-            problems.append(f"{src}: {t.size} rows; expected at least 10 samples")
-        else:
-            dt = np.diff(t)
-            step = float(np.median(dt))
-            off = np.flatnonzero((dt <= 0) | (np.abs(dt - step) > STEP_RTOL * abs(step)))
-            if step <= 0 or off.size:
-                i = int(off[0]) if off.size else 0
-                problems.append(f"{src}: line {i + 3}, column 't_s': step {dt[i]:g} s; expected time increasing in "
-                                f"uniform steps of {step:g} s")
-        big = np.abs(angle).max()
-        if big > math.pi:
-            problems.append(f"{src}: column 'angle_rad': values up to {big:g} look like degrees, not radians; "
-                            f"expected radians, |value| < pi")
-    if problems:
-        raise BarDataError(problems)
-    return pd.DataFrame({"t_s": t, "angle_rad": angle})
+    return read_table(
+        path, TRIAL_COLUMNS, units={"t_s": "s", "angle_rad": "rad"}, hints=_UNIT_HINTS,
+        what="a pendulum trial CSV file",
+        rules=(min_rows(10, "samples"), strictly_increasing("t_s"), uniform_step("t_s", STEP_RTOL),
+               max_abs("angle_rad", math.pi, "they look like degrees, not radians")),
+        error=BarDataError)
 
 
 def read_pendulum(folder: str | os.PathLike) -> tuple[dict, dict[str, pd.DataFrame]]:

@@ -10,7 +10,6 @@ The function itself (the nine parameters and their meaning) is in :mod:`gymbar.c
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,8 +18,8 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from gymbar.files import write_json_atomic
-from gymbar.session import DataError, read_json
+from gymbar.files import (DataError, max_abs, min_rows, min_value, one_of, read_json, read_table, whole_numbers,
+                          write_json_atomic)
 from gymbar.core.generators import ACTIONS, GENERATORS, PARAM_NAMES, PARAM_UNITS, isometric_max, tmax
 from gymbar.precision import guarded
 
@@ -54,51 +53,12 @@ class TorqueDataError(DataError):
     """Dynamometer data violate the format; ``.problems`` lists every problem found."""
 
 
-def _read_csv(path: Path, columns, numeric) -> tuple[pd.DataFrame, list[str]]:
-    path = Path(path)
-    if not path.is_file():
-        raise TorqueDataError(f"{path}: file not found")
-    try:
-        df = pd.read_csv(path, dtype=str, keep_default_na=False)
-    except Exception as exc:  # pandas raises several types for unreadable text
-        raise TorqueDataError(f"{path}: not a readable CSV file ({exc})") from exc
-    problems = []
-    missing = [c for c in columns if c not in df.columns]
-    extra = [c for c in df.columns if c not in columns]
-    if missing:
-        problems.append(f"{path}: missing column(s) {missing}; expected exactly {list(columns)}")
-    if extra:
-        problems.append(f"{path}: unexpected column(s) {extra}; expected exactly {list(columns)}")
-    if problems:
-        raise TorqueDataError(problems)
-    if len(df) == 0:
-        raise TorqueDataError(f"{path}: no data rows after the header")
-    out = pd.DataFrame(index=df.index)
-    for col in columns:
-        if col not in numeric:
-            out[col] = df[col].str.strip()
-            continue
-        values = pd.to_numeric(df[col].str.strip(), errors="coerce")
-        bad = ~np.isfinite(values.to_numpy(dtype=float))
-        if bad.any():
-            rows = np.flatnonzero(bad)
-            lines = ", ".join(str(r + 2) for r in rows[:5]) + (" ..." if len(rows) > 5 else "")
-            problems.append(f"{path}: column '{col}': {len(rows)} cell(s) not a finite number "
-                            f"(NaN, empty or text), first on line(s) {lines}; expected finite numbers")
-        out[col] = values.astype(float)
-    return out, problems
-
-
-def _check_radians(path, df, problems):
-    for col, limit, unit in (("angle_rad", ANGLE_LIMIT_RAD, "rad"),
-                             ("velocity_rad_s", VELOCITY_LIMIT_RAD_S, "rad/s"),
-                             ("speed_setpoint_rad_s", VELOCITY_LIMIT_RAD_S, "rad/s")):
-        if col not in df:
-            continue
-        big = float(np.nanmax(np.abs(df[col].to_numpy(dtype=float))))
-        if big > limit:
-            problems.append(f"{path}: column '{col}': values up to {big:.4g} look like degrees; "
-                            f"expected {unit} (|value| <= {limit:.3g}); convert with numpy.radians")
+_UNITS = {"speed_setpoint_rad_s": "rad/s", "time_s": "s", "angle_rad": "rad", "velocity_rad_s": "rad/s",
+          "torque_Nm": "N m"}
+#: the unit checks: angles and velocities in degrees are far beyond any dynamometer's range in radians
+_RADIANS = (max_abs("angle_rad", ANGLE_LIMIT_RAD, "they look like degrees; convert with numpy.radians"),
+            max_abs(("velocity_rad_s", "speed_setpoint_rad_s"), VELOCITY_LIMIT_RAD_S,
+                    "they look like degrees; convert with numpy.radians"))
 
 
 def read_dynamometer(path) -> pd.DataFrame:
@@ -108,24 +68,14 @@ def read_dynamometer(path) -> pd.DataFrame:
     ``eccentric``), the set's ``speed_setpoint_rad_s`` (> 0), ``time_s`` from the start of the
     repetition, the lever's ``angle_rad`` (anatomical flexion angle), ``velocity_rad_s`` (flexion
     positive) and the raw ``torque_Nm`` on the lever (flexion positive, gravity *not* removed).
-    Raises :class:`TorqueDataError` naming the file, the column and what was expected.
+    Raises :class:`TorqueDataError` naming the file, the line and column and what was expected.
     """
-    numeric = set(DYNAMOMETER_COLUMNS) - {"mode"}
-    df, problems = _read_csv(path, DYNAMOMETER_COLUMNS, numeric)
-    _check_radians(path, df, problems)
-    bad_mode = sorted(set(df["mode"]) - set(MODES))
-    if bad_mode:
-        problems.append(f"{path}: column 'mode': unknown value(s) {bad_mode[:5]}; expected one of {list(MODES)}")
-    for col in ("set", "repetition"):
-        v = df[col].to_numpy(dtype=float)
-        if np.isfinite(v).all() and (v != np.round(v)).any():
-            problems.append(f"{path}: column '{col}': expected whole numbers")
-    sp = df["speed_setpoint_rad_s"].to_numpy(dtype=float)
-    if np.isfinite(sp).all() and (sp <= 0).any():
-        problems.append(f"{path}: column 'speed_setpoint_rad_s': expected > 0 (the direction is "
-                        f"given by 'mode' and the joint action)")
-    if problems:
-        raise TorqueDataError(problems)
+    df = read_table(
+        path, DYNAMOMETER_COLUMNS, text_columns=("mode",), units=_UNITS, what="a dynamometer recording (CSV)",
+        rules=(min_rows(1, "samples"), *_RADIANS, one_of("mode", MODES), whole_numbers("set", "repetition"),
+               min_value("speed_setpoint_rad_s", 0.0, strict=True,
+                         why=" (the direction is given by 'mode' and the joint action)")),
+        error=TorqueDataError)
     df["set"] = df["set"].astype(int)
     df["repetition"] = df["repetition"].astype(int)
     return df
@@ -134,13 +84,8 @@ def read_dynamometer(path) -> pd.DataFrame:
 def read_gravity(path) -> pd.DataFrame:
     """Read a passive gravity trial (columns :data:`GRAVITY_COLUMNS`): the relaxed limb moved
     slowly through the range by the dynamometer; torque (N m, flexion positive) against angle (rad)."""
-    df, problems = _read_csv(path, GRAVITY_COLUMNS, set(GRAVITY_COLUMNS))
-    _check_radians(path, df, problems)
-    if not problems and len(df) < 3:
-        problems.append(f"{path}: {len(df)} row(s); expected at least 3 to fit the gravity torque")
-    if problems:
-        raise TorqueDataError(problems)
-    return df
+    return read_table(path, GRAVITY_COLUMNS, units=_UNITS, what="a passive gravity trial (CSV)",
+                      rules=(min_rows(3, "samples", " to fit the gravity torque"), *_RADIANS), error=TorqueDataError)
 
 
 def _load_json(path: Path, missing: str):

@@ -55,7 +55,6 @@ yeadon 2.0.1 quirks this module works around
 from __future__ import annotations
 
 import contextlib
-import difflib
 import io as _stdio
 import json
 import math
@@ -71,8 +70,7 @@ import pandas as pd
 import yaml
 import yeadon
 
-from gymbar.files import write_json_atomic
-from gymbar.session import DataError
+from gymbar.files import DataError, capped, closest, read_text, write_json_atomic
 
 __all__ = [
     "MEASUREMENT_NAMES",
@@ -210,19 +208,8 @@ def read_measurements(path: str | os.PathLike) -> dict[str, float]:
     length beyond :data:`MAX_MEASUREMENT_M` is an error.  Raises :class:`MeasurementError` listing
     every problem, each naming the file, the line and the measurement.
     """
-    path = Path(path)
     src = str(path)
-    if path.is_dir():
-        raise MeasurementError(f"{src}: is a directory; expected a Yeadon measurement file")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise MeasurementError(f"{src}: missing; expected a Yeadon measurement file (95 'name: value' lines)") from None
-    except OSError as exc:
-        raise MeasurementError(f"{src}: cannot read file ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise MeasurementError(f"{src}: not UTF-8 text (byte {exc.start}); expected a Yeadon measurement file") from None
-
+    text = read_text(path, "a Yeadon measurement file (95 'name: value' lines)", MeasurementError)
     pairs = _load_pairs(src, text)
     problems: list[str] = []
     seen: dict[str, int] = {}
@@ -260,10 +247,8 @@ def read_measurements(path: str | os.PathLike) -> dict[str, float]:
     absent = [k for k in known if k not in seen]
     for key, where in unknown:
         # a name that differs only in case, else the closest name the file lacks, else any close name
-        close = [k for k in absent if k.lower() == key.lower()]
-        close = close or difflib.get_close_matches(key, sorted(absent), n=1, cutoff=0.6)
-        close = close or difflib.get_close_matches(key, sorted(known), n=1, cutoff=0.6)
-        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        close = closest(key, sorted(absent)) or closest(key, sorted(known))
+        hint = f" (did you mean '{close}'?)" if close else ""
         problems.append(f"{where}: unknown measurement '{key}'{hint}; expected only the 95 Yeadon names, "
                         "measurementconversionfactor and totalmass")
     if "measurementconversionfactor" not in seen:
@@ -276,15 +261,12 @@ def read_measurements(path: str | os.PathLike) -> dict[str, float]:
         problems.append(f"{src}: missing measurement{'s' if len(missing) > 1 else ''} {shown}{more}; "
                         f"expected all {len(MEASUREMENT_NAMES)} Yeadon measurements")
     if factor is not None:
-        too_long = [k for k, x in raw.items() if x * factor > MAX_MEASUREMENT_M]
-        for key in too_long[:MAX_REPORTS]:
-            problems.append(
-                f"{src}: line {seen[key]}: '{key}' = {raw[key]!r} x measurementconversionfactor {factor!r} = "
-                f"{raw[key] * factor:.3g} m, longer than a person; is the conversion factor right "
-                "(0.01 for centimetres, 0.001 for millimetres)?")
-        if len(too_long) > MAX_REPORTS:
-            problems.append(f"{src}: ... and {len(too_long) - MAX_REPORTS} more measurements longer than "
-                            f"{MAX_MEASUREMENT_M:g} m after conversion")
+        too_long = [f"{src}: line {seen[k]}: '{k}' = {x!r} x measurementconversionfactor {factor!r} = "
+                    f"{x * factor:.3g} m, longer than a person; is the conversion factor right "
+                    "(0.01 for centimetres, 0.001 for millimetres)?"
+                    for k, x in raw.items() if x * factor > MAX_MEASUREMENT_M]
+        problems += capped(too_long, src, f"measurements longer than {MAX_MEASUREMENT_M:g} m after conversion",
+                           f"lengths up to {MAX_MEASUREMENT_M:g} m (check measurementconversionfactor)", MAX_REPORTS)
     if problems:
         raise MeasurementError(problems)
     return {k: raw[k] * factor for k in MEASUREMENT_NAMES}
@@ -296,14 +278,8 @@ def read_subject(path: str | os.PathLike) -> dict[str, float]:
     Both must be finite numbers within :data:`SUBJECT_RANGES` (which catches grams and centimetres);
     no other keys.  Raises :class:`MeasurementError` naming the file and key.
     """
-    path = Path(path)
     src = str(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise MeasurementError(f"{src}: missing; expected a JSON object with keys mass_kg, height_m") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MeasurementError(f"{src}: cannot read as text ({exc}); expected a JSON file") from None
+    text = read_text(path, "a JSON object with keys mass_kg, height_m", MeasurementError)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

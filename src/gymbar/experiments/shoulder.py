@@ -47,7 +47,8 @@ import sympy as sm
 from scipy.optimize import least_squares, minimize
 from scipy.signal import find_peaks
 
-from gymbar.session import DataError
+from gymbar.files import (DataError, max_abs, min_duration, min_rate, min_rows, read_table, strictly_increasing,
+                          uniform_step)
 from gymbar.precision import guarded
 
 TRIAL_COLUMNS = ("t_s", "distance_m")
@@ -82,70 +83,16 @@ def read_trial(path) -> pd.DataFrame:
     distances in metres (``|d| <= MAX_DISTANCE_M``; millimetres are rejected, not rescaled).
     Raises :class:`ShoulderDataError` listing every problem found, each naming the file and column.
     """
-    path = Path(path)
-    src = str(path)
-    if not path.is_file():
-        raise ShoulderDataError(f"{src}: missing; expected a trial CSV with columns {', '.join(TRIAL_COLUMNS)}")
-    try:
-        raw = pd.read_csv(path, dtype=str, keep_default_na=False)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise ShoulderDataError(f"{src}: not a readable CSV ({exc}); expected a header row "
-                                f"{','.join(TRIAL_COLUMNS)} then one row per frame") from None
-    names = [c.strip() for c in raw.columns]
-    problems = []
-    if sorted(names) != sorted(TRIAL_COLUMNS):
-        for col in TRIAL_COLUMNS:
-            if col not in names:
-                hint = ""
-                if col == "distance_m" and any(n.lower() in ("distance_mm", "distance_cm", "d_mm") for n in names):
-                    hint = " (found a distance in millimetres or centimetres: convert it to metres)"
-                problems.append(f"{src}: missing column '{col}'{hint}; expected columns {', '.join(TRIAL_COLUMNS)}")
-        for n in names:
-            if n not in TRIAL_COLUMNS:
-                problems.append(f"{src}: unknown column {n!r}; expected only {', '.join(TRIAL_COLUMNS)}")
-        raise ShoulderDataError(problems)
-    raw.columns = names
-    data = {}
-    for col in TRIAL_COLUMNS:
-        text = raw[col].str.strip()
-        values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(values))
-        for i in bad[:5]:
-            problems.append(f"{src}: line {i + 2}, column '{col}': {text.iloc[i]!r} is not a finite number; "
-                            f"expected a finite number in every cell")
-        if len(bad) > 5:
-            problems.append(f"{src}: column '{col}': ... and {len(bad) - 5} more bad cells ({len(bad)} in all)")
-        data[col] = values
-    if problems:
-        raise ShoulderDataError(problems)
-    t, d = data["t_s"], data["distance_m"]
-    if len(t) < 10:
-        raise ShoulderDataError(f"{src}: has {len(t)} frames; expected at least 10")
-    steps = np.diff(t)
-    if not np.all(steps > 0):
-        i = int(np.argmax(~(steps > 0)))
-        problems.append(f"{src}: line {i + 3}, column 't_s': time {t[i + 1]!r} s is not greater than "
-                        f"{t[i]!r} s; expected strictly increasing time")
-    else:
-        step = float(np.median(steps))
-        if np.max(np.abs(steps - step)) > 1e-3 * step + 1e-9:
-            i = int(np.argmax(np.abs(steps - step)))
-            problems.append(f"{src}: line {i + 3}, column 't_s': step {steps[i]!r} s differs from the median "
-                            f"step {step!r} s; expected a uniform sampling step")
-        if 1.0 / step < MIN_RATE_HZ:
-            problems.append(f"{src}: column 't_s': sampling rate {1.0 / step:.4g} Hz; expected at least "
-                            f"{MIN_RATE_HZ:g} Hz (the fast exponential of eq. 1 lasts a few milliseconds)")
-        if t[-1] - t[0] < MIN_DURATION_S:
-            problems.append(f"{src}: column 't_s': {t[-1] - t[0]:.4g} s of data; expected at least "
-                            f"{MIN_DURATION_S:g} s")
-    big = float(np.max(np.abs(d)))
-    if big > MAX_DISTANCE_M:
-        hint = " (millimetres? divide by 1000)" if 50.0 < big < 5000.0 else ""
-        problems.append(f"{src}: column 'distance_m': values up to {big:.6g}{hint}; expected the "
-                        f"sternum-to-forearm distance in metres (|d| <= {MAX_DISTANCE_M:g} m)")
-    if problems:
-        raise ShoulderDataError(problems)
-    return pd.DataFrame({"t_s": t, "distance_m": d})
+    return read_table(
+        path, TRIAL_COLUMNS, units={"t_s": "s", "distance_m": "m"}, what="a trial CSV file",
+        hints={"distance_mm": "a distance in millimetres? convert it to metres (divide by 1000)",
+               "distance_cm": "a distance in centimetres? convert it to metres (divide by 100)"},
+        rules=(min_rows(10, "frames"), strictly_increasing("t_s"), uniform_step("t_s", 1e-3, 1e-9),
+               min_rate("t_s", MIN_RATE_HZ, " (the fast exponential of eq. 1 lasts a few milliseconds)"),
+               min_duration("t_s", MIN_DURATION_S),
+               max_abs("distance_m", MAX_DISTANCE_M, "millimetres? divide by 1000 (the sternum-to-forearm distance "
+                                                     "is in metres)")),
+        error=ShoulderDataError)
 
 
 def read_constants(path) -> dict:
