@@ -67,10 +67,13 @@ def cmd_diagnose(argv) -> int:
 
 
 def cmd_lab(argv) -> int:
-    from gymbar.lab.sessions import BOOK_DATASETS, EFFECTS
+    from gymbar.lab.effects import EFFECTS
+    from gymbar.lab.sessions import BOOK_DATASETS
 
-    ap = _parser("lab", "The virtual lab: simulate swings with a richer model and measure them like a lab; "
-                        "the session goes to --out, what was hidden to --truth (keep it apart).",
+    ap = _parser("lab", "The virtual lab: simulate swings in an independent simulator, with a hidden effect if "
+                        "asked, and measure them like a real lab (skin markers, reported values off by their "
+                        "errors, noise, filter); the session goes to --out, what was hidden to --truth (keep it "
+                        "apart).",
                  f"{PROG} lab --out S --truth S_truth.json --seed 3 --effect nonlinear_shoulder --magnitude 0.3\n"
                  f"{PROG} lab --book data          # remake the book's data sets")
     ap.add_argument("--book", metavar="DATA_DIR", type=Path,
@@ -82,20 +85,25 @@ def cmd_lab(argv) -> int:
     ap.add_argument("--out", type=Path, help="session folder to write")
     ap.add_argument("--truth", type=Path, help="where to write the truth JSON (keep it apart from the data)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--effect", choices=["none", *EFFECTS], default="none")
-    ap.add_argument("--magnitude", type=float, default=0.0,
-                    help="; ".join(f"{k}: {v['magnitude']}" for k, v in EFFECTS.items()).replace("%", "%%"))
+    ap.add_argument("--effect", choices=["none", *EFFECTS], default="none",
+                    help="the hidden effect (gymbar.lab.effects: the four causes, and knee_bend, elbow, hand_slip "
+                         "outside the diagnosis's vocabulary)")
+    ap.add_argument("--law", default=None, help="the effect's law (default: drawn from its family)")
+    ap.add_argument("--magnitude", type=float, default=None,
+                    help="the effect's magnitude (its meaning: gymbar.lab.effects; default its reference)")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--rate", type=float, default=200.0, help="sampling rate, Hz")
     ap.add_argument("--noise", type=float, default=0.002, help="marker noise (SD), m")
     ap.add_argument("--cutoff", type=float, default=None, help="zero-lag low-pass cut-off, Hz (default raw)")
     ap.add_argument("--duration", type=float, default=1.5, help="trial length, s")
+    ap.add_argument("--clean", action="store_true",
+                    help="joint-centre markers and exact model.json values (no real lab's errors)")
     ap.add_argument("--overwrite", action="store_true",
                     help="replace a session (and truth file) this command wrote before")
     a = ap.parse_args(argv)
     from gymbar.files import OutputError, check_output
-    from gymbar.lab.sessions import SessionSpec, make_session
     from gymbar.lab.book import make_book_data
+    from gymbar.lab.sessions import SessionSpec, effect, make_session
 
     if a.book:
         files = make_book_data(a.book)
@@ -109,14 +117,17 @@ def cmd_lab(argv) -> int:
         return 0
     if a.out is None:
         ap.error("give --out SESSION (or --book DATA_DIR)")
+    if a.law is not None and a.effect != "none" and a.law not in EFFECTS[a.effect]:
+        ap.error(f"--law for {a.effect} must be one of {', '.join(EFFECTS[a.effect])}")
     try:
         check_output(a.out, f"{PROG} lab", directory=True)
         if a.truth is not None:
             check_output(a.truth, f"{PROG} lab", reads=[a.out], force=a.overwrite)
     except OutputError as err:
         return _fail("lab", err)
-    spec = SessionSpec(seed=a.seed, effect=None if a.effect == "none" else a.effect, magnitude=a.magnitude,
-                       n_trials=a.trials, rate=a.rate, noise=a.noise, cutoff=a.cutoff, duration=a.duration)
+    effects = () if a.effect == "none" else (effect(a.effect, a.seed, a.law, a.magnitude),)
+    spec = SessionSpec(seed=a.seed, effects=effects, n_trials=a.trials, rate=a.rate, noise=a.noise,
+                       cutoff=a.cutoff, duration=a.duration, real_lab=not a.clean)
     try:
         truth = make_session(spec, a.out, a.truth, overwrite=a.overwrite)
     except FileExistsError as err:

@@ -153,6 +153,41 @@ def _unit(unit: str) -> str:
     return f" ({unit})" if unit else ""
 
 
+#: the values a contract-version-2 ``uncertainty`` block may qualify (any subset): key -> unit
+UNCERTAIN = {
+    "segments": {seg: {"mass": "kg", "com": "m", "inertia": "kg m^2"} for seg in ("arms", "torso", "legs")},
+    "bar": {"stiffness": "N/m", "mass": "kg"},
+    "hand": {"friction_coefficient": ""},
+    "shoulder": {"stiffness": "N/m", "damping": "N s/m"},
+}
+
+
+def validate_uncertainty(unc, source: str) -> list[str]:
+    """Every problem of a version-2 ``uncertainty`` block: the same nesting and units as the values
+    it qualifies (any subset of :data:`UNCERTAIN`), each a standard error > 0."""
+    src = str(source)
+    problems: list[str] = []
+
+    def walk(obj, schema, prefix):
+        if not isinstance(obj, dict):
+            problems.append(f"{src}: key '{prefix[:-1]}' must be an object (keys {', '.join(schema)}); got {_describe(obj)}")
+            return
+        for key, value in obj.items():
+            dotted = prefix + key
+            if key not in schema:
+                problems.append(f"{src}: unknown key '{dotted}'; an uncertainty block qualifies only "
+                                f"{', '.join(prefix + k for k in schema)}")
+                continue
+            sub = schema[key]
+            if isinstance(sub, dict):
+                walk(value, sub, dotted + ".")
+            elif not _is_number(value) or not math.isfinite(float(value)) or not float(value) > 0:
+                problems.append(f"{src}: key '{dotted}' must be a standard error > 0{_unit(sub)}; got {_describe(value)}")
+
+    walk(unc, UNCERTAIN, "uncertainty.")
+    return problems
+
+
 def validate_model(model: dict, source: str) -> list[str]:
     """Every problem of a model.json dict (``source`` names the file in the messages)."""
     src = str(source)
@@ -209,7 +244,10 @@ def validate_model(model: dict, source: str) -> list[str]:
                     f"expected only {', '.join(schema)} {where}"
                 )
 
-    walk(model, MODEL_SCHEMA, "")
+    unc = model.get("uncertainty", None) if isinstance(model, dict) else None
+    walk({k: v for k, v in model.items() if k != "uncertainty"}, MODEL_SCHEMA, "")
+    if "uncertainty" in model:
+        problems += validate_uncertainty(unc, src)
 
     # com within [0, length] (only when both are valid numbers)
     for seg in MODEL_SCHEMA["segments"]:
@@ -403,6 +441,14 @@ def _ordered_model(model: dict, schema: dict) -> dict:
     return out
 
 
+def _ordered_uncertainty(unc: dict, schema: dict) -> dict:
+    out: dict = {}
+    for key, sub in schema.items():
+        if key in unc:
+            out[key] = _ordered_uncertainty(unc[key], sub) if isinstance(sub, dict) else float(unc[key])
+    return out
+
+
 def _trial_name_problem(dest: Path, name: Any) -> str | None:
     if not isinstance(name, str) or not name or name.startswith(".") or name.strip() != name or \
             any(ch in name for ch in '/\\\x00') or name in (".", ".."):
@@ -512,7 +558,10 @@ def write_session(
     tmp = _sibling(dest, "tmp")
     os.mkdir(tmp)
     try:
-        _write_json(tmp / _MODEL_NAME, _ordered_model(model, MODEL_SCHEMA))
+        ordered = _ordered_model(model, MODEL_SCHEMA)
+        if "uncertainty" in model:
+            ordered["uncertainty"] = _ordered_uncertainty(model["uncertainty"], UNCERTAIN)
+        _write_json(tmp / _MODEL_NAME, ordered)
         tdir = tmp / _TRIALS_NAME
         os.mkdir(tdir)
         for name in sorted(names_ok):

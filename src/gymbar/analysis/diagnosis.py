@@ -1,30 +1,36 @@
-"""What the simulation gets wrong, and why: fit, look at the residuals, name the missing effect.
+"""What the simulation gets wrong, and why: fit, compare with the null, name the missing effect -- or
+say that it is none of the candidates.
 
-The method (the book's diagnosis chapter explains each choice and its thresholds):
+The method (the book's diagnosis chapter explains each step and measures it):
 
-1. **Prepare each trial** from the markers alone.  The shoulder and hip angles are computed from the
-   marker lines (arm line bar->shoulder, torso line shoulder->hip, leg line hip->ankle) and
-   smoothed by least-squares quintic splines with knots every :data:`KNOT_SPACING` s (as the kip
-   paper prescribes its angles with 5th-order splines).  A reference time ``t_ref`` (the bottom of
-   the swing: lowest shoulder relative to the bar) anchors the candidates' time profiles.
-2. **Fit the base model** (angle drive: prescribed shoulder and hip angles) to every trial: its
-   initial state (bar position and velocity, arm angle and rate, shoulder elongation and rate) by
-   least squares on all marker coordinates.
-3. **Fit each candidate extension** (:data:`CANDIDATES`), its parameters shared by all trials, the
-   initial states per trial, then **cross-validate across trials**: leave one trial out, fit the
-   extension on the others, refit only the held-out trial's initial state and measure its error.
-   The held-out gain is ``1 - RMS_heldout(extended) / RMS_heldout(base)``.
-4. **Decide**: the candidate with the largest held-out gain is a cause if that gain is at least
-   :data:`MIN_GAIN` and it improved at least :data:`MIN_FOLD_FRACTION` of the held-out trials.  Then
-   the same test is repeated for a second effect on top of the first.
+1. **Prepare** the trials (:func:`gymbar.analysis.fitting.prepare_trials`: mirrored to one facing,
+   the bottom of each swing found) and **estimate the noise** from the data alone: its level and
+   whether, and how, it was low-pass filtered (:mod:`gymbar.analysis.noise`).
+2. **Fit the base model** with its nuisances: every trial's initial state, the base values within
+   their uncertainty, the skin markers (:mod:`gymbar.analysis.fitting`).  First the initial states
+   alone, trial by trial and from several starts (a trial that starts just before the handstand goes
+   over the top or falls back depending on a sliver of initial velocity); then everything; then once
+   more.  The joint angles follow the skin markers' estimate (they are computed from the corrected
+   markers).  A fit that ends far above
+   the noise, or does not converge, is retried; if it still fails the result says so
+   (``unexplained``, ``fit_failed``) and names no cause.
+3. **Each candidate** (:data:`gymbar.analysis.fitting.CANDIDATES`) is fitted on top, and
+   cross-validated across trials (:mod:`gymbar.analysis.crossval`): its *held-out gain* over the
+   base model is measured on trials its parameters were not fitted to.
+4. **The null**: what each candidate gains when nothing is missing, with this session's trials,
+   rates, noise level and filter -- by linearisation around the base fit, a few hundred noise draws
+   through the same cross-validation (:mod:`gymbar.analysis.null`).  A candidate is **significant**
+   if its held-out gain exceeds the null's :data:`NULL_QUANTILE` quantile.  The significant
+   candidate with the largest gain is a cause; then the same test is repeated for a second cause
+   on top of the first, with the null recomputed around the extended fit.
+5. **Is anything left?**  The extended (or base) model's residual is tested for structure the null
+   does not explain: the power of its slow part (below 2.5 Hz) overall, and the rigidity of each
+   segment the markers span (hip-ankle, shoulder-hip, bar-shoulder distances against the model's),
+   each against its own null.  If structure remains, ``unexplained`` is true, and any named cause
+   carries the warning that the extended model is still not adequate.
 
-The residual statistics (:func:`residual_statistics`) and the physical cross-correlations and
-rigid-length checks (:func:`signatures`) describe what the base model gets wrong; they are reported
-and drawn in the book, but the verdict rests on the held-out test, because output-error residuals
-are coloured even when the model is right.
-
-Nothing here reads anything but the session (``model.json`` and ``trials/*.csv``).
-Units: SI (m, s, rad, N).
+Nothing here reads anything but the session (``model.json`` and ``trials/*.csv``).  Units: SI; the
+statistics are in units of the noise's white level unless stated.
 """
 from __future__ import annotations
 
@@ -33,392 +39,24 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import BSpline, PPoly
-from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
 
-from gymbar.core.codegen import compiled_model
-from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline as _lsq_spline, wrap_relative
-from gymbar.core.model import ModelOptions
-from gymbar.core.parameters import default_split, model_parameters, parameter_vector
-from gymbar.precision import pm
-from gymbar.core.simulate import simulate_arrays
-from gymbar.core.channels import Channels
+from gymbar.analysis import crossval, null
+from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials
+from gymbar.analysis.noise import estimate_noise
 
-KNOT_SPACING = 0.05      # s, knots of the angle-smoothing splines
-MIN_GAIN = 0.03          # held-out RMS reduction needed to name a cause
-MIN_FOLD_FRACTION = 0.8  # ... on at least this fraction of the held-out trials
-FOLD_ITERATIONS = 8      # warm-started refits of a cross-validation fold
-RTOL, ATOL = 1e-7, 1e-9  # integration tolerances of the fits
-FAIL_RESIDUAL = 1.0      # m, residual of a frame whose simulation failed
-E_REF = 0.05             # m, elongation at which the cubic shoulder's stiffening is expressed
+__all__ = ["NULL_QUANTILE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "report"]
 
-
-# ------------------------------------------------------------------------------------------------
-# trial preparation
-# ------------------------------------------------------------------------------------------------
-def lsq_spline(t, y, spacing=KNOT_SPACING, k=5):
-    """:func:`gymbar.core.markers.lsq_spline` with the diagnosis's knot spacing by default."""
-    return _lsq_spline(t, y, spacing, k)
-
-
-@dataclass
-class Trial:
-    """One trial, prepared from its markers (times relative to the first frame)."""
-
-    name: str
-    t: np.ndarray
-    markers: np.ndarray          # (n, 8) in MARKER_COLUMNS order, m
-    phi_s: BSpline               # smoothed shoulder angle, rad (arm line -> torso line)
-    phi_h: BSpline               # smoothed hip angle, rad (torso line -> leg line)
-    theta_a: np.ndarray          # measured arm-line angle, rad
-    t_ref: float                 # s, bottom of the swing
-    x0: np.ndarray               # initial-state guess [x_b, y_b, theta_a, e, rates]
-    base_channels: Channels = field(repr=False, default=None)
-    spine: np.ndarray = field(repr=False, default=None)   # chord-implied spine bend, rad (equal split)
-    coarse: np.ndarray = field(repr=False, default=None)  # frame indices ~every 10 ms (channel resampling)
-
-    @property
-    def n(self):
-        return len(self.t)
-
-
-def prepare_trial(name: str, frame, model: dict) -> Trial:
-    t = frame["t"].to_numpy(float)
-    t = t - t[0]
-    M = frame[list(MARKER_COLUMNS)].to_numpy(float)
-    B, S, H, K = M[:, 0:2], M[:, 2:4], M[:, 4:6], M[:, 6:8]
-    th_a = line_angle(*(S - B).T)
-    th_t = line_angle(*(H - S).T)
-    th_l = line_angle(*(K - H).T)
-    phi_s = lsq_spline(t, wrap_relative(th_t - th_a))
-    phi_h = lsq_spline(t, wrap_relative(th_l - th_t))
-    rel = lsq_spline(t, S[:, 1] - B[:, 1], spacing=0.1, k=3)(t)
-    t_ref = float(t[int(np.argmin(rel))])
-    # initial state: quadratic fit over the first 60 ms
-    L_a = model["segments"]["arms"]["length"]
-    e = np.hypot(*(S - B).T) - L_a
-    m0 = max(int(np.searchsorted(t, 0.06)), 6)
-    x0 = np.zeros(8)
-    for i, y in enumerate([B[:, 0], B[:, 1], th_a, e]):
-        c = np.polyfit(t[:m0], y[:m0], 2)
-        x0[i], x0[4 + i] = c[2], c[1]
-    trial = Trial(name, t, M, phi_s, phi_h, th_a, t_ref, x0)
-    split = default_split(model["segments"]["torso"])
-    trial.spine = spine_profile(trial, split["L_u"], split["L_w"])   # signs chosen later by the fit
-    step = max(int(round(0.01 / np.median(np.diff(t)))), 1)
-    idx = np.arange(0, len(t), step)
-    trial.coarse = idx if idx[-1] == len(t) - 1 else np.append(idx, len(t) - 1)
-    trial.base_channels = Channels.from_ppolys(["phi_s", "phi_h"],
-                                               [PPoly.from_spline(phi_s), PPoly.from_spline(phi_h)])
-    return trial
-
-
-# ------------------------------------------------------------------------------------------------
-# candidates
-# ------------------------------------------------------------------------------------------------
-def spine_magnitude(trial: "Trial", L_u: float, L_w: float) -> np.ndarray:
-    """Spine bend |phi_p| (rad) implied by the measured shoulder-hip distance of a trial.
-
-    A torso of two straight parts ``L_u``, ``L_w`` bent by ``phi`` has chord
-    ``d^2 = L_u^2 + L_w^2 + 2 L_u L_w cos(phi)``.  The chord is smoothed first (least-squares cubic
-    spline, knots every 0.1 s): near straight a small chord error maps to a large angle.
-    """
-    d = np.hypot(*(trial.markers[:, 4:6] - trial.markers[:, 2:4]).T)
-    d = lsq_spline(trial.t, d, spacing=0.1, k=3)(trial.t)
-    c = np.clip((d**2 - L_u**2 - L_w**2) / (2 * L_u * L_w), -1.0, 1.0)
-    return np.arccos(c)
-
-
-def spine_lobes(m: np.ndarray, floor: float = 0.5):
-    """Split an |angle| series into lobes at its minima below ``floor`` x its peak; returns the
-    start index of each lobe and each lobe's peak (rad)."""
-    from scipy.signal import argrelmin
-
-    starts = [0]
-    if m.max() > 0:
-        starts += [int(i) for i in argrelmin(m, order=max(len(m) // 20, 1))[0] if m[i] < floor * m.max()]
-    bounds = starts + [len(m)]
-    peaks = [float(m[a:b].max()) for a, b in zip(bounds[:-1], bounds[1:])]
-    return starts, peaks
-
-
-def spine_profile(trial: "Trial", L_u: float, L_w: float, signs=None, spacing: float = 0.15,
-                  ridge: float = 5e-4) -> np.ndarray:
-    """A smooth, signed spine angle (rad) whose chord matches the measured shoulder-hip distance.
-
-    The chord gives only ``|phi_p|``, with a kink wherever the spine passes straight, and near
-    straight a small chord error maps to a large angle (the chord is quadratic in the angle).  A
-    prescribed angle needs smooth derivatives, so the angle is a cubic B-spline (knots every
-    ``spacing`` s) fitted to the chord by least squares with a small ridge penalty (``ridge`` m of
-    chord per rad of coefficient), started from the chord-implied magnitude with the sign ``signs[i]``
-    on lobe ``i`` (:func:`spine_lobes`; default all +1).  The chord cannot see the signs: the
-    candidate chooses them by the fit of the dynamics (:func:`choose_spine_signs`).
-    """
-    t = trial.t
-    d = np.hypot(*(trial.markers[:, 4:6] - trial.markers[:, 2:4]).T)
-    m = spine_magnitude(trial, L_u, L_w)
-    starts, _ = spine_lobes(m)
-    sign = np.ones_like(m)
-    for start, sg in zip(starts, signs if signs is not None else [1.0] * len(starts)):
-        sign[start:] = sg
-    n_int = max(int(np.floor(t[-1] / spacing)), 1)
-    knots = np.concatenate([[t[0]] * 4, np.linspace(t[0], t[-1], n_int + 1)[1:-1], [t[-1]] * 4])
-    Bm = BSpline.design_matrix(t, knots, 3).toarray()
-    c0 = np.linalg.lstsq(Bm, sign * m, rcond=None)[0]
-
-    def chord(phi):
-        return np.sqrt(L_u**2 + L_w**2 + 2 * L_u * L_w * np.cos(phi))
-
-    def res(c):
-        return np.concatenate([chord(Bm @ c) - d, ridge * c])
-
-    def jac(c):
-        phi = Bm @ c
-        return np.vstack([(-L_u * L_w * np.sin(phi) / chord(phi))[:, None] * Bm, ridge * np.eye(len(c))])
-
-    c = least_squares(res, c0, jac=jac, method="lm").x
-    return Bm @ c
-
-
-def choose_spine_signs(problem: "Problem", trials, start: "Fit", max_lobes: int = 3, min_peak: float = 0.08):
-    """For each trial, the sign of each spine lobe that lets the two-segment model fit best.
-
-    Lobes whose peak is below ``min_peak`` rad keep sign +1 (too small to matter or to tell);
-    at most the ``max_lobes`` largest are searched (2**max_lobes patterns, each scored by refitting
-    the trial's initial state for a few iterations).  The overall sign is searched too: it depends on
-    the direction of the swing (a mirrored swing has mirrored angles).
-    """
-    import itertools
-
-    P = problem.base_params
-    for tr in trials:
-        m = spine_magnitude(tr, P["L_u"], P["L_w"])
-        starts, peaks = spine_lobes(m)
-        order = [i for i in np.argsort(peaks)[::-1][:max_lobes] if peaks[i] >= min_peak]
-        best = (np.inf, None)
-        for pattern in itertools.product([1.0, -1.0], repeat=len(order)):
-            signs = np.ones(len(starts))
-            signs[order] = pattern
-            tr.spine = spine_profile(tr, P["L_u"], P["L_w"], signs)
-            f = fit(problem, [tr], shared0=np.array([1.0]), x0s=start.x0, fixed_shared=True, max_nfev=6)
-            if f.ss[tr.name] < best[0]:
-                best = (f.ss[tr.name], tr.spine)
-        tr.spine = best[1]
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """A candidate extension: which model options, its shared parameters, their start and bounds."""
-
-    cause: str
-    names: tuple
-    start: tuple
-    lower: tuple
-    upper: tuple
-    scale: tuple
-    units: tuple
-
-
-def _bump(t, c, w):
-    return np.exp(-(((t - c) / w) ** 2))
-
-
-CANDIDATES = {
-    "bar_damping": Candidate("bar_damping", ("bar_damping",), (50.0,), (0.0,), (1e4,), (100.0,), ("N s/m",)),
-    "nonlinear_shoulder": Candidate("nonlinear_shoulder", ("stiffening_at_5cm",), (0.0,), (-0.9,), (20.0,), (0.1,),
-                                    ("-",)),
-    "active_shoulder": Candidate("active_shoulder", ("shift_m", "delay_s", "width_s"), (-0.002, 0.0, 0.15),
-                                 (-0.1, -0.4, 0.04), (0.1, 0.4, 0.6), (0.005, 0.05, 0.05), ("m", "s", "s")),
-    "two_segment_torso": Candidate("two_segment_torso", ("spine_scale",), (1.0,), (-2.0,), (2.0,), (0.1,), ("-",)),
-}
-
-
-class Problem:
-    """The model of a set of causes applied to a set of trials: parameters, channels, residuals."""
-
-    def __init__(self, model: dict, causes=()):
-        self.model = model
-        self.causes = tuple(causes)
-        self.options = ModelOptions.with_extensions(self.causes)
-        self.cm = compiled_model(self.options)
-        self.candidates = [CANDIDATES[c] for c in self.causes]
-        self.shared_names = [n for c in self.candidates for n in c.names]
-        self.n_shared = len(self.shared_names)
-        extra = default_split(model["segments"]["torso"]) if "two_segment_torso" in self.causes else {}
-        self.base_params = model_parameters(model, **extra)
-        self.k_s = self.base_params["k_s"]
-
-    # -- shared parameters -> parameter vector and channels for one trial ------------------------
-    def _split(self, shared):
-        out, i = {}, 0
-        for c in self.candidates:
-            out[c.cause] = np.asarray(shared[i:i + len(c.names)], float)
-            i += len(c.names)
-        return out
-
-    def params(self, shared) -> np.ndarray:
-        values = dict(self.base_params)
-        s = self._split(shared)
-        if "bar_damping" in s:
-            values["bar_damping"] = s["bar_damping"][0]
-        if "nonlinear_shoulder" in s:
-            values["shoulder_k3"] = s["nonlinear_shoulder"][0] * self.k_s / E_REF**2
-        return parameter_vector(self.cm.param_names, values)
-
-    def channels(self, trial: Trial, shared) -> Channels:
-        s = self._split(shared)
-        if "two_segment_torso" not in s and "active_shoulder" not in s:
-            return trial.base_channels
-        t = trial.t
-        names = ["phi_s", "phi_h"]
-        phi_s, phi_h = trial.phi_s(t), trial.phi_h(t)
-        cols = {}
-        if "two_segment_torso" in s:
-            P = self.base_params
-            phi_p = s["two_segment_torso"][0] * trial.spine
-            beta = np.arctan2(P["L_w"] * np.sin(phi_p), P["L_u"] + P["L_w"] * np.cos(phi_p))
-            cols["phi_s"] = phi_s - beta
-            cols["phi_p"] = phi_p
-            cols["phi_h"] = phi_h - phi_p + beta
-        else:
-            cols["phi_s"], cols["phi_h"] = phi_s, phi_h
-        if "active_shoulder" in s:
-            a, d, w = s["active_shoulder"]
-            cols["u_s"] = a * _bump(t, trial.t_ref + d, w)
-        names = list(self.cm.channels)
-        return Channels.from_samples(names, t[trial.coarse], np.column_stack([cols[n][trial.coarse] for n in names]), k=5)
-
-    # -- residuals --------------------------------------------------------------------------------
-    def simulate(self, trial: Trial, shared, x0):
-        X, Y, status = simulate_arrays(self.cm, self.params(shared), np.asarray(x0, float), trial.t,
-                                       self.channels(trial, shared), RTOL, ATOL)
-        return X, Y, status
-
-    def trial_residuals(self, trial: Trial, shared, x0) -> np.ndarray:
-        X, Y, status = self.simulate(trial, shared, x0)
-        if status != 0 or not np.all(np.isfinite(Y[:, :8])):
-            return np.full(trial.n * 8, FAIL_RESIDUAL)
-        return (Y[:, :8] - trial.markers).ravel()
-
-
-@dataclass
-class Fit:
-    causes: tuple
-    shared: np.ndarray
-    x0: dict                     # trial name -> initial state
-    ss: dict                     # trial name -> sum of squared residuals (m^2)
-    n: dict                      # trial name -> number of residuals
-    nfev: int
-
-    @property
-    def rms(self) -> float:
-        return float(np.sqrt(sum(self.ss.values()) / sum(self.n.values())))
-
-
-def fit(problem: Problem, trials, shared0=None, x0s=None, fixed_shared=False, max_nfev=None) -> Fit:
-    """Least-squares fit of the shared parameters (unless ``fixed_shared``) and every trial's
-    initial state, all marker coordinates weighted equally."""
-    ns = 0 if fixed_shared else problem.n_shared
-    cands = problem.candidates
-    if shared0 is None:
-        shared0 = np.array([v for c in cands for v in c.start], float)
-    shared0 = np.asarray(shared0, float)
-    x0s = {tr.name: (tr.x0 if x0s is None or tr.name not in x0s else x0s[tr.name]) for tr in trials}
-    lo_s = np.array([v for c in cands for v in c.lower], float)
-    hi_s = np.array([v for c in cands for v in c.upper], float)
-    sc_s = np.array([v for c in cands for v in c.scale], float)
-    state_scale = np.array([0.01, 0.01, 0.01, 0.005, 0.05, 0.05, 0.1, 0.05])
-    z0 = np.concatenate([np.clip(shared0, lo_s, hi_s)[:ns]] + [x0s[tr.name] for tr in trials])
-    scale = np.concatenate([sc_s[:ns]] + [state_scale] * len(trials))
-    lower = np.concatenate([lo_s[:ns]] + [np.full(8, -np.inf)] * len(trials))
-    upper = np.concatenate([hi_s[:ns]] + [np.full(8, np.inf)] * len(trials))
-    rows = [tr.n * 8 for tr in trials]
-    offs = np.concatenate([[0], np.cumsum(rows)])
-    sparsity = lil_matrix((offs[-1], len(z0)), dtype=int)
-    for k, tr in enumerate(trials):
-        sparsity[offs[k]:offs[k + 1], :ns] = 1
-        sparsity[offs[k]:offs[k + 1], ns + 8 * k: ns + 8 * (k + 1)] = 1
-
-    def unpack(z):
-        shared = z[:ns] if ns else shared0
-        return shared, [z[ns + 8 * k: ns + 8 * (k + 1)] for k in range(len(trials))]
-
-    def fun(z):
-        shared, xs = unpack(z)
-        return np.concatenate([problem.trial_residuals(tr, shared, x) for tr, x in zip(trials, xs)])
-
-    # work in scaled variables so finite-difference steps and trust regions are sensible
-    def fun_scaled(y):
-        return fun(z0 + y * scale)
-
-    y_lo = (lower - z0) / scale
-    y_hi = (upper - z0) / scale
-    res = least_squares(fun_scaled, np.zeros_like(z0), jac_sparsity=sparsity, bounds=(y_lo, y_hi),
-                        method="trf", diff_step=1e-4, x_scale=1.0, xtol=1e-6, ftol=1e-7, gtol=1e-8,
-                        max_nfev=max_nfev or 40)
-    z = z0 + res.x * scale
-    shared, xs = unpack(z)
-    r = res.fun
-    ss = {tr.name: float(np.sum(r[offs[k]:offs[k + 1]] ** 2)) for k, tr in enumerate(trials)}
-    n = {tr.name: int(rows[k]) for k, tr in enumerate(trials)}
-    return Fit(problem.causes, np.array(shared, float), {tr.name: x for tr, x in zip(trials, xs)}, ss, n,
-               int(res.nfev))
-
-
-# ------------------------------------------------------------------------------------------------
-# cross-validation and the decision
-# ------------------------------------------------------------------------------------------------
-@dataclass
-class Evaluation:
-    causes: tuple
-    full: Fit
-    heldout_ss: dict             # trial -> held-out SS (m^2)
-    fold_shared: list            # shared parameters fitted without each trial
-    seconds: float
-
-    def heldout_rms(self, n) -> float:
-        return float(np.sqrt(sum(self.heldout_ss.values()) / sum(n.values())))
-
-
-def evaluate(problem: Problem, trials, start: Fit | None = None, progress=None) -> Evaluation:
-    """Fit on all trials, then leave each trial out: refit the shared parameters on the others
-    (warm-started), and refit only the held-out trial's initial state with them fixed."""
-    t0 = time.perf_counter()
-    shared0 = None
-    x0s = start.x0 if start is not None else None
-    if start is not None and len(start.shared):
-        # warm start: the causes already fitted keep their values, a new one starts at its default
-        own = {c: list(CANDIDATES[c].start) for c in problem.causes}
-        i = 0
-        for c in start.causes:
-            k = len(CANDIDATES[c].names)
-            own[c] = list(start.shared[i:i + k])
-            i += k
-        shared0 = np.array([v for c in problem.causes for v in own[c]], float)
-    full = fit(problem, trials, shared0=shared0, x0s=x0s)
-    heldout, folds = {}, []
-    if problem.n_shared == 0:
-        heldout = dict(full.ss)
-    else:
-        for k, tr in enumerate(trials):
-            others = [o for o in trials if o is not tr]
-            f = fit(problem, others, shared0=full.shared, x0s=full.x0, max_nfev=FOLD_ITERATIONS)
-            h = fit(problem, [tr], shared0=f.shared, x0s=full.x0, fixed_shared=True, max_nfev=FOLD_ITERATIONS)
-            heldout[tr.name] = h.ss[tr.name]
-            folds.append(f.shared)
-            if progress:
-                progress(f"    fold {k + 1}/{len(trials)}")
-    return Evaluation(problem.causes, full, heldout, folds, time.perf_counter() - t0)
-
-
-def jackknife(folds):
-    """Jackknife standard error of the shared parameters from the leave-one-out fits."""
-    if not folds:
-        return np.zeros(0)
-    F = np.array(folds)
-    n = len(F)
-    return np.sqrt((n - 1) / n * np.sum((F - F.mean(axis=0)) ** 2, axis=0))
+#: a candidate is significant if its held-out gain exceeds this quantile of its null distribution
+NULL_QUANTILE = 0.99
+#: structure beyond this quantile of the null (and :data:`STRUCTURE_FLOOR` beyond its median) is
+#: "unexplained"
+STRUCTURE_QUANTILE = 0.999
+#: ... and only if the slow residual's RMS exceeds the null's median by this much (noise units)
+STRUCTURE_FLOOR = 0.15
+#: draws of the linearised null
+NULL_DRAWS = 300
+#: a base fit whose residual RMS exceeds this many times the noise has failed
+FAIL_RATIO = 5.0
 
 
 def _say(msg, quiet):
@@ -427,263 +65,328 @@ def _say(msg, quiet):
 
 
 @dataclass
+class Model:
+    """A fitted model with its cross-validation."""
+
+    problem: Problem
+    fit: object
+    cv: crossval.CrossValidation
+
+    @property
+    def causes(self):
+        return self.problem.causes
+
+
+@dataclass
 class Diagnosis:
     result: dict                 # the contract's RESULT.json content
     trials: list
-    base: Evaluation
-    evaluations: dict            # tuple of causes -> Evaluation
-    final: Evaluation
-    noise_m: float
-    seconds: float
+    noise: object
+    base: Model
+    models: dict = field(default_factory=dict)     # tuple of causes -> Model
+    final: Model = None
+    seconds: float = 0.0
 
 
-def gain(ev: Evaluation, ref: Evaluation, n) -> float:
-    return 1.0 - ev.heldout_rms(n) / ref.heldout_rms(n)
+def _embed(src: Problem, z_src: np.ndarray, dst: Problem) -> np.ndarray:
+    """``z`` of ``dst`` with the nuisances, skin, shared causes and initial states of ``z_src``; a
+    cause that ``src`` lacks starts at zero."""
+    z = dst.z0()
+    n_ns = src.n_nuis + src.n_skin
+    z[:n_ns] = z_src[:n_ns]
+    i_src, i_dst = n_ns, n_ns
+    src_c = {c.cause: c for c in src.cand}
+    offs = {}
+    for c in src.cand:
+        offs[c.cause] = i_src
+        i_src += len(c.names)
+    for c in dst.cand:
+        if c.cause in src_c:
+            z[i_dst:i_dst + len(c.names)] = z_src[offs[c.cause]:offs[c.cause] + len(c.names)]
+        i_dst += len(c.names)
+    z[dst.n_shared:] = z_src[src.n_shared:]
+    return z
 
 
-#: a held-out trial counts as improved only if its sum of squares drops by more than this fraction
-#: (a tie rule: a candidate that changes nothing must not count 4/5 on one CPU and 5/5 on another)
-FOLD_MARGIN = 1e-3
+def _embed_jacobian(src: Problem, J_src: np.ndarray, dst: Problem, new_cols, J_new: np.ndarray) -> np.ndarray:
+    """The Jacobian of ``dst`` at the point embedded from ``src``: ``src``'s columns where the two
+    share a parameter, the newly computed ``new_cols`` (of ``J_new``) for the added cause."""
+    J = np.zeros((J_src.shape[0], dst.n))
+    n_ns = src.n_nuis + src.n_skin
+    J[:, :n_ns] = J_src[:, :n_ns]
+    i_src, i_dst = n_ns, n_ns
+    src_c = {c.cause for c in src.cand}
+    for c in dst.cand:
+        k = len(c.names)
+        if c.cause in src_c:
+            J[:, i_dst:i_dst + k] = J_src[:, i_src:i_src + k]
+            i_src += k
+        i_dst += k
+    J[:, dst.n_shared:] = J_src[:, src.n_shared:]
+    J[:, new_cols] = J_new[:, new_cols]
+    return J
 
 
-def folds_improved(ev: Evaluation, ref: Evaluation) -> int:
-    return int(sum(ev.heldout_ss[k] < (1.0 - FOLD_MARGIN) * ref.heldout_ss[k] for k in ref.heldout_ss))
+def _fit_states(problem: Problem, z: np.ndarray, quiet: bool) -> np.ndarray:
+    """Initial states alone, trial by trial, from several starts of the arm's angular velocity (a
+    trial near the handstand goes over the top or falls back on a sliver of it)."""
+    z = z.copy()
+    blocks = problem.row_blocks()
+    for k, tr in enumerate(problem.trials):
+        cols = np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1))
+        best = None
+        for du in (0.0, 0.15, -0.15, 0.4, -0.4):
+            zk = z.copy()
+            zk[cols[6]] += du / problem.STATE_SCALE[6]
+            f = fit(problem, zk, free=cols, max_iter=6, final_jacobian=False)
+            ss = float(np.sum(f.residual[blocks[k]] ** 2))
+            if best is None or ss < best[0] * (1 - 1e-9):
+                best = (ss, f.z)
+            if ss / (blocks[k].stop - blocks[k].start) < 4.0:       # within 2x the noise: keep it
+                break
+        z[cols] = best[1][cols]
+    return z
 
 
-def noise_level(trials) -> float:
-    """Marker noise (m) estimated from the data alone: the spread of the leg length |hip - ankle|,
-    rigid under every hypothesis, about its smooth trend, divided by sqrt(2) (two markers)."""
-    devs = []
-    for tr in trials:
-        d = np.hypot(*(tr.markers[:, 6:8] - tr.markers[:, 4:6]).T)
-        devs.append(d - lsq_spline(tr.t, d, spacing=0.25, k=3)(tr.t))
-    return float(np.std(np.concatenate(devs)) / np.sqrt(2.0))
+def _fit_model(problem: Problem, z0: np.ndarray, quiet: bool, label: str):
+    """Fit everything from ``z0``."""
+    f = fit(problem, z0, max_iter=25, refresh=3)
+    _say(f"  {label}: RMS {f.rms:.3f} noise units after {f.iterations} iterations"
+         f"{'' if f.converged else ' (not converged)'}", quiet)
+    return f
 
 
-def _smooth_deviation_ss(t, y, spacing=0.1):
-    """Sum of squares of a series' smooth part about its mean (least-squares cubic spline)."""
-    sm_ = lsq_spline(t, y, spacing=spacing, k=3)(t)
-    return float(np.sum((sm_ - sm_.mean()) ** 2))
+def _null_gains(problem: Problem, J: np.ndarray, cand_cols, e: np.ndarray) -> np.ndarray:
+    blocks = problem.row_blocks()
+    n_tr = len(problem.trials)
+    shared = np.array([j for j in range(problem.n_shared) if j not in set(cand_cols)])
+    states = [np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1)) for k in range(n_tr)]
+    return null.heldout_gain(J, blocks, shared, states, np.asarray(cand_cols), e)
 
 
-def rigid_torso_ratio(trials) -> float:
-    """How much more the shoulder-hip distance varies, smoothly, than the hip-ankle distance.
-
-    Both are distances between two noisy markers with the same measurement process; the legs are
-    rigid under every hypothesis, the torso under every one but ``two_segment_torso``.  Under a rigid
-    torso the ratio is about 1 (an F-like ratio of two noise variances); a bending spine raises it.
-    """
-    num = den = 0.0
-    for tr in trials:
-        S, H, K = tr.markers[:, 2:4], tr.markers[:, 4:6], tr.markers[:, 6:8]
-        num += _smooth_deviation_ss(tr.t, np.hypot(*(H - S).T))
-        den += _smooth_deviation_ss(tr.t, np.hypot(*(K - H).T))
-    return num / den if den > 0 else np.inf
+def _cause_columns(problem: Problem, cause: str) -> np.ndarray:
+    i = problem.n_nuis + problem.n_skin
+    for c in problem.cand:
+        if c.cause == cause:
+            return np.arange(i, i + len(c.names))
+        i += len(c.names)
+    raise KeyError(cause)
 
 
-#: a torso whose shoulder-hip distance varies this many times more than the leg length is bending
-TORSO_RATIO = 4.0
+def _structure(problem: Problem, fit_, e: np.ndarray, rate: float) -> dict:
+    """Slow residual power and segment rigidity of a fitted model, each against its null."""
+    n_data = problem.row_blocks()[-1].start
+    r = fit_.residual[:n_data]
+    r0 = null.fitted(fit_.jacobian, e, n_data)
+    out = {}
+    obs, nul = float(null.smooth_power(r, problem.trials, rate)[0]), null.smooth_power(r0, problem.trials, rate)
+    out["slow"] = _exceed(obs, nul)
+    for name, (a, b) in (("legs", (4, 6)), ("torso", (2, 4)), ("arms", (0, 2))):
+        obs_l = _rigidity(problem, r[:, None], a, b)
+        nul_l = _rigidity(problem, r0, a, b)
+        out[name] = _exceed(float(obs_l[0]), nul_l)
+    return out
 
 
-#: a second cause must explain at least this share of the base model's excess over the noise
-SECOND_SHARE = 0.2
+def _rigidity(problem: Problem, r: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Slow power of the residual of the distance between markers at columns ``a`` and ``b``
+    (projection of their residual difference on the measured line), per draw."""
+    i, parts = 0, []
+    for tr in problem.trials:
+        m = len(tr.rows)
+        block = r[i:i + 8 * m].reshape(m, 8, -1)
+        i += 8 * m
+        M = tr.markers[tr.rows]
+        v = M[:, b:b + 2] - M[:, a:a + 2]
+        u = v / np.linalg.norm(v, axis=1)[:, None]
+        diff = block[:, b:b + 2] - block[:, a:a + 2]
+        parts.append(np.einsum("nk,nkd->nd", u, diff))
+    rate = 1.0 / float(np.median(np.diff(problem.trials[0].t)))
+    total = np.zeros(r.shape[1])
+    count = 0
+    for d in parts:
+        f = np.fft.rfftfreq(len(d), 1.0 / rate)
+        F = np.fft.rfft(d - d.mean(axis=0), axis=0)
+        F[f > 2.5] = 0.0
+        slow = np.fft.irfft(F, n=len(d), axis=0)
+        total += np.sum(slow * slow, axis=0)
+        count += len(d)
+    return total / count
 
 
-def _evaluate_candidate(model, trials, key, start):
-    problem = Problem(model, key)
-    spines = None
-    if "two_segment_torso" in key and "two_segment_torso" not in start.causes:
-        choose_spine_signs(problem, trials, start)
-        spines = {tr.name: tr.spine for tr in trials}
-    return evaluate(problem, trials, start=start), spines
+def _exceed(obs: float, nul: np.ndarray) -> dict:
+    q = float(np.quantile(nul, STRUCTURE_QUANTILE))
+    med = float(np.median(nul))
+    excess = float(np.sqrt(max(obs, 0.0)) - np.sqrt(max(med, 0.0)))
+    return {"observed": obs, "null_median": med, "null_quantile": q,
+            "p": float((np.sum(nul >= obs) + 1) / (len(nul) + 1)), "excess_rms": excess,
+            "flag": bool(obs > q and excess > STRUCTURE_FLOOR)}
 
 
-_POOL_ARGS = None
-
-
-def _pool_job(key):
-    model, trials, start = _POOL_ARGS
-    return _evaluate_candidate(model, trials, key, start)
-
-
-def _run_candidates(model, trials, keys, start, workers):
-    """Evaluate candidate cause sets, in ``workers`` forked processes when more than one."""
-    global _POOL_ARGS
-    if workers <= 1 or len(keys) == 1:
-        return [_evaluate_candidate(model, trials, k, start) for k in keys]
-    import multiprocessing as mp
-
-    _POOL_ARGS = (model, trials, start)
-    ctx = mp.get_context("fork")
-    with ctx.Pool(min(workers, len(keys))) as pool:
-        return pool.map(_pool_job, keys, chunksize=1)
-
-
-def diagnose(session, quiet: bool = False, max_causes: int = 2, workers: int | None = None) -> Diagnosis:
+def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NULL_DRAWS, seed: int = 0) -> Diagnosis:
     """Run the whole diagnosis on a :class:`gymbar.session.Session`."""
     t_start = time.perf_counter()
-    import os
-
-    workers = workers or min(2, os.cpu_count() or 1)
+    rng = np.random.default_rng(seed)
     model = session.model
-    trials = [prepare_trial(name, df, model) for name, df in session.trials.items()]
-    n = {tr.name: tr.n * 8 for tr in trials}
-    _say(f"diagnose: {len(trials)} trials, {sum(tr.n for tr in trials)} frames", quiet)
-    base = evaluate(Problem(model, ()), trials)
-    _say(f"  base model: RMS {1000 * base.full.rms:.2f} mm ({base.seconds:.1f} s)", quiet)
-    evaluations = {(): base}
-    torso_ratio = rigid_torso_ratio(trials)
-    _say(f"  rigid-torso check: shoulder-hip length varies {torso_ratio:.1f} x the leg length "
-         f"({'bending' if torso_ratio > TORSO_RATIO else 'rigid'})", quiet)
+    trials = prepare_trials(session)
+    noise = estimate_noise(trials)
+    rate = noise.rate
+    _say(f"diagnose: {len(trials)} trials, {sum(tr.n for tr in trials)} frames; noise {noise.describe()}", quiet)
+
+    # -- the base model -------------------------------------------------------------------------
+    base_p = Problem(model, trials, (), noise)
+    z = _fit_states(base_p, base_p.z0(), quiet)
+    base_f = _fit_model(base_p, z, quiet, "base model")
+    failed = (not base_f.converged and base_f.rms > 1.5) or base_f.rms > FAIL_RATIO
+    if failed:
+        _say("  the base fit ended far above the noise: retrying from other starts", quiet)
+        z = _fit_states(base_p, base_f.z, quiet)
+        retry = _fit_model(base_p, z, quiet, "base model (retry)")
+        if retry.cost < base_f.cost:
+            base_f = retry
+        failed = base_f.rms > FAIL_RATIO
+    base_cv = crossval.cross_validate(base_p, base_f)
+    base = Model(base_p, base_f, base_cv)
+
+    # the null's noise: marker noise and its path through the joint angles, around the base fit
+    maps = [null.angle_noise_map(tr) for tr in base_p.trials]
+    ajac = [null.angle_jacobian(base_p, base_f.z, k) for k in range(len(trials))]
+    e = null.draw_noise(base_p, noise, rng, draws, maps, ajac)
+
+    candidates_out, models = [], {(): base}
     causes: tuple = ()
     current = base
-    candidates_out = []
-    noise = noise_level(trials)
-    n_total = sum(n.values())
-    base_excess = sum(base.heldout_ss.values()) - n_total * noise**2
-    while len(causes) < max_causes:
-        # a second round tries only what could explain something on its own in the first
-        todo = [c for c in CANDIDATES if c not in causes
-                and (not causes or gain(evaluations[(c,)], base, n) >= MIN_GAIN)
-                and (c != "two_segment_torso" or torso_ratio > TORSO_RATIO or not causes)]
-        if not todo:
-            break
-        keys = [causes + (c,) for c in todo]
-        _say(f"  candidates: {', '.join(' + '.join(k) for k in keys)} ({workers} processes) ...", quiet)
-        outs = _run_candidates(model, trials, keys, current.full, workers)
-        round_evals = {}
-        for c, key, (ev, spines) in zip(todo, keys, outs):
-            if spines is not None and torso_ratio > TORSO_RATIO:
-                for tr in trials:
-                    tr.spine = spines[tr.name]
-            evaluations[key] = ev
-            round_evals[c] = ev
-            _say(f"    {' + '.join(key):40s} RMS {1000 * ev.full.rms:6.2f} mm, held-out gain "
-                 f"{100 * gain(ev, current, n):+6.1f} % ({folds_improved(ev, current)}/{len(trials)} trials better,"
-                 f" {ev.seconds:.1f} s)", quiet)
-        if not causes:
-            for cause, ev in round_evals.items():
-                candidates_out.append({"cause": cause, "rms_m": ev.full.rms,
-                                       "score": 100.0 * gain(ev, base, n),
-                                       "heldout_rms_m": ev.heldout_rms(n),
-                                       "trials_improved": folds_improved(ev, base),
-                                       "parameters": _named(ev), "uncertainty": _named(ev, se=True)})
-        eligible = {c: e for c, e in round_evals.items()
-                    if c != "two_segment_torso" or torso_ratio > TORSO_RATIO}
-        if "two_segment_torso" in eligible:
-            best = "two_segment_torso"   # direct kinematic evidence first
-        elif eligible:
-            best = max(eligible, key=lambda c: gain(eligible[c], current, n))
-        else:
-            break
-        ev = round_evals[best]
-        explained = sum(current.heldout_ss.values()) - sum(ev.heldout_ss.values())
-        share = explained / base_excess if base_excess > 0 else 0.0
-        accept = gain(ev, current, n) >= MIN_GAIN and folds_improved(ev, current) >= MIN_FOLD_FRACTION * len(trials)
-        if causes:
-            accept = accept and share >= SECOND_SHARE
-        if not accept:
-            break
-        causes = causes + (best,)
-        current = ev
+    if not failed:
+        for round_ in range(max_causes):
+            todo = [c for c in CANDIDATES if c not in causes]
+            round_res = {}
+            for cause in todo:
+                key = causes + (cause,)
+                p = Problem(model, trials, key, noise)
+                z0 = _embed(current.problem, current.fit.z, p)
+                cols = _cause_columns(p, cause)
+                J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, cols, p.jacobian(z0, columns=cols))
+                gains0 = _null_gains(p, J0, cols, e)
+                f = fit(p, z0, max_iter=10, jacobian=J0, refresh=4)
+                cv = crossval.cross_validate(p, f)
+                g = crossval.gain(cv, current.cv)
+                q = float(np.quantile(gains0, NULL_QUANTILE))
+                models[key] = Model(p, f, cv)
+                round_res[cause] = (g, q, gains0)
+                _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
+                     f"quantile {100 * q:+6.2f} % -> {'significant' if g > q else 'not significant'}", quiet)
+                if round_ == 0:
+                    candidates_out.append(_candidate_record(cause, models[key], g, q, gains0, noise))
+            significant = {c: v for c, v in round_res.items() if v[0] > v[1]}
+            if not significant:
+                break
+            best = max(significant, key=lambda c: significant[c][0])
+            causes = causes + (best,)
+            current = models[causes]
+            # the null of the next round lives around the extended fit
+            ajac = [null.angle_jacobian(current.problem, current.fit.z, k) for k in range(len(trials))]
+            e = null.draw_noise(current.problem, noise, rng, draws, maps, ajac)
+
+    # -- is anything left? -------------------------------------------------------------------------
+    final = current
+    e_final = null.draw_noise(final.problem, noise, rng, draws, maps,
+                              [null.angle_jacobian(final.problem, final.fit.z, k) for k in range(len(trials))])
+    structure = _structure(final.problem, final.fit, e_final, rate)
+    unexplained = bool(failed or any(v["flag"] for v in structure.values()))
+    sd = noise.white_sd
     result = {
         "causes": list(causes),
-        "baseline": {"rms_m": base.full.rms},
-        "extended": {"rms_m": current.full.rms},
-        "heldout_gain": gain(current, base, n) if causes else 0.0,
+        "baseline": {"rms_m": base_f.rms * sd},
+        "extended": {"rms_m": final.fit.rms * sd},
+        "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": candidates_out,
-        "noise_m": noise,
-        "extension_parameters": _named(current) if causes else {},
-        "extension_uncertainty": _named(current, se=True) if causes else {},
-        "residual_rms_over_noise": current.full.rms / noise if noise > 0 else None,
-        "rigid_torso_ratio": torso_ratio,
+        "unexplained": unexplained,
+        "fit_failed": bool(failed),
+        "structure": structure,
+        "parameters": _parameters(final),
+        "skin_markers_m": {name: float(v) for (name, *_), v in zip(SKIN, final.problem.skin_values(final.fit.z))},
+        "noise": noise.to_json(),
+        "noise_m": noise.sd,
+        "extension_parameters": _cause_values(final),
+        "residual_rms_over_noise": final.fit.rms,
+        "warnings": _warnings(causes, unexplained, failed, structure),
     }
     seconds = time.perf_counter() - t_start
     result["seconds"] = seconds
-    return Diagnosis(result, trials, base, evaluations, current, noise, seconds)
+    return Diagnosis(result, trials, noise, base, models, final, seconds)
 
 
-def _named(ev: Evaluation, se: bool = False) -> dict:
-    names = [n for c in ev.causes for n in CANDIDATES[c].names]
-    values = jackknife(ev.fold_shared) if se else ev.full.shared
-    return {name: float(v) for name, v in zip(names, values)}
+def _candidate_record(cause, m: Model, g, q, gains0, noise) -> dict:
+    return {"cause": cause, "rms_m": m.fit.rms * noise.white_sd, "score": 100.0 * g,
+            "heldout_gain": g, "heldout_rms_m": m.cv.heldout_rms * noise.white_sd,
+            "null_quantile": q, "null_median": float(np.median(gains0)), "significant": bool(g > q),
+            "parameters": _cause_values(m)}
+
+
+def _cause_values(m: Model) -> dict:
+    p = m.problem
+    vals = p.split(m.fit.z)[2]
+    names = [n for c in p.cand for n in c.names]
+    return {n: float(v) for n, v in zip(names, vals)}
+
+
+def _parameters(m: Model) -> dict:
+    """Every base value the fit moved: reported, fitted, shift in standard errors."""
+    p = m.problem
+    fitted = p.nuisance_values(m.fit.z)
+    out = {}
+    for (key, name), zv in zip(NUISANCE, m.fit.z[:p.n_nuis]):
+        out[key] = {"reported": p.reported[name], "fitted": fitted[name], "shift_se": float(zv),
+                    "standard_error": p.se[name]}
+    return out
+
+
+def _warnings(causes, unexplained, failed, structure) -> list:
+    w = []
+    if failed:
+        w.append("the base model could not be fitted to these data (its residual stays far above the noise): "
+                 "no cause is named; check the session (units, marker labels, a swing the model can make)")
+    if unexplained and causes and not failed:
+        w.append(f"the extended model ({' + '.join(causes)}) is still not adequate: structure remains in its "
+                 f"residual that the noise does not explain")
+    where = {"legs": "the legs are not rigid: the hip-ankle distance varies beyond the noise",
+             "torso": "the torso is not rigid: the shoulder-hip distance varies beyond the noise",
+             "arms": "the bar-shoulder distance varies beyond what the shoulder spring allows",
+             "slow": "slow, structured misfit remains beyond what the noise explains"}
+    for name, text in where.items():
+        if structure.get(name, {}).get("flag"):
+            w.append(f"{text} (slow residual {structure[name]['excess_rms']:.2f} noise units above the null's median)")
+    return w
 
 
 def report(d: Diagnosis) -> str:
+    """A short report of a diagnosis: every line true of the numbers in ``d.result``."""
     r = d.result
-    lines = [f"trials: {len(d.trials)}; noise estimated from the data: {1000 * d.noise_m:.2f} mm",
-             f"base model RMS: {1000 * r['baseline']['rms_m']:.2f} mm",
-             "candidates (fitted on all trials; held-out gain over the base model):"]
+    sd = d.noise.white_sd
+    lines = [f"trials: {len(d.trials)}; noise estimated from the data: {d.noise.describe()}",
+             f"base model RMS: {1e3 * r['baseline']['rms_m']:.2f} mm ({r['baseline']['rms_m'] / sd:.2f} x the noise's white level)",
+             "candidates (fitted on all trials; held-out gain over the base model, and what the candidate gains "
+             f"by chance: the null's {100 * NULL_QUANTILE:.0f} % quantile):"]
     for c in r["candidates"]:
-        lines.append(f"  {c['cause']:20s} RMS {1000 * c['rms_m']:6.2f} mm  held-out gain {c['score']:+6.1f} %  "
-                     f"({c['trials_improved']}/{len(d.trials)} trials better)")
-    if r["causes"]:
+        lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  held-out gain {c['score']:+6.2f} %  "
+                     f"null {100 * c['null_quantile']:+6.2f} %  {'significant' if c['significant'] else '-'}")
+    if r["fit_failed"]:
+        lines.append("verdict: the fit failed (see the warning); no cause is named")
+    elif r["causes"]:
         lines.append(f"verdict: missing effect(s): {', '.join(r['causes'])}")
-        lines.append(f"extended model RMS: {1000 * r['extended']['rms_m']:.2f} mm; "
-                     f"held-out gain {100 * r['heldout_gain']:.1f} %")
+        lines.append(f"extended model RMS: {1e3 * r['extended']['rms_m']:.2f} mm; held-out gain {100 * r['heldout_gain']:.1f} %")
         for k, v in r["extension_parameters"].items():
-            lines.append(f"  {k} = {pm(v, r['extension_uncertainty'][k], group=False)} (jackknife SE)")
+            lines.append(f"  {k} = {v:.4g}")
     else:
-        lines.append(f"verdict: nothing is missing: no candidate gains {100 * MIN_GAIN:.0f} % on held-out trials")
+        lines.append("verdict: nothing the candidates describe is missing: no candidate's held-out gain exceeds "
+                     "what it gains by chance")
+    lines.append(f"unexplained: {'yes' if r['unexplained'] else 'no'}")
+    for w in r["warnings"]:
+        lines.append(f"  warning: {w}")
+    moved = [f"{k} {v['shift_se']:+.1f} SE" for k, v in r["parameters"].items() if abs(v["shift_se"]) >= 2.0]
+    if moved:
+        lines.append("base values moved by 2 SE or more: " + ", ".join(moved))
     lines.append(f"remaining RMS / noise: {r['residual_rms_over_noise']:.2f}; time {d.seconds:.1f} s")
     return "\n".join(lines)
 
 
-# ------------------------------------------------------------------------------------------------
-# what the fitted model gets wrong: residual traces, statistics, physical signatures
-# ------------------------------------------------------------------------------------------------
-def residual_frame(problem: Problem, trial: Trial, fitted: Fit):
-    """Per-frame residuals (simulated - measured, m) of one trial with the physical quantities the
-    model computes alongside: a DataFrame with ``t``, ``r_<marker coordinate>``, the residual of the
-    bar-shoulder distance ``r_arm_length``, and ``bar_force`` (N), ``elongation`` (m), ``phi_s``,
-    ``phi_h`` (rad) and their rates (rad/s)."""
-    import pandas as pd
-
-    X, Y, status = problem.simulate(trial, fitted.shared, fitted.x0[trial.name])
-    if status != 0:
-        raise RuntimeError(f"simulation of trial {trial.name} failed")
-    sim, meas = Y[:, :8], trial.markers
-    out = {"t": trial.t}
-    for j, col in enumerate(MARKER_COLUMNS):
-        out["r_" + col] = sim[:, j] - meas[:, j]
-    arm = lambda M: np.hypot(M[:, 2] - M[:, 0], M[:, 3] - M[:, 1])
-    out["r_arm_length"] = arm(sim) - arm(meas)
-    torso = lambda M: np.hypot(M[:, 4] - M[:, 2], M[:, 5] - M[:, 3])
-    out["r_torso_length"] = torso(sim) - torso(meas)
-    names = problem.cm.output_names
-    out["bar_force"] = Y[:, names.index("contact_force")]
-    out["elongation"] = X[:, 3]
-    for name, spl in (("phi_s", trial.phi_s), ("phi_h", trial.phi_h)):
-        out[name] = spl(trial.t)
-        out[name + "_rate"] = spl(trial.t, 1)
-    return pd.DataFrame(out)
-
-
-def residual_statistics(r: np.ndarray, lags: int = 10) -> dict:
-    """Mean, RMS, lag-1 autocorrelation, Ljung-Box p-value (``lags`` lags) and the runs test's z and
-    p-value (signs about zero) of a residual series, with statsmodels' implementations."""
-    from statsmodels.sandbox.stats.runs import runstest_1samp
-    from statsmodels.stats.diagnostic import acorr_ljungbox
-
-    r = np.asarray(r, float)
-    lb = acorr_ljungbox(r, lags=[lags], return_df=True)
-    z, p_runs = runstest_1samp(r, cutoff=0.0, correction=False)
-    rc = r - r.mean()
-    ac1 = float(np.sum(rc[1:] * rc[:-1]) / np.sum(rc * rc)) if np.any(rc) else 0.0
-    return {"mean_m": float(r.mean()), "rms_m": float(np.sqrt(np.mean(r**2))), "lag1_autocorrelation": ac1,
-            "ljung_box_p": float(lb["lb_pvalue"].iloc[0]), "runs_z": float(z), "runs_p": float(p_runs)}
-
-
-PHYSICAL = ("bar_force", "elongation", "phi_s", "phi_h", "phi_s_rate", "phi_h_rate")
-
-
-def physical_correlations(frames, residual: str = "r_arm_length") -> dict:
-    """Correlation of a residual with each physical quantity, pooled over trials (each trial's
-    series centred first).  A model that lacks an effect leaves residuals that follow the quantity
-    the effect depends on; measurement noise follows none of them."""
-    r = np.concatenate([f[residual].to_numpy() - f[residual].mean() for f in frames])
-    out = {}
-    for q in PHYSICAL:
-        v = np.concatenate([f[q].to_numpy() - f[q].mean() for f in frames])
-        out[q] = float(np.sum(r * v) / np.sqrt(np.sum(r * r) * np.sum(v * v)))
-    return out

@@ -229,3 +229,119 @@ def evaluate(t_out, X, pp_x, pp_c, p):
         for i in range(NQ):
             Y[k, NOUT + 2 + i] = ud[i]
     return Y
+
+
+# Dense output of Dormand-Prince 5(4): the 4th-order continuous extension scipy's RK45 uses,
+# y(t + theta h) = y + h sum_j K_j sum_k P[j, k] theta^(k+1).
+_P = np.array([
+    [1.0, -8048581381.0 / 2820520608.0, 8663915743.0 / 2820520608.0, -12715105075.0 / 11282082432.0],
+    [0.0, 0.0, 0.0, 0.0],
+    [0.0, 131558114200.0 / 32700410799.0, -68118460800.0 / 10900136933.0, 87487479700.0 / 32700410799.0],
+    [0.0, -1754552775.0 / 470086768.0, 14199869525.0 / 1410260304.0, -10690763975.0 / 1880347072.0],
+    [0.0, 127303824393.0 / 49829197408.0, -318862633887.0 / 49829197408.0, 701980252875.0 / 199316789632.0],
+    [0.0, -282668133.0 / 205662961.0, 2019193451.0 / 616988883.0, -1453857185.0 / 822651844.0],
+    [0.0, 40617522.0 / 29380423.0, -110615467.0 / 29380423.0, 69997945.0 / 29380423.0],
+])
+
+
+@njit(cache=True)
+def integrate_dense(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
+    """Adaptive Dormand-Prince 5(4) from t_out[0] with its own step sizes, the states at t_out from
+    its 4th-order dense output; returns (X at every t_out, status, n_rhs).  Far fewer steps than
+    :func:`integrate` when the outputs are dense (a fit's frames), at the interpolant's accuracy
+    (of the order of the tolerances).  A step never crosses the last output time.
+    status 0: success; 1: too many steps; 2: step size underflow; 3: non-finite state."""
+    n = 2 * NQ
+    n_out = t_out.shape[0]
+    X = np.full((n_out, n), np.nan)
+    s = np.zeros(3 * NCH + 1)
+    y = x0.copy()
+    X[0] = y
+    K = np.empty((7, n))
+    ytmp = np.empty(n)
+    ynew = np.empty(n)
+    t = t_out[0]
+    t_end = t_out[-1]
+    rhs(t, y, pp_x, pp_c, p, K[0], s)
+    n_rhs = 1
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + abs(y[i]) * rtol
+        d0 += (y[i] / sc) ** 2
+        d1 += (K[0, i] / sc) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h = min(h, t_end - t)
+    k_out = 1
+    steps = 0
+    Q = np.empty((n, 4))
+    while k_out < n_out:
+        last = False
+        if t + h >= t_end - 1e-12 * max(1.0, abs(t_end)):
+            h = t_end - t
+            last = True
+        for st in range(1, 7):
+            for i in range(n):
+                acc = 0.0
+                for j in range(st):
+                    acc += _A[st, j] * K[j, i]
+                ytmp[i] = y[i] + h * acc
+            rhs(t + _C[st] * h, ytmp, pp_x, pp_c, p, K[st], s)
+        for i in range(n):
+            ynew[i] = ytmp[i]
+        n_rhs += 6
+        err = 0.0
+        finite = True
+        for i in range(n):
+            e = 0.0
+            for j in range(7):
+                e += _E[j] * K[j, i]
+            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+            err += (h * e / sc) ** 2
+            if not math.isfinite(ynew[i]):
+                finite = False
+        err = math.sqrt(err / n)
+        if not finite:
+            err = 1e10
+        steps += 1
+        if steps > max_steps:
+            return X, 1, n_rhs
+        if err <= 1.0:
+            t_new = t_end if last else t + h
+            # outputs inside (t, t_new]: the continuous extension
+            if k_out < n_out and t_out[k_out] <= t_new + 1e-12 * max(1.0, abs(t_new)):
+                for i in range(n):
+                    for m in range(4):
+                        acc = 0.0
+                        for j in range(7):
+                            acc += K[j, i] * _P[j, m]
+                        Q[i, m] = acc
+                while k_out < n_out and t_out[k_out] <= t_new + 1e-12 * max(1.0, abs(t_new)):
+                    th = (t_out[k_out] - t) / h
+                    if k_out == n_out - 1 and last:
+                        for i in range(n):
+                            X[k_out, i] = ynew[i]
+                    else:
+                        for i in range(n):
+                            v = 0.0
+                            pw = th
+                            for m in range(4):
+                                v += Q[i, m] * pw
+                                pw *= th
+                            X[k_out, i] = y[i] + h * v
+                    k_out += 1
+            t = t_new
+            for i in range(n):
+                y[i] = ynew[i]
+                K[0, i] = K[6, i]
+            fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+            h = h * fac
+        else:
+            if not finite and h < 1e-12:
+                return X, 3, n_rhs
+            h = h * max(0.2, 0.9 * err ** -0.2)
+        if h < 1e-14 * max(1.0, abs(t)):
+            return X, 2, n_rhs
+    return X, 0, n_rhs

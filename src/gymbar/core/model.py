@@ -132,8 +132,10 @@ def _used_parameters(o: ModelOptions) -> list:
         used.remove("bar_damping")
     if o.bar_damping != "anisotropic":
         used.remove("bar_damping_y")
-    if o.nonlinear_shoulder != "cubic":
+    if o.nonlinear_shoulder not in ("cubic", "poly"):
         used.remove("shoulder_k3")
+    if o.nonlinear_shoulder != "poly":
+        used.remove("shoulder_k2")
     if o.nonlinear_shoulder != "exponential":
         used.remove("shoulder_kn")
         used.remove("shoulder_e0")
@@ -268,8 +270,10 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     else:
         stretch, stretch_rate = e, ed
     tension = sm.S.Zero if o.rigid_shoulder else P["k_s"] * stretch + P["b_s"] * stretch_rate
-    k3, kn, e0 = P["shoulder_k3"], P["shoulder_kn"], P["shoulder_e0"]
-    if o.nonlinear_shoulder == "cubic":
+    k2, k3, kn, e0 = P["shoulder_k2"], P["shoulder_k3"], P["shoulder_kn"], P["shoulder_e0"]
+    if o.nonlinear_shoulder == "poly":
+        tension += k2 * stretch * sm.Abs(stretch) + k3 * stretch**3
+    elif o.nonlinear_shoulder == "cubic":
         tension += k3 * stretch**3
     elif o.nonlinear_shoulder == "exponential":
         tension += kn * e0 * (sm.exp(stretch / e0) - 1 - stretch / e0)
@@ -297,7 +301,9 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     potential += k_bar * (xb**2 + yb**2) / 2
     if not o.rigid_shoulder:
         potential += P["k_s"] * stretch**2 / 2
-    if o.nonlinear_shoulder == "cubic":
+    if o.nonlinear_shoulder == "poly":
+        potential += k2 * sm.Abs(stretch)**3 / 3 + k3 * stretch**4 / 4
+    elif o.nonlinear_shoulder == "cubic":
         potential += k3 * stretch**4 / 4
     elif o.nonlinear_shoulder == "exponential":
         potential += kn * e0 * (e0 * (sm.exp(stretch / e0) - 1) - stretch - stretch**2 / (2 * e0))

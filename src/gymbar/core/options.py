@@ -20,7 +20,7 @@ DRIVES = ("angle", "torque", "muscle")
 #: The others exist so that the virtual lab's "real" effects need not match a candidate's formula.
 LAWS = {
     "bar_damping": ("viscous", "anisotropic"),
-    "nonlinear_shoulder": ("cubic", "exponential"),
+    "nonlinear_shoulder": ("cubic", "exponential", "poly"),
     "active_shoulder": ("shift",),
     "two_segment_torso": ("spine",),
 }
@@ -39,7 +39,8 @@ class ModelOptions:
     nonlinear_shoulder
         a stiffening shoulder spring.  ``"cubic"``: tension ``k_s e + k3 e^3`` (``shoulder_k3``,
         N/m^3); ``"exponential"``: ``k_s e + k_n e0 (exp(e/e0) - 1 - e/e0)`` (``shoulder_kn``, N/m,
-        ``shoulder_e0``, m).
+        ``shoulder_e0``, m); ``"poly"``: ``k_s e + k2 e |e| + k3 e^3`` (``shoulder_k2``, N/m^2, and
+        ``shoulder_k3``).
     active_shoulder
         the shoulder spring's rest point moved by a time function ``u_s(t)`` (m): tension
         ``k_s (e - u_s) + b_s (e' - u_s')``.  ``u_s`` is an input channel.
@@ -140,6 +141,7 @@ PARAMETER_DOC = {
     "b_s": "shoulder damping, N s/m",
     "bar_damping": "bar viscous damping (horizontal, for the anisotropic law), N s/m",
     "bar_damping_y": "bar viscous damping, vertical (anisotropic law), N s/m",
+    "shoulder_k2": "quadratic shoulder stiffness (poly law: k2 e |e|), N/m^2",
     "shoulder_k3": "cubic shoulder stiffness, N/m^3",
     "shoulder_kn": "exponential shoulder stiffening, N/m",
     "shoulder_e0": "exponential shoulder stiffening length, m",

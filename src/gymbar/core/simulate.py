@@ -94,11 +94,14 @@ def simulate(model, params: dict, x0, t, inputs: Channels | None = None, rtol: f
 
 
 def simulate_arrays(model: CompiledModel, p: np.ndarray, x0: np.ndarray, t: np.ndarray, ch: Channels,
-                    rtol: float = 1e-7, atol: float = 1e-9, max_steps: int = 200_000):
+                    rtol: float = 1e-7, atol: float = 1e-9, max_steps: int = 200_000, dense: bool = False):
     """Lean path for fitting: returns ``(X, Y, status)`` as arrays (state and outputs at ``t``),
     with ``p`` a parameter vector in ``model.param_names`` order and ``ch`` already in
-    ``model.channels`` order.  ``Y[:, :8]`` are the marker coordinates.  No DataFrame, no checks."""
-    X, status, _ = model.module.integrate(t, x0, ch.x, ch.c, p, rtol, atol, max_steps)
+    ``model.channels`` order.  ``Y[:, :8]`` are the marker coordinates.  No DataFrame, no checks.
+    ``dense``: the integrator takes its own steps and interpolates the outputs (its 4th-order dense
+    output) instead of landing a step on every output time: far fewer steps for dense outputs."""
+    integrate = model.module.integrate_dense if dense else model.module.integrate
+    X, status, _ = integrate(t, x0, ch.x, ch.c, p, rtol, atol, max_steps)
     if status != 0:
         return X, None, status
     return X, model.module.evaluate(t, X, ch.x, ch.c, p), 0

@@ -1,269 +1,260 @@
-"""The virtual lab: swings simulated with a richer model, then *measured*.
+"""The virtual lab's swing sessions: an independent simulator, effects from wider families, and a
+real lab's errors.
 
 There is no gymnastics lab behind this project, so its data come from here, and the book says so.
-The lab does two things a real lab does:
+Testing an analysis only on data made by the very model it fits hides every error of that model:
+the fit recovers its own formulation perfectly.  So the lab is built apart from what it tests:
 
-1. **The gymnast swings.**  A dismount-preparation swing on the bar: from near handstand, down
-   through the bottom (3.5-5 body weights of bar force) and up the front, with a technique (shoulder
-   and hip angle histories) that varies from trial to trial.  The mechanics is
-   :func:`gymbar.core.model.build_model` with any extension switched on, each following a *lab law*
-   that differs from the diagnosis's candidate law (see :data:`EFFECTS`), because real effects never
-   match a candidate's formula exactly.
-2. **The swing is measured.**  Markers at the bar centre, shoulder, hip and ankle sampled at
-   ``rate`` Hz, Gaussian marker noise of ``noise`` m (each coordinate), optionally a zero-lag
-   4th-order Butterworth low-pass at ``cutoff`` Hz (applied to a longer recording, then cropped),
-   a window that may start at any phase, an arbitrary clock offset, and either swing direction.
+1. **The gymnast swings in an independent simulator** (:mod:`gymbar.lab.truth`: hand-written
+   Newton-Euler, integrated by scipy's DOP853; it shares no code with :mod:`gymbar.core`).  A
+   dismount-preparation swing from near handstand, down through the bottom (3.5-5 body weights of
+   bar force) and up the front, with a technique (:mod:`gymbar.core.technique`'s family) that
+   varies from trial to trial.  Hidden effects (:mod:`gymbar.lab.effects`) follow laws from families
+   wider than the diagnosis's candidates, and some lie outside its vocabulary altogether.
+2. **The swing is measured as a real lab measures it** (:mod:`gymbar.lab.measure`): with
+   ``real_lab`` the markers are skin markers (offsets of 2-10 mm, a slide of 1-3 mm per rad of the
+   joint angle), and ``model.json`` holds values off by their measurement errors (some sessions state
+   those errors in a contract-version-2 ``uncertainty`` block, others rely on the analysis's
+   defaults); always: sampling at ``rate`` Hz, marker noise, optionally a zero-lag low-pass filter,
+   a window at any phase, a clock offset, either direction.
 
-The session is written in the contract format (:func:`gymbar.session.write_session`); the truth (effect,
-magnitude, every parameter, technique and measurement setting) goes to a separate JSON file, so the
-analysis can be run blind.  Everything is deterministic from the seed.
+The session is written in the contract format (:func:`gymbar.session.write_session`); the truth
+(effects, their laws and shapes, the true and the reported parameters, the skin markers, every
+trial's technique, measurement and signature) goes to a separate JSON file, so that the analysis
+runs blind.  Everything is deterministic from the seed.
+
+The *signature* of an effect (:func:`effect_signature`) is the RMS of what the project's base model
+gets wrong about a noise-free trial when everything else is right: the true initial state and
+parameters, and the joint angles measured from the trial's own joint centres.
 
 Units: SI (m, s, kg, N, rad).
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+import copy
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
-from scipy.signal import butter, sosfiltfilt
 
-from gymbar.files import write_json_atomic
-from gymbar.session import TRIAL_COLUMNS, write_session
-from gymbar.core.model import ModelOptions
-from gymbar.core.options import EXTENSIONS
-from gymbar.core.parameters import example_model, model_parameters, split_torso
-from gymbar.core.simulate import initial_state, simulate
-from gymbar.core.technique import SIM_SPAN, Technique, bottom_time, bump, hanging_start, joint_angles
 from gymbar.core.channels import Channels
+from gymbar.core.markers import MARKER_COLUMNS, marker_lines
+from gymbar.core.model import ModelOptions
+from gymbar.core.parameters import example_model, model_parameters
+from gymbar.core.simulate import initial_state, simulate
+from gymbar.core.technique import SIM_SPAN, Technique, joint_angles
+from gymbar.files import write_json_atomic
+from gymbar.lab import STAMP, truth as truth_sim
+from gymbar.lab.effects import REFERENCE, Effect, build_truth, draw_effect
+from gymbar.lab.measure import LAB_SE, Measurement, draw_skin, measure, reported_model, skin_positions, uncertainty_block
+from gymbar.session import write_session
 
-#: the lab's law for each effect, and what ``magnitude`` means for it
-EFFECTS = {
-    "bar_damping": {
-        "law": "anisotropic",
-        "reference": 300.0,
-        "magnitude": "horizontal bar damping c_x, N s/m (vertical c_y = 0.6 c_x)",
-    },
-    "nonlinear_shoulder": {
-        "law": "exponential",
-        "reference": 0.3,
-        "magnitude": "extra shoulder tension at 5 cm elongation as a fraction of the linear spring's "
-                     "(exponential law, e0 = 1.5 cm)",
-    },
-    "active_shoulder": {
-        "law": "shift",
-        "reference": 0.015,
-        "magnitude": "peak shift of the shoulder spring's rest point, m (a skewed bump around the "
-                     "bottom of the swing: the gymnast pulls the shoulders in)",
-    },
-    "two_segment_torso": {
-        "law": "spine",
-        "reference": 0.3,
-        "magnitude": "peak spine bend, rad (arch on the downswing, hollow after the bottom); the "
-                     "torso splits at 45 % of its length with 55 % of its mass above",
-    },
-}
-E0_EXP = 0.015
-E_REF = 0.05
-TORSO_SPLIT = {"length_fraction": 0.45, "mass_fraction": 0.55, "upper_com_fraction": 0.5}
+__all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_signature",
+           "magnitude_for_signature", "make_session", "write_truth", "BOOK_DATASETS"]
+
 MARGIN = 0.25           # s recorded beyond each end of the window (for the filter)
-
-
-def spine_angle(magnitude: float, t_bottom: float):
-    """The lab's spine profile (rad): arch on the downswing, hollow after the bottom."""
-    def phi_p(t):
-        return magnitude * (-0.5 * bump(t, t_bottom - 0.35, 0.2) + bump(t, t_bottom + 0.15, 0.18))
-    return phi_p
-
-
-def shoulder_shift(magnitude: float, t_bottom: float):
-    """The lab's active-shoulder rest-point shift (m): a skewed bump around the bottom."""
-    def u_s(t):
-        return -magnitude * bump(t, t_bottom + 0.05, 0.16) * (1.0 + 0.4 * np.tanh((t - t_bottom) / 0.1))
-    return u_s
-
-
-def effect_parameters(effect: str | None, magnitude: float, k_s: float) -> dict:
-    """Parameter overrides of the lab law for ``effect`` at ``magnitude``."""
-    if effect in (None, "none", "active_shoulder"):
-        return {}
-    if effect == "bar_damping":
-        return {"bar_damping": magnitude, "bar_damping_y": 0.6 * magnitude}
-    if effect == "nonlinear_shoulder":
-        shape = E0_EXP * (np.exp(E_REF / E0_EXP) - 1.0 - E_REF / E0_EXP)
-        return {"shoulder_kn": magnitude * k_s * E_REF / shape, "shoulder_e0": E0_EXP}
-    if effect == "two_segment_torso":
-        return {}
-    raise ValueError(f"unknown effect {effect!r}; known: {list(EFFECTS)} or None")
-
-
-def lab_options(effect: str | None) -> ModelOptions:
-    if effect in (None, "none"):
-        return ModelOptions()
-    if effect not in EXTENSIONS:
-        raise ValueError(f"unknown effect {effect!r}; known: {list(EFFECTS)} or None")
-    return ModelOptions(**{effect: EFFECTS[effect]["law"]})
-
-
-@dataclass
-class Measurement:
-    rate: float = 200.0            # Hz
-    noise: float = 0.002           # m, standard deviation per coordinate
-    cutoff: float | None = None    # Hz, zero-lag low-pass; None = raw
-    duration: float = 1.5          # s of the window
-    start: float = 0.3             # s after release at which the window starts
-    clock_offset: float = 0.0      # s added to the time column
-    mirror: bool = False           # swing in the -x direction
-
-
-def measure(swing: pd.DataFrame, m: Measurement, rng) -> pd.DataFrame:
-    """Sampled, noisy, optionally filtered and cropped marker data in the contract's columns."""
-    cols = TRIAL_COLUMNS[1:]
-    data = swing[list(cols)].to_numpy().copy()
-    if m.mirror:
-        data[:, 0::2] *= -1.0
-    data += rng.normal(0.0, m.noise, size=data.shape)
-    if m.cutoff:
-        sos = butter(4, m.cutoff / (0.5 * m.rate), output="sos")
-        data = sosfiltfilt(sos, data, axis=0)
-    t = swing["t"].to_numpy()
-    keep = (t >= m.start - 1e-9) & (t <= m.start + m.duration + 1e-9)
-    out = pd.DataFrame(np.round(data[keep], 6), columns=cols)
-    n = int(keep.sum())
-    out.insert(0, "t", np.round(m.clock_offset + np.arange(n) / m.rate, 9))
-    return out
 
 
 @dataclass
 class SessionSpec:
-    """Everything that defines a lab session (and nothing random that is not derived from ``seed``)."""
+    """Everything that defines a lab session (and nothing random that is not derived from ``seed``).
+
+    ``effects``: hidden effects (:class:`gymbar.lab.effects.Effect`), none for a session with nothing
+    missing.  ``real_lab``: skin markers and a ``model.json`` off by its measurement errors;
+    ``uncertainty``: ``"stated"`` (an ``uncertainty`` block for most values), ``"none"`` (the
+    analysis's defaults apply).  ``model``: the true gymnast and bar (``model.json`` form)."""
 
     seed: int
-    effect: str | None = None
-    magnitude: float = 0.0
+    effects: tuple = ()
     n_trials: int = 5
     rate: float = 200.0
     noise: float = 0.002
     cutoff: float | None = None
     duration: float = 1.5
+    real_lab: bool = True
+    uncertainty: str = "stated"
     model: dict = field(default_factory=example_model)
 
+    def to_json(self) -> dict:
+        return {"seed": self.seed, "effects": [{"name": e.name, "law": e.law, "magnitude": e.magnitude,
+                                                "shape": e.shape} for e in self.effects],
+                "n_trials": self.n_trials, "rate": self.rate, "noise": self.noise, "cutoff": self.cutoff,
+                "duration": self.duration, "real_lab": self.real_lab, "uncertainty": self.uncertainty}
 
-def effect_signature(frame: pd.DataFrame, window, base_params: dict) -> float:
-    """RMS (m) of what the base model gets wrong about a noise-free swing, given everything else right.
 
-    The base model (angle drive) is given the true state at the window's start and the joint
-    angles measured from the swing's own noise-free markers (shoulder: arm line -> shoulder-hip line;
-    hip: shoulder-hip line -> leg line), and simulated over the window; the signature is the RMS of its
-    marker error.  This is the part of an effect that better kinematics cannot remove.
-    """
-    cols = list(TRIAL_COLUMNS[1:])
-    f = frame[window]
-    t = f["t"].to_numpy()
-    M = f[cols].to_numpy()
-    ang = lambda v: np.unwrap(np.arctan2(v[:, 0], -v[:, 1]))
-    th_a, th_t, th_l = ang(M[:, 2:4] - M[:, 0:2]), ang(M[:, 4:6] - M[:, 2:4]), ang(M[:, 6:8] - M[:, 4:6])
-    phi_s, phi_h = th_t - th_a, th_l - th_t
-    ch = Channels.from_samples(["phi_s", "phi_h"], t, np.column_stack([phi_s, phi_h]), k=5)
-    names = ["x_b", "y_b", "theta_a", "e"]
-    state = {n: float(f[n].iloc[0]) for n in names}
-    state.update({"u_" + n: float(f["u_" + n].iloc[0]) for n in names})
-    base = simulate(ModelOptions(), base_params, initial_state(ModelOptions(), **state), t, ch,
+def _held(value):
+    return lambda t: (value, 0.0, 0.0)
+
+
+def _channel(f, h=1e-4):
+    """A vectorised function of time -> (value, first, second derivative) by central differences."""
+    def g(t):
+        a, b, c = f(t - h), f(t), f(t + h)
+        return float(b), float((c - a) / (2 * h)), float((c - 2 * b + a) / (h * h))
+    return g
+
+
+def _start(model: truth_sim.TruthModel, tech: Technique) -> dict:
+    """Initial state near handstand, statically loaded: the weight pushes the bar down whatever the
+    arm angle, and stretches (hanging) or compresses (handstand) the shoulder along the arm line."""
+    body = model.body
+    g = model.gravity
+    below_shoulder = sum(s.mass for s in body.torso + body.legs)
+    y_b = -(body.mass + model.bar.mass) * g / model.bar.stiffness
+    return {"theta_a": tech.theta0, "u_theta_a": tech.omega0, "y_b": y_b,
+            "e": below_shoulder * g / model.shoulder_stiffness * np.cos(tech.theta0)}
+
+
+def bottom_time(model_json: dict, tech: Technique) -> float:
+    """Time (s) the straight-body swing passes the bottom (arm angle 0), in the truth simulator."""
+    model = truth_sim.base_model(model_json)
+    t = np.linspace(0.0, SIM_SPAN, 261)
+    sw = truth_sim.simulate(model, {"phi_s": 0.0, "phi_h": 0.0}, _start(model, tech), t, rtol=1e-7, atol=1e-9)
+    th = sw.frame["theta_a"].to_numpy()
+    i = int(np.argmax(th < 0.0))
+    if i == 0:
+        raise RuntimeError("the lab swing never reached the bottom")
+    return float(t[i - 1] + (t[i] - t[i - 1]) * th[i - 1] / (th[i - 1] - th[i]))
+
+
+def effect_signature(t, M, state0: dict, base_params: dict) -> float:
+    """RMS (m) of what the base model gets wrong about a noise-free trial, given everything else right.
+
+    The project's base model (angle drive) is given the true state at the window's start (bar
+    position and velocity, arm-line angle and rate, shoulder elongation and rate, all from the
+    joint centres) and the joint angles measured from the trial's own joint centres ``M`` (n x 8),
+    and simulated over the window ``t``; the signature is the RMS of its marker error."""
+    lines = marker_lines(M)
+    ch = Channels.from_samples(["phi_s", "phi_h"], t, np.column_stack([lines["phi_s"], lines["phi_h"]]), k=5)
+    base = simulate(ModelOptions(), base_params, initial_state(ModelOptions(), **state0), t, ch,
                     rtol=1e-9, atol=1e-10).frame
-    return float(np.sqrt(np.mean((base[cols].to_numpy() - M) ** 2)))
+    return float(np.sqrt(np.mean((base[list(MARKER_COLUMNS)].to_numpy() - M) ** 2)))
 
 
-def simulate_trial(spec: SessionSpec, rng, index: int):
-    """Simulate and measure one trial; returns (measured frame, truth dict)."""
-    options = lab_options(spec.effect)
-    base = model_parameters(spec.model)
-    k_s = base["k_s"]
-    extra = effect_parameters(spec.effect, spec.magnitude, k_s)
-    if spec.effect == "two_segment_torso":
-        extra.update(split_torso(spec.model["segments"]["torso"], **TORSO_SPLIT))
-    params = model_parameters(spec.model, **extra)
+def _chord_state(frame, L_a: float) -> dict:
+    """The base model's state at a window's first row from the joint centres: bar position and
+    velocity, the arm line's angle and the shoulder elongation, their rates from a quadratic fitted
+    to the first seven rows (s, m, rad)."""
+    t = frame["t"].to_numpy()[:7] - frame["t"].iloc[0]
+    B = frame[["bar_x", "bar_y"]].to_numpy()[:7]
+    rel = frame[["shoulder_x", "shoulder_y"]].to_numpy()[:7] - B
+    th = np.unwrap(np.arctan2(rel[:, 0], -rel[:, 1]))
+    e = np.hypot(*rel.T) - L_a
+    rate = lambda y: float(np.polyfit(t, y, 2)[1])
+    return {"x_b": float(B[0, 0]), "y_b": float(B[0, 1]), "theta_a": float(th[0]), "e": float(e[0]),
+            "u_x_b": float(frame["u_x_b"].iloc[0]), "u_y_b": float(frame["u_y_b"].iloc[0]),
+            "u_theta_a": rate(th), "u_e": rate(e)}
+
+
+def simulate_trial(spec: SessionSpec, rng, skin=None) -> tuple:
+    """Simulate one trial in the truth simulator and measure it (with ``skin`` markers, if any);
+    returns (measured frame, truth dict)."""
+    true = spec.model
     tech = Technique.draw(rng)
-    tb = bottom_time(base, tech)
+    tb = bottom_time(true, tech)
+    weight = true["subject"]["mass"] * true["gravity"]
+    built = build_truth(true, spec.effects, tb, weight)
     phi_s, phi_h = joint_angles(tech, tb)
-    names, funcs = ["phi_s", "phi_h"], [phi_s, phi_h]
-    if spec.effect == "two_segment_torso":
-        names.append("phi_p")
-        funcs.append(spine_angle(spec.magnitude, tb))
-    if spec.effect == "active_shoulder":
-        names.append("u_s")
-        funcs.append(shoulder_shift(spec.magnitude, tb))
-    ch = Channels.from_functions(names, funcs, -0.1, SIM_SPAN + 0.1, rate=1000.0)
+    prescribed = {"phi_s": _channel(phi_s), "phi_h": _channel(phi_h), **built.prescribed}
+    for name in built.model.body.joint_names:
+        if name not in prescribed and built.model.body.joint(name).mode == "prescribed":
+            prescribed[name] = _held(0.0)
     latest = SIM_SPAN - MARGIN - spec.duration
     meas = Measurement(rate=spec.rate, noise=spec.noise, cutoff=spec.cutoff, duration=spec.duration,
                        start=float(rng.uniform(MARGIN, latest)), clock_offset=float(np.round(rng.uniform(0, 120), 3)),
                        mirror=bool(rng.random() < 0.5))
     dt = 1.0 / spec.rate
     t = np.arange(0.0, SIM_SPAN + 0.5 * dt, dt)
-    # record from a sample on the grid so that the window starts exactly on a sample
-    meas.start = float(np.round(meas.start / dt) * dt)
-    sw = simulate(options, params, hanging_start(options, params, tech), t, ch, rtol=1e-9, atol=1e-10)
-    f = sw.frame
-    window = (f["t"] >= meas.start - 1e-9) & (f["t"] <= meas.start + meas.duration + 1e-9)
-    signature = effect_signature(f, window, base) if spec.effect is not None else 0.0
-    weight = spec.model["subject"]["mass"] * spec.model["gravity"]
-    trial = measure(f, meas, rng)
+    meas.start = float(np.round(meas.start / dt) * dt)       # the window starts on a sample
+    x0 = _start(built.model, tech)
+    for name, value in built.x0.items():
+        if isinstance(value, tuple) and value[0] == "elbow_equilibrium":
+            # a passive elbow starts at its static equilibrium under the initial load along the arm
+            _, rest, k_e, lever = value
+            below = sum(s.mass for s in built.model.body.torso + built.model.body.legs)
+            tension = below * built.model.gravity * np.cos(tech.theta0)
+            value = rest * k_e / (k_e + tension * lever)
+        x0[name] = value
+    f = truth_sim.simulate(built.model, prescribed, x0, t).frame
+    window = ((f["t"] >= meas.start - 1e-9) & (f["t"] <= meas.start + meas.duration + 1e-9)).to_numpy()
+    signature = 0.0
+    if spec.effects:
+        fw = f[window].reset_index(drop=True)
+        state0 = _chord_state(fw, true["segments"]["arms"]["length"])
+        signature = effect_signature(fw["t"].to_numpy(), fw[list(MARKER_COLUMNS)].to_numpy(), state0,
+                                     model_parameters(true))
+    trial = measure(t, skin_positions(f, skin), meas, rng)
+    joint_ranges = {name: [float(f[name][window].min()), float(f[name][window].max())]
+                    for name in built.model.body.joint_names}
     truth = {
-        "technique": asdict(tech),
+        "technique": tech.__dict__,
         "bottom_time_s": tb,
-        "measurement": asdict(meas),
+        "measurement": meas.to_json(),
         "peak_bar_force_bw": float(f["contact_force"][window].max() / weight),
         "peak_shoulder_elongation_m": float(f["e"][window].max()),
+        "joint_ranges_rad": joint_ranges,
         "signature_rms_m": signature,
     }
-    return trial, truth, params
+    return trial, truth
 
 
-def magnitude_for_signature(effect: str, ratio: float, noise: float, seed: int, model=None) -> float:
-    """The magnitude of ``effect`` whose marker signature (:func:`effect_signature`) is about
-    ``ratio`` x ``noise``, on a calibration swing drawn from ``seed``: start at the effect's
-    reference magnitude and take two secant steps on the signature as a function of magnitude
-    (close to linear for most effects, not for the spine, whose chord is quadratic in the bend)."""
+def _session_errors(spec: SessionSpec, rng):
+    """The session's reported model.json and skin markers (drawn once: one gymnast, one marker set)."""
+    if not spec.real_lab:
+        return copy.deepcopy(spec.model), None
+    reported = reported_model(spec.model, rng, LAB_SE)
+    if spec.uncertainty == "stated":
+        reported["uncertainty"] = uncertainty_block(rng, LAB_SE)
+    return reported, draw_skin(rng)
+
+
+def magnitude_for_signature(effect: Effect, ratio: float, noise: float, seed: int, model=None) -> Effect:
+    """``effect`` scaled so that its signature (:func:`effect_signature`) is about ``ratio`` x ``noise``
+    on a calibration trial drawn from ``seed``: start at the effect's reference magnitude and take
+    secant steps on the signature as a function of magnitude (three at most)."""
     target = ratio * noise
     model = model or example_model()
 
     def signature(magnitude):
-        spec = SessionSpec(seed=seed, effect=effect, magnitude=magnitude, n_trials=1, noise=noise, model=model)
-        return simulate_trial(spec, np.random.default_rng(seed + 7919), 0)[1]["signature_rms_m"]
+        spec = SessionSpec(seed=seed, effects=(effect.scaled(magnitude),), n_trials=1, noise=noise, model=model,
+                           real_lab=False)
+        rng = np.random.default_rng(seed + 7919)
+        return simulate_trial(spec, rng)[1]["signature_rms_m"]
 
     m0, s0 = 0.0, 0.0
-    m1 = EFFECTS[effect]["reference"]
+    m1 = REFERENCE[effect.name]
     s1 = signature(m1)
-    for _ in range(2):
+    for _ in range(3):
+        if abs(s1 - target) < 0.05 * target:
+            break
         m2 = m1 + (target - s1) * (m1 - m0) / (s1 - s0) if s1 != s0 else m1
         m2 = float(np.clip(m2, 0.2 * m1, 5.0 * m1))
         m0, s0, m1 = m1, s1, m2
         s1 = signature(m1)
-    return float(m1)
+    return effect.scaled(m1)
 
 
 def make_session(spec: SessionSpec, out: Path, truth_path: Path | None = None, overwrite: bool = False) -> dict:
     """Simulate, measure and write one session; write its truth to ``truth_path``; return the truth."""
-    if spec.effect == "none":
-        spec = replace(spec, effect=None)
     rng = np.random.default_rng(spec.seed)
+    reported, skin = _session_errors(spec, rng)
     trials, truths = {}, []
-    params = None
     for i in range(spec.n_trials):
-        trial, truth, params = simulate_trial(spec, rng, i)
+        trial, truth = simulate_trial(spec, rng, skin)
         name = f"swing_{i + 1:02d}"
         trials[name] = trial
         truths.append({"trial": name, **truth})
-    write_session(out, spec.model, trials, overwrite=overwrite)
+    write_session(out, reported, trials, overwrite=overwrite)
     truth = {
-        "about": "The truth behind a virtual-lab session. The analysis never reads this file.",
-        "spec": {k: v for k, v in asdict(spec).items() if k != "model"},
-        "effect": spec.effect,
-        "law": EFFECTS[spec.effect]["law"] if spec.effect else None,
-        "magnitude_meaning": EFFECTS[spec.effect]["magnitude"] if spec.effect else None,
-        "parameters": params,
+        "about": "The truth behind a virtual-lab session (gymbar.lab.sessions). The analysis never reads this file.",
+        "spec": spec.to_json(),
+        "effects": [e.name for e in spec.effects],
+        "laws": {e.name: {"law": e.law, "magnitude": e.magnitude, "shape": e.shape} for e in spec.effects},
+        "true_model": spec.model,
+        "reported_model": reported,
+        "skin_markers": skin.to_json() if skin is not None else None,
         "signature_over_noise": (float(np.mean([t["signature_rms_m"] for t in truths])) / spec.noise
-                                 if spec.effect and spec.noise > 0 else 0.0),
+                                 if spec.effects and spec.noise > 0 else 0.0),
         "trials": truths,
     }
     write_truth(truth_path, truth)
@@ -274,12 +265,17 @@ def write_truth(path, truth: dict) -> None:
     """Write a lab truth file (JSON, indent 2, stamped ``written_by: gymbar lab``, atomically);
     ``None`` writes nothing."""
     if path is not None:
-        write_json_atomic(path, truth, stamp="gymbar lab")
+        write_json_atomic(path, truth, stamp=STAMP)
 
 
-#: the data sets the book uses: name -> spec.  ``python -m gymbar lab --book`` remakes them.
+def effect(name: str, seed: int, law: str | None = None, magnitude: float | None = None) -> Effect:
+    """An effect of family ``name`` with its shape drawn from ``seed`` (for specs written by hand)."""
+    return draw_effect(name, np.random.default_rng([seed, 4242]), law, magnitude)
+
+
+#: the data sets the book uses: name -> spec.  ``gymbar lab --book DATA`` remakes them.
 BOOK_DATASETS = {
-    "swing_none": SessionSpec(seed=20261213, effect=None, n_trials=5, rate=200.0, noise=0.002),
-    "swing_mystery": SessionSpec(seed=20261214, effect="two_segment_torso", magnitude=0.3, n_trials=5,
-                                 rate=240.0, noise=0.002, cutoff=12.0),
+    "swing_none": SessionSpec(seed=20261213, n_trials=5, rate=200.0, noise=0.002),
+    "swing_mystery": SessionSpec(seed=20261214, effects=(effect("two_segment_torso", 20261214, "arch_hollow", 0.3),),
+                                 n_trials=5, rate=240.0, noise=0.002, cutoff=12.0, uncertainty="none"),
 }

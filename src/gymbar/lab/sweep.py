@@ -1,19 +1,58 @@
-"""Blind sweep of the diagnosis over virtual-lab sessions: ``python -m gymbar.lab.sweep`` (``make sweep``).
+"""The blind sweep: the diagnosis on virtual-lab sessions it has never seen (``gymbar sweep``).
 
-Each case is drawn from its seed alone (:func:`case_spec`): the hidden effect (one of the four
-causes, or none, in turn), its magnitude (set so that the effect's marker signature is 1.5 to 6
-times the marker noise; "subtle" cases 1.5-2x), the sampling rate (120-240 Hz), the marker noise
-(1-3 mm), raw or zero-lag low-pass filtered data, and in the lab each trial's start phase, clock
-offset and swing direction.  Only the session is written where the diagnosis can see it; the truth
-goes elsewhere.  The diagnosis runs as a user runs it (``python -m gymbar diagnose``).
+**The plan** (:func:`plan`).  Two splits with disjoint seeds: ``calibration`` (seeds from
+:data:`SEEDS` ``["calibration"]``, to tune the diagnosis's thresholds on) and ``test`` (seeds from
+``SEEDS["test"]``, to measure it once they are fixed).  The test split holds
 
-Prints the confusion matrix and the lines ``sweep_accuracy: <fraction>`` and
-``sweep_false_alarm_rate: <fraction>``; writes every case to ``data/sweep/sweep.json``, which the
-diagnosis chapter reads.
+* 20 sessions with nothing hidden (``none``; 10 of them low-pass filtered),
+* 15 for each of the four vocabulary effects (``single``), their signature/noise ratios stratified
+  over 1-6 (the j-th of n drawn uniformly in the j-th of n equal parts of the range, so the
+  detection curve is sampled evenly),
+* 12 with two different vocabulary effects (``two``; each of the 6 pairs twice, each effect at a
+  ratio drawn in 2-6),
+* 12 with an effect outside the vocabulary (``outside``; 4 each of knee_bend, elbow and hand_slip,
+  ratios stratified over 1-6);
+
+the calibration split the same at about half the size (10, 8 per effect, 6, 2 per outside kind).
+A case is a function of its seed alone (:func:`case`): its slot in the split (seed - first seed)
+fixes what is hidden, the ratio's stratum, whether the data are filtered (half of the ``none``
+sessions, a third of the others) and whether ``model.json`` states its uncertainties (every other
+slot: half the sessions); a generator seeded with the seed draws the rest: the sampling rate
+(100-250 Hz), the marker noise (1-3 mm), the cut-off (6-15 Hz, never above 0.4 x the rate), the
+ratio within its stratum, and each effect's law and shape from its family
+(:func:`gymbar.lab.effects.draw_effect`; a shape the lab cannot build for the true gymnast -- some
+torso splits leave no positive inertia -- is drawn again from the seed's next stream).  Every
+session: 5 trials of 1.5 s, with a real lab's errors (skin markers, a ``model.json`` off by its
+measurement errors).
+
+**A case** (:func:`run_case`): each effect's magnitude is set so that its signature is the drawn
+ratio times the noise on a calibration trial (:func:`gymbar.lab.sessions.magnitude_for_signature`),
+the session is written where the diagnosis can see it and the truth in another folder, and the
+diagnosis runs as a user runs it (``python -m gymbar diagnose SESSION --out RESULT --quiet``, a new
+process).  The statistics use the signature the truth file reports for the session's own trials
+(``signature_over_noise``), which can differ from the drawn ratio (``target_ratios``).
+
+**Correct** (:func:`judge`): for a ``none``, ``single`` or ``two`` case, the causes named are the
+hidden vocabulary effects, in any order (nothing for ``none``); for an ``outside`` case, the
+diagnosis flags the session ``unexplained``.  A *false alarm* is a ``none`` case with any cause
+named.  Whether the diagnosis flags a vocabulary or ``none`` case ``unexplained`` does not enter
+its correctness; that rate is reported on its own (``unexplained_inside``).
+
+**The statistics** (:func:`summarize`): rates with Wilson 95 % intervals (:func:`wilson`), the
+confusion matrix, the detection curve, the timing.  A case whose run failed is counted apart
+(``failed``) and enters no rate.
+
+**Running it** (:func:`main`): the cases go through :func:`gymbar.batch.run_many` (a local Dask
+cluster, or an existing one with ``--scheduler``); every finished case is kept in ``--cases-dir``
+as ``<split>_<seed>_<hash of the case>.json``, so an interrupted sweep, started again, runs only
+what is missing (and a case whose plan changed is run anew; a failed case is tried again).  The
+records of a changed *diagnosis* are not detected: remove the folder to rerun everything.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
+import itertools
 import json
 import subprocess
 import sys
@@ -23,134 +62,399 @@ from pathlib import Path
 
 import numpy as np
 
-from gymbar.lab.sessions import SessionSpec, magnitude_for_signature, make_session
+from gymbar.core.parameters import example_model
+from gymbar.lab.effects import OUTSIDE, REFERENCE, VOCABULARY, Effect, build_truth, draw_effect
 
-CLASSES = ("none", "bar_damping", "nonlinear_shoulder", "active_shoulder", "two_segment_torso")
-RATES = (120.0, 150.0, 200.0, 240.0)
+__all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "label", "run_case", "judge", "wilson",
+           "summarize", "print_summary", "main"]
+
+#: the first seed of each split (the splits' seed ranges are disjoint)
+SEEDS = {"calibration": 10000, "test": 50000}
+#: sessions per group: none, per vocabulary effect, two-effect, per outside kind
+COMPOSITION = {"test": {"none": 20, "single": 15, "two": 12, "outside": 4},
+               "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2}}
+PAIRS = tuple(itertools.combinations(VOCABULARY, 2))
+RATIO_SINGLE = (1.0, 6.0)      # signature / noise of one vocabulary or outside effect
+RATIO_TWO = (2.0, 6.0)         # of each effect of a two-effect case
+N_TRIALS, DURATION = 5, 1.5
+#: signature/noise bins of the detection curve (the first takes anything below 2, the last anything above 4)
+SIG_BINS = (("1-2", 1.0, 2.0), ("2-3", 2.0, 3.0), ("3-4", 3.0, 4.0), ("4-6", 4.0, 6.0))
+Z95 = 1.959963984540054
+STAMP = "gymbar sweep"
 
 
-def case_spec(seed: int, subtle: bool | None = None) -> tuple[SessionSpec, dict]:
-    """The session of case ``seed`` and what was drawn (the effect comes from the seed too)."""
+# ------------------------------------------------------------------------------------------------ the plan
+def _groups(split: str) -> list[tuple[str, tuple, int, int]]:
+    """The split's slots in order: (kind, hidden effect names, index in the group, group size)."""
+    c = COMPOSITION[split]
+    slots = [("none", (), j, c["none"]) for j in range(c["none"])]
+    for name in VOCABULARY:
+        slots += [("single", (name,), j, c["single"]) for j in range(c["single"])]
+    slots += [("two", PAIRS[j % len(PAIRS)], j, c["two"]) for j in range(c["two"])]
+    n_out = c["outside"] * len(OUTSIDE)
+    slots += [("outside", (OUTSIDE[g // c["outside"]],), g, n_out) for g in range(n_out)]
+    return slots
+
+
+def _size(split: str) -> int:
+    c = COMPOSITION[split]
+    return c["none"] + len(VOCABULARY) * c["single"] + c["two"] + len(OUTSIDE) * c["outside"]
+
+
+def _split_of(seed: int) -> str:
+    for split, first in SEEDS.items():
+        if first <= seed < first + _size(split):
+            return split
+    ranges = ", ".join(f"{s} {f}-{f + _size(s) - 1}" for s, f in SEEDS.items())
+    raise ValueError(f"seed {seed} is in no split; expected {ranges}")
+
+
+def _buildable_effect(name: str, seed: int, k: int) -> Effect:
+    """The ``k``-th effect of case ``seed``: law and shape drawn from the family
+    (:func:`gymbar.lab.effects.draw_effect`), drawn again (from the next stream of the seed) while
+    the lab cannot build it for the true gymnast (some torso splits have no positive inertia left)."""
+    model = example_model()
+    weight = model["subject"]["mass"] * model["gravity"]
+    for attempt in range(50):
+        e = draw_effect(name, np.random.default_rng([seed, 4242, k, attempt]))
+        try:
+            build_truth(model, [e], 1.0, weight)
+            return e
+        except ValueError:
+            continue
+    raise RuntimeError(f"case {seed}: no buildable {name} effect in 50 draws")
+
+
+def case(seed: int) -> dict:
+    """The case of ``seed`` (a JSON-ready descriptor), drawn from the seed alone."""
+    split = _split_of(seed)
+    slot = seed - SEEDS[split]
+    kind, names, j, n = _groups(split)[slot]
     rng = np.random.default_rng([seed, 20261213])
-    effect = CLASSES[seed % len(CLASSES)]
-    if subtle is None:
-        subtle = bool(rng.random() < 0.3)
-    ratio = float(rng.uniform(1.5, 2.0) if subtle else rng.uniform(2.0, 6.0))
-    rate = float(rng.choice(RATES))
+    rate = float(rng.integers(100, 251))
     noise = float(np.round(rng.uniform(0.001, 0.003), 4))
-    filtered = bool(seed // len(CLASSES) % 2 == 1)
-    cutoff = float(np.round(rng.uniform(6.0, min(15.0, 0.4 * rate)), 1)) if filtered else None
-    magnitude = 0.0
-    if effect != "none":
-        magnitude = magnitude_for_signature(effect, ratio, noise, seed)
-    spec = SessionSpec(seed=seed, effect=None if effect == "none" else effect, magnitude=magnitude,
-                       n_trials=5, rate=rate, noise=noise, cutoff=cutoff)
-    drawn = {"seed": seed, "effect": effect, "magnitude": magnitude, "target_signature_over_noise": ratio,
-             "subtle": subtle, "rate": rate, "noise_m": noise, "cutoff_hz": cutoff}
-    return spec, drawn
+    cutoff = float(np.round(rng.uniform(6.0, min(15.0, 0.4 * rate)), 1))
+    u = rng.uniform(size=len(names))
+    filtered = j % 4 in (1, 2) if kind == "none" else j % 3 == 1
+    if kind == "two":
+        lo, hi = RATIO_TWO
+        ratios = [lo + (hi - lo) * x for x in u]
+    else:                                     # stratified: the j-th of the n parts of 1-6
+        j_kind = j % COMPOSITION[split]["outside"] if kind == "outside" else j
+        n_kind = COMPOSITION[split]["outside"] if kind == "outside" else n
+        lo, hi = RATIO_SINGLE
+        ratios = [lo + (hi - lo) * (j_kind + x) / n_kind for x in u]
+    effects = []
+    for k, (name, ratio) in enumerate(zip(names, ratios)):
+        e = _buildable_effect(name, seed, k)
+        effects.append({"name": e.name, "law": e.law, "shape": e.shape, "ratio": round(float(ratio), 4)})
+    return {"split": split, "seed": seed, "kind": kind, "effects": effects,
+            "hidden": [n for n in names if n in VOCABULARY], "outside": [n for n in names if n in OUTSIDE],
+            "rate": rate, "noise": noise, "cutoff": cutoff if filtered else None,
+            "uncertainty": "stated" if slot % 2 == 0 else "none",
+            "n_trials": N_TRIALS, "duration": DURATION, "real_lab": True}
 
 
-def run_case(seed: int, workdir: Path, subtle: bool | None = None, python: str = sys.executable) -> dict:
-    """Make case ``seed`` blind (session and truth in separate folders), diagnose it as a user would."""
-    spec, drawn = case_spec(seed, subtle)
-    session = workdir / f"case_{seed}" / "session"
-    truth_file = workdir / f"case_{seed}_truth.json"
-    truth = make_session(spec, session, truth_file, overwrite=True)
-    out = workdir / f"case_{seed}" / "result.json"
+def plan(split: str = "test") -> list[dict]:
+    """Every case of ``split`` (``"test"`` or ``"calibration"``), in seed order."""
+    if split not in SEEDS:
+        raise ValueError(f"unknown split {split!r}; expected one of {list(SEEDS)}")
+    return [case(SEEDS[split] + i) for i in range(_size(split))]
+
+
+def case_key(c: dict) -> str:
+    """The name of a case's record: ``<split>_<seed>_<first 8 hex digits of the case's hash>``."""
+    digest = hashlib.sha256(json.dumps(c, sort_keys=True).encode()).hexdigest()[:8]
+    return f"{c['split']}_{c['seed']}_{digest}"
+
+
+def label(c: dict) -> str:
+    """What was hidden, in one word: ``none``, the effect, or ``a + b``."""
+    names = [e["name"] for e in c["effects"]]
+    return " + ".join(names) if names else "none"
+
+
+# ------------------------------------------------------------------------------------------------ one case
+def judge(kind: str, hidden, causes, unexplained: bool) -> dict:
+    """``correct``, ``false_alarm`` and ``flagged_unexplained`` of one case (see the module docstring)."""
+    if kind == "outside":
+        correct = bool(unexplained)
+    else:
+        correct = set(causes) == set(hidden)
+    return {"correct": correct, "false_alarm": kind == "none" and bool(causes),
+            "flagged_unexplained": bool(unexplained)}
+
+
+def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
+    """Make case ``c`` (session under ``workdir/sessions``, truth under ``workdir/truth``), diagnose
+    it as a user would, and return its record."""
+    from gymbar.lab.sessions import SessionSpec, magnitude_for_signature, make_session
+
+    workdir = Path(workdir)
+    key = case_key(c)
+    session = workdir / "sessions" / key
+    truth_file = workdir / "truth" / f"{key}.json"
+    result_file = workdir / "results" / f"{key}.json"
     t0 = time.perf_counter()
-    proc = subprocess.run([python, "-m", "gymbar", "diagnose", str(session), "--out", str(out), "--quiet"],
+    effects = tuple(magnitude_for_signature(Effect(e["name"], e["law"], REFERENCE[e["name"]], e["shape"]),
+                                            e["ratio"], c["noise"], c["seed"]) for e in c["effects"])
+    spec = SessionSpec(seed=c["seed"], effects=effects, n_trials=c["n_trials"], rate=c["rate"], noise=c["noise"],
+                       cutoff=c["cutoff"], duration=c["duration"], real_lab=c["real_lab"],
+                       uncertainty=c["uncertainty"])
+    truth = make_session(spec, session, truth_file, overwrite=True)
+    t1 = time.perf_counter()
+    result_file.parent.mkdir(parents=True, exist_ok=True)
+    result_file.unlink(missing_ok=True)
+    proc = subprocess.run([python, "-m", "gymbar", "diagnose", str(session), "--out", str(result_file), "--quiet"],
                           capture_output=True, text=True)
-    seconds = time.perf_counter() - t0
+    t2 = time.perf_counter()
     if proc.returncode != 0:
-        raise RuntimeError(f"diagnose failed on case {seed}:\n{proc.stdout}\n{proc.stderr}")
-    result = json.loads(out.read_text())
-    expected = [] if drawn["effect"] == "none" else [drawn["effect"]]
-    return {**drawn, "signature_over_noise": truth["signature_over_noise"], "causes": result["causes"],
-            "correct": result["causes"] == expected, "baseline_rms_m": result["baseline"]["rms_m"],
-            "extended_rms_m": result["extended"]["rms_m"], "heldout_gain": result["heldout_gain"],
-            "seconds": seconds, "result": result, "report": proc.stdout}
-
-
-def summarize(cases: list[dict]) -> dict:
-    labels = list(CLASSES)
-    found_labels = labels + ["other"]
-    matrix = {t: {f: 0 for f in found_labels} for t in labels}
-    for c in cases:
-        got = c["causes"][0] if c["causes"] else "none"
-        if len(c["causes"]) > 1 and c["effect"] != "none":
-            got = c["causes"][0] if c["causes"][0] != c["effect"] else "other"
-        matrix[c["effect"]][got if got in labels else "other"] += 1
-    nones = [c for c in cases if c["effect"] == "none"]
-    smallest = {}
-    for eff in labels[1:]:
-        hits = [c for c in cases if c["effect"] == eff and c["correct"]]
-        if hits:
-            best = min(hits, key=lambda c: c["signature_over_noise"])
-            smallest[eff] = {"signature_over_noise": best["signature_over_noise"], "magnitude": best["magnitude"]}
+        raise RuntimeError(f"gymbar diagnose failed (exit {proc.returncode}) on {key}:\n"
+                           f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+    result = json.loads(result_file.read_text(encoding="utf-8"))
+    causes = list(result["causes"])
+    unexplained = bool(result.get("unexplained", False))
     return {
-        "n": len(cases),
-        "accuracy": float(np.mean([c["correct"] for c in cases])) if cases else float("nan"),
-        "false_alarm_rate": float(np.mean([bool(c["causes"]) for c in nones])) if nones else float("nan"),
-        "confusion": matrix,
-        "smallest_detected": smallest,
-        "median_seconds": float(np.median([c["seconds"] for c in cases])) if cases else float("nan"),
+        "key": key, "split": c["split"], "seed": c["seed"], "kind": c["kind"], "effect": label(c),
+        "hidden": c["hidden"], "outside": c["outside"],
+        "effects": [e.name for e in effects],
+        "laws": {e.name: e.law for e in effects},
+        "magnitudes": {e.name: e.magnitude for e in effects},
+        "target_ratios": {e["name"]: e["ratio"] for e in c["effects"]},
+        "signature_over_noise": truth["signature_over_noise"],
+        "rate": c["rate"], "noise_m": c["noise"], "cutoff_hz": c["cutoff"], "uncertainty": c["uncertainty"],
+        "causes": causes, "unexplained": unexplained,
+        **judge(c["kind"], c["hidden"], causes, unexplained),
+        "baseline_rms_m": result["baseline"]["rms_m"], "extended_rms_m": result["extended"]["rms_m"],
+        "heldout_gain": result["heldout_gain"], "candidates": result["candidates"],
+        "seconds_session": t1 - t0, "seconds_diagnosis": t2 - t1,
+        "case": c,
     }
 
 
-def print_summary(s: dict) -> None:
-    labels = list(CLASSES) + ["other"]
-    print("confusion matrix (rows: hidden effect; columns: first cause named)")
-    print(" " * 20 + "".join(f"{lab[:10]:>11s}" for lab in labels))
-    for t, row in s["confusion"].items():
-        print(f"{t:20s}" + "".join(f"{row[lab]:11d}" for lab in labels))
-    for eff, v in s["smallest_detected"].items():
-        print(f"smallest detected {eff}: signature {v['signature_over_noise']:.2f} x noise (magnitude {v['magnitude']:.4g})")
-    print(f"sweep_sessions: {s['n']}")
-    print(f"sweep_accuracy: {s['accuracy']:.3f}")
-    print(f"sweep_false_alarm_rate: {s['false_alarm_rate']:.3f}")
-    print(f"sweep_median_diagnosis_s: {s['median_seconds']:.1f}")
+def _run_blind(c: dict) -> dict:
+    """:func:`run_case` in a temporary folder of the worker (what :func:`main` sends to the cluster)."""
+    with tempfile.TemporaryDirectory(prefix="gymbar-sweep-") as tmp:
+        return run_case(c, Path(tmp))
+
+
+# ------------------------------------------------------------------------------------------------ statistics
+def wilson(k: int, n: int, z: float = Z95) -> dict:
+    """``k`` successes in ``n``: the rate and its Wilson score interval (95 % for the default
+    ``z``); ``rate``, ``lo`` and ``hi`` are ``None`` when ``n`` is 0."""
+    k, n = int(k), int(n)
+    if n == 0:
+        return {"k": 0, "n": 0, "rate": None, "lo": None, "hi": None}
+    p = k / n
+    d = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / d
+    half = z / d * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return {"k": k, "n": n, "rate": p, "lo": float(max(0.0, centre - half)), "hi": float(min(1.0, centre + half))}
+
+
+def _rate(records, test) -> dict:
+    return wilson(sum(bool(test(r)) for r in records), len(records))
+
+
+def _sig_bin(s: float) -> str:
+    """The detection curve's bin of a signature/noise ratio (below 2: the first; 4 and above: the last)."""
+    for name, _, hi in SIG_BINS[:-1]:
+        if s < hi:
+            return name
+    return SIG_BINS[-1][0]
+
+
+def summarize(records: list[dict]) -> dict:
+    """The sweep's statistics from its records (failed runs, ``{"error": ...}``, counted apart).
+
+    A record needs ``kind``, ``hidden``, ``outside`` (the outside effect, if any), ``causes``,
+    ``unexplained``, ``signature_over_noise`` and, for the timing, ``seconds_diagnosis`` and
+    ``seconds_session``; correctness is judged again here (:func:`judge`)."""
+    failed = [r for r in records if "error" in r]
+    recs = [{**r, **judge(r["kind"], r["hidden"], r["causes"], r["unexplained"])}
+            for r in records if "error" not in r]
+    of = lambda *kinds: [r for r in recs if r["kind"] in kinds]
+    sig = lambda r: r["signature_over_noise"]
+    vocab_ge2 = [r for r in of("single", "two") if sig(r) >= 2.0]
+    out_ge2 = [r for r in of("outside") if sig(r) >= 2.0]
+
+    rows = ["none", *VOCABULARY, "two_effects", *OUTSIDE]
+    cols = ["nothing", *VOCABULARY, "other", "unexplained"]
+    confusion = {row: {col: 0 for col in cols} for row in rows}
+    for r in recs:
+        row = confusion["two_effects" if r["kind"] == "two" else (r["hidden"] + r["outside"] + ["none"])[0]]
+        for cause in r["causes"] or ["nothing"]:
+            row[cause if cause in cols else "other"] += 1
+        row["unexplained"] += bool(r["unexplained"])
+
+    detection = {}
+    for name in VOCABULARY:
+        mine = [r for r in of("single") if r["hidden"] == [name]]
+        detection[name] = {b: _rate([r for r in mine if _sig_bin(sig(r)) == b], lambda r: name in r["causes"])
+                           for b, _, _ in SIG_BINS}
+    smallest = {}
+    for name in VOCABULARY:
+        hits = [r for r in of("single") if r["hidden"] == [name] and r["correct"]]
+        if hits:
+            smallest[name] = {"signature_over_noise": min(map(sig, hits))}
+    outside = {}
+    for name in OUTSIDE:
+        mine = [r for r in of("outside") if r["outside"] == [name]]
+        named: dict = {}
+        for r in mine:
+            for cause in r["causes"]:
+                named[cause] = named.get(cause, 0) + 1
+        outside[name] = {"flagged_unexplained": _rate(mine, lambda r: r["unexplained"]),
+                         "named_vocabulary": _rate(mine, lambda r: r["causes"]),
+                         "named_instead": _rate(mine, lambda r: r["causes"] and not r["unexplained"]),
+                         "causes_named": named}
+    diag = [r["seconds_diagnosis"] for r in recs if r.get("seconds_diagnosis") is not None]
+    total = [r["seconds_diagnosis"] + r.get("seconds_session", 0.0) for r in recs
+             if r.get("seconds_diagnosis") is not None]
+    return {
+        "n": len(recs), "failed": len(failed),
+        "counts": {k: len(of(k)) for k in ("none", "single", "two", "outside")},
+        "definitions": {
+            "correct": "none/single/two: the causes named equal the hidden vocabulary effects (any order); "
+                       "outside: the diagnosis flags the session unexplained",
+            "false_alarm": "a none case with any cause named",
+            "signature_ge_2": "the truth file's signature_over_noise >= 2 (vocabulary cases: single and two)",
+            "confusion": "rows: what was hidden; columns: each cause named (a case naming two counts in both), "
+                         "'nothing' if none, 'unexplained' if flagged",
+            "detection": "single-effect cases: the hidden effect among the causes named, by signature/noise bin "
+                         "(the first bin takes anything below 2, the last anything above 4)",
+            "intervals": "Wilson score, 95 %",
+        },
+        "accuracy": _rate(recs, lambda r: r["correct"]),
+        "accuracy_by_kind": {k: _rate(of(k), lambda r: r["correct"]) for k in ("none", "single", "two", "outside")},
+        "false_alarm_rate": _rate(of("none"), lambda r: r["false_alarm"]),
+        "accuracy_signature_ge_2": _rate(vocab_ge2, lambda r: r["correct"]),
+        "unexplained_outside_ge_2": _rate(out_ge2, lambda r: r["unexplained"]),
+        "unexplained_inside": _rate(of("none", "single", "two"), lambda r: r["unexplained"]),
+        "outside": outside,
+        "confusion": confusion,
+        "detection": detection,
+        "smallest_detected": smallest,
+        "median_diagnosis_s": float(np.median(diag)) if diag else None,
+        "sessions_per_hour_per_worker": 3600.0 / float(np.mean(total)) if total and np.mean(total) > 0 else None,
+    }
+
+
+def _fmt(w: dict) -> str:
+    if w["n"] == 0:
+        return "n/a (no cases)"
+    return f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
+
+
+def print_summary(s: dict, file=None) -> None:
+    """The confusion matrix, the detection curve and the ``sweep_*`` lines."""
+    out = lambda text="": print(text, file=file or sys.stdout)
+    cols = list(next(iter(s["confusion"].values())))
+    out("confusion matrix (rows: hidden; columns: causes named -- a case naming two counts in both -- "
+        "and 'unexplained' flags)")
+    out(" " * 19 + "".join(f"{c[:11]:>12s}" for c in cols))
+    for row, counts in s["confusion"].items():
+        out(f"{row[:19]:19s}" + "".join(f"{counts[c]:12d}" for c in cols))
+    out()
+    out("detection curve (single-effect cases: detected / cases, by signature / noise)")
+    out(" " * 19 + "".join(f"{b:>12s}" for b, _, _ in SIG_BINS))
+    for name, bins in s["detection"].items():
+        out(f"{name[:19]:19s}" + "".join(f"{str(v['k']) + '/' + str(v['n']):>12s}" for v in bins.values()))
+    out()
+    for name, v in s["outside"].items():
+        named = ", ".join(f"{c} {k}x" for c, k in v["causes_named"].items())
+        out(f"outside {name}: flagged unexplained {_fmt(v['flagged_unexplained'])}; a cause named "
+            f"{_fmt(v['named_vocabulary'])}" + (f": {named}" if named else ""))
+    out(f"sweep_sessions: {s['n']}")
+    if s["failed"]:
+        out(f"sweep_failed: {s['failed']}")
+    out(f"sweep_accuracy: {_fmt(s['accuracy'])}")
+    out(f"sweep_false_alarm_rate: {_fmt(s['false_alarm_rate'])}")
+    out(f"sweep_accuracy_signature_ge_2: {_fmt(s['accuracy_signature_ge_2'])}")
+    out(f"sweep_unexplained_outside_ge_2: {_fmt(s['unexplained_outside_ge_2'])}")
+    out(f"sweep_unexplained_inside: {_fmt(s['unexplained_inside'])}")
+    if s["median_diagnosis_s"] is not None:
+        out(f"sweep_median_diagnosis_s: {s['median_diagnosis_s']:.1f}")
+    run = s.get("run") or {}
+    line = (f"{s['sessions_per_hour_per_worker']:.1f} per worker" if s["sessions_per_hour_per_worker"] else "n/a")
+    if run.get("sessions_per_hour"):
+        line += f" (this run: {run['sessions_per_hour']:.1f} {run['where']})"
+    out(f"sweep_sessions_per_hour: {line}")
+
+
+# ------------------------------------------------------------------------------------------------ command
+def _spread(cases: list, n: int | None) -> list:
+    """``n`` cases spread evenly over the plan (all of them without ``n``)."""
+    if n is None or n >= len(cases):
+        return cases
+    return [cases[(i * len(cases)) // n] for i in range(max(n, 0))]
 
 
 def main(argv=None, prog: str = "gymbar sweep") -> int:
+    from gymbar.batch import add_arguments, is_error, run_many, where
     from gymbar.files import OutputError, check_output, write_json_atomic
 
-    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0],
-                                 epilog="example:\n  gymbar sweep --n 40 --out data/sweep/sweep.json --force",
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, default=40, help="number of sessions (seeds 0..n-1)")
-    ap.add_argument("--start", type=int, default=0, help="first seed (to split a sweep over processes)")
-    ap.add_argument("--out", type=Path, default=Path("data/sweep/sweep.json"))
-    ap.add_argument("--merge", type=Path, nargs="+", help="merge the cases of these sweep files into --out")
-    ap.add_argument("--force", action="store_true", help="replace a previous result of this command")
+    ap = argparse.ArgumentParser(
+        prog=prog, description="The blind sweep of the diagnosis over virtual-lab sessions: each case made\n"
+                               "from its seed and diagnosed as a user would, on a Dask cluster; resumable.",
+        epilog=f"example:\n  {prog} --split test --workers 2 --force\n"
+               f"  {prog} --split calibration --scheduler tcp://10.0.0.5:8786\n"
+               f"  {prog} --limit 8 --out /tmp/sweep_look.json      # a quick look at 8 cases spread over the plan\n\n"
+               "Finished cases are kept in --cases-dir: run the same command again to resume an interrupted sweep.",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--split", choices=list(SEEDS), default="test",
+                    help="which cases: 'test' (104 sessions) or 'calibration' (54; disjoint seeds)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="summary + records (default data/sweep/sweep.json; data/sweep/calibration.json "
+                         "for the calibration split)")
+    ap.add_argument("--cases-dir", type=Path, default=None,
+                    help="one record per finished case, read back on resume (default data/sweep/cases_SPLIT/)")
+    add_arguments(ap, workers=2)
+    ap.add_argument("--force", action="store_true", help="replace a previous --out of this command")
+    ap.add_argument("--limit", type=int, default=None, metavar="N",
+                    help="run only N cases spread evenly over the plan (same records as the full sweep's)")
     a = ap.parse_args(argv)
+    out = a.out or Path("data/sweep/sweep.json" if a.split == "test" else "data/sweep/calibration.json")
+    cases_dir = a.cases_dir or Path(f"data/sweep/cases_{a.split}")
     try:
-        check_output(a.out, "gymbar sweep", reads=a.merge or (), force=a.force)
+        check_output(out, STAMP, reads=[cases_dir], force=a.force)
+        if cases_dir.exists() and not cases_dir.is_dir():
+            raise OutputError(f"{cases_dir}: exists and is a file; expected a folder for the cases' records")
     except OutputError as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1
-    cases = []
-    if a.merge:
-        for f in a.merge:
-            cases += json.loads(f.read_text())["cases"]
-        cases.sort(key=lambda c: c["seed"])
-        s = summarize(cases)
-        write_json_atomic(a.out, {"summary": s, "cases": cases}, stamp="gymbar sweep")
-        print_summary(s)
-        return 0
-    with tempfile.TemporaryDirectory() as tmp:
-        for seed in range(a.start, a.n):
-            c = run_case(seed, Path(tmp))
-            c.pop("result")
-            c.pop("report")
-            cases.append(c)
-            with open(a.out.with_suffix(".partial.jsonl"), "a") as fh:   # survives an interrupted sweep
-                fh.write(json.dumps(c) + "\n")
-            print(f"case {seed:3d}: hidden {c['effect']:20s} signature {c['signature_over_noise']:4.1f}x "
-                  f"{c['rate']:.0f} Hz {1000 * c['noise_m']:.1f} mm {'filtered' if c['cutoff_hz'] else 'raw':8s} "
-                  f"-> {c['causes']} {'ok' if c['correct'] else 'WRONG'} ({c['seconds']:.0f} s)", flush=True)
-    s = summarize(cases)
-    write_json_atomic(a.out, {"summary": s, "cases": cases}, stamp="gymbar sweep")
+    if a.limit is not None and a.limit < 1:
+        ap.error("--limit: expected at least 1")
+    cases = _spread(plan(a.split), a.limit)
+    keys = [case_key(c) for c in cases]
+    done_before = {k for k in keys if (cases_dir / f"{k}.json").exists()}
+    place = where(a.scheduler, a.workers)
+    print(f"{prog}: {len(cases)} {a.split} cases ({len(done_before)} already in {cases_dir}), {place}",
+          file=sys.stderr)
+    t0 = time.perf_counter()
+    try:
+        by_key = run_many(_run_blind, cases, keys, cases_dir, scheduler=a.scheduler, n_workers=a.workers,
+                          retry_errors=True, desc="sweep")
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; the finished cases are in {cases_dir}: run the same command to resume",
+              file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    records = [by_key[k] for k in keys]
+    failed = [k for k in keys if is_error(by_key[k])]
+    records = [{"key": k, "case": c, **r} if is_error(r) else r for k, c, r in zip(keys, cases, records)]
+    s = summarize(records)
+    ran = [k for k in keys if k not in done_before or is_error(by_key[k])]       # run (again) now
+    ran_ok = sum(not is_error(by_key[k]) for k in ran)
+    s["run"] = {"split": a.split, "cases": len(cases), "ran": len(ran), "ran_ok": ran_ok, "where": place,
+                "wall_s": wall, "sessions_per_hour": 3600.0 * ran_ok / wall if ran_ok and wall > 0 else None}
+    write_json_atomic(out, {"summary": s, "cases": records}, stamp=STAMP)
     print_summary(s)
+    print(f"wrote {out}")
+    if failed:
+        print(f"{prog}: {len(failed)} case(s) failed ({', '.join(failed[:5])}{', ...' if len(failed) > 5 else ''}); "
+              f"their tracebacks are in {cases_dir}; run again to retry them", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -22,7 +22,7 @@ window, clock offset, direction).
 
 ``effect="two_segment_torso"``: the truth's torso bends at a passive spine joint (rotational spring
 ``k_spine`` = ``magnitude`` N m/rad, damping :data:`SPINE_DAMPING`), split as in
-:data:`gymbar.lab.sessions.TORSO_SPLIT`.  The rigid-torso model lacks it: the swing paper's proposed cause
+:data:`TORSO_SPLIT`.  The rigid-torso model lacks it: the swing paper's proposed cause
 of its correlated hip and ankle errors.
 
 Units: SI (m, s, kg, N, rad).
@@ -37,11 +37,17 @@ import numpy as np
 
 from gymbar.files import write_json_atomic
 from gymbar.session import write_session
-from gymbar.lab.sessions import MARGIN, TORSO_SPLIT, Measurement, measure, write_truth
+from gymbar.core.markers import MARKER_COLUMNS
+from gymbar.lab.measure import Measurement, measure
+from gymbar.lab.sessions import MARGIN, write_truth
+
 from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import example_model, model_parameters, split_torso
 from gymbar.core.simulate import initial_state, simulate
 from gymbar.core.generators import ACTIONS, PARAM_NAMES
+
+#: the torque lab's spine: the torso splits at 45 % of its length with 55 % of its mass above
+TORSO_SPLIT = {"length_fraction": 0.45, "mass_fraction": 0.55, "upper_com_fraction": 0.5}
 
 #: nominal activation histories, one row (a0, a1, onset s, ramp s) per generator in
 #: :data:`gymbar.core.generators.ACTIVATION_CHANNELS` order (shoulder flexors, extensors, hip flexors,
@@ -157,7 +163,7 @@ def simulate_trial(spec: TorqueSessionSpec, model: dict, rng):
                        start=float(np.round(rng.uniform(MARGIN if spec.cutoff else 0.0, latest) / dt) * dt),
                        clock_offset=float(np.round(rng.uniform(0, 120), 3)), mirror=bool(rng.random() < 0.3))
     window = (f["t"] >= meas.start - 1e-9) & (f["t"] <= meas.start + meas.duration + 1e-9)
-    trial = measure(f, meas, rng)
+    trial = measure(f["t"].to_numpy(), f[list(MARKER_COLUMNS)].to_numpy(), meas, rng)
     fw = f[window]
     truth = {
         "technique": {"state_at_start": tech["state"], "profiles_from_start": tech["profiles"].tolist()},

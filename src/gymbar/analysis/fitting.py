@@ -1,0 +1,544 @@
+"""The diagnosis's least-squares problem: a session's trials, the base model with its nuisances, the
+candidate extensions, and a Levenberg-Marquardt fit with structured finite-difference Jacobians.
+
+What is fitted (a *model* is the base model plus a set of causes):
+
+* every trial's **initial state** (bar position and velocity, arm-line angle and rate, shoulder
+  elongation and rate: 8 numbers per trial);
+* the **base values** of ``model.json`` (:data:`NUISANCE`: segment masses, mass centres and inertias,
+  bar stiffness and mass, hand friction, shoulder stiffness and damping), each free to move with a
+  normal prior at the reported value with its standard error (the session's ``uncertainty`` block,
+  else :data:`DEFAULT_UNCERTAINTY`): an effect is named only if it explains the data better than any
+  change of the base values within their uncertainty;
+* the **skin markers** (:data:`SKIN`): a constant offset of the shoulder, hip and ankle markers from
+  their joint centres in their segment's frame, and a slide of the shoulder and hip markers with
+  their joint angle; they move the markers, not the body (priors: 5 mm, 3 mm per rad);
+* the **causes'** parameters (:data:`CANDIDATES`), shared by every trial.
+
+The joint angles are prescribed from the markers (angle drive): from the skin-corrected marker lines,
+smoothed by quintic least-squares splines (knots every 50 ms).  They follow the skin parameters: a
+change of the skin markers' estimate changes the angles (:meth:`Problem.set_skin`), and the skin
+columns of the Jacobian carry both paths, through the markers and through the angles.  For a filtered session the simulated
+markers pass through the same zero-lag low-pass as the data (:mod:`gymbar.analysis.noise`), and the
+frames within half a filter period of either end are left out.  Residuals are in units of the
+noise's white level, the prior rows in standard errors, so the sum of squares is a log-likelihood.
+
+Units: SI (m, s, kg, N, rad).
+"""
+from __future__ import annotations
+
+import copy
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import BSpline, PPoly
+from scipy.signal import butter, sosfiltfilt
+
+from gymbar.core.channels import Channels
+from gymbar.core.codegen import compiled_model
+from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines
+from gymbar.core.model import ModelOptions
+from gymbar.core.parameters import default_split, model_parameters, parameter_vector
+from gymbar.core.simulate import simulate_arrays
+
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "Trial", "prepare_trials",
+           "facing", "Problem", "Fit", "fit"]
+
+KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
+RTOL, ATOL = 1e-7, 1e-9   # integration tolerances of the fits
+MAX_STEPS = 20_000        # a swing takes a few hundred steps: beyond this the simulation has failed
+FAIL_RESIDUAL = 50.0      # residual (noise units) of a frame whose simulation failed
+E_REF = 0.05              # m, elongation at which a shoulder's stiffening is expressed
+
+#: the base values that may move within their uncertainty: (model.json key, parameter name)
+NUISANCE = (("segments.arms.mass", "m_a"), ("segments.arms.com", "c_a"), ("segments.arms.inertia", "I_a"),
+            ("segments.torso.mass", "m_t"), ("segments.torso.com", "c_t"), ("segments.torso.inertia", "I_t"),
+            ("segments.legs.mass", "m_l"), ("segments.legs.com", "c_l"), ("segments.legs.inertia", "I_l"),
+            ("bar.stiffness", "k_bar"), ("bar.mass", "m_bar"), ("hand.friction_coefficient", "mu"),
+            ("shoulder.stiffness", "k_s"), ("shoulder.damping", "b_s"))
+#: the analysis's documented default uncertainty (standard error) of each base value, used for any
+#: value the session's ``uncertainty`` block does not give (the errors of the book's measurement
+#: chapters, as the contract's example block states them)
+DEFAULT_UNCERTAINTY = {"segments.arms.mass": 0.2, "segments.arms.com": 0.01, "segments.arms.inertia": 0.013,
+                       "segments.torso.mass": 1.0, "segments.torso.com": 0.009, "segments.torso.inertia": 0.08,
+                       "segments.legs.mass": 0.6, "segments.legs.com": 0.011, "segments.legs.inertia": 0.07,
+                       "bar.stiffness": 225.0, "bar.mass": 0.5, "hand.friction_coefficient": 0.008,
+                       "shoulder.stiffness": 2250.0, "shoulder.damping": 60.0}
+#: skin-marker parameters: (name, marker, kind, component), with their prior SD (m or m/rad)
+SKIN = (("shoulder_offset_along", "shoulder", "offset", 0), ("shoulder_offset_lateral", "shoulder", "offset", 1),
+        ("shoulder_slide_along", "shoulder", "slide", 0), ("shoulder_slide_lateral", "shoulder", "slide", 1),
+        ("hip_offset_along", "hip", "offset", 0), ("hip_offset_lateral", "hip", "offset", 1),
+        ("hip_slide_along", "hip", "slide", 0), ("hip_slide_lateral", "hip", "slide", 1),
+        ("ankle_offset_along", "ankle", "offset", 0), ("ankle_offset_lateral", "ankle", "offset", 1))
+SKIN_PRIOR = {"offset": 0.005, "slide": 0.003}
+#: the segment whose frame each marker's offset lives in, and the joint angle it slides with
+SKIN_FRAME = {"shoulder": ("torso", "phi_s"), "hip": ("legs", "phi_h"), "ankle": ("legs", None)}
+
+#: the active shoulder's shift, and the spine's bend, are sums of these basis functions of the time
+#: from the bottom of the swing (s), their amplitudes shared by every trial
+SHIFT_CENTRES = (-0.4, -0.2, 0.0, 0.2, 0.4)
+SHIFT_WIDTH = 0.12
+
+
+@dataclass(frozen=True)
+class CandidateSpec:
+    """A candidate cause: the model law it switches on and its shared parameters (names, scales for
+    the fit, units).  Parameters start at zero (the base model)."""
+
+    cause: str
+    law: str
+    names: tuple
+    scale: tuple
+    units: tuple
+
+
+CANDIDATES = {
+    "bar_damping": CandidateSpec("bar_damping", "anisotropic", ("damping_x", "damping_y"), (100.0, 100.0),
+                                 ("N s/m", "N s/m")),
+    "nonlinear_shoulder": CandidateSpec("nonlinear_shoulder", "poly", ("stiffening_quadratic", "stiffening_cubic"),
+                                        (0.1, 0.1), ("-", "-")),
+    "active_shoulder": CandidateSpec("active_shoulder", "shift",
+                                     tuple(f"shift_{c:+.1f}s" for c in SHIFT_CENTRES) + ("shift_held",),
+                                     (0.003,) * (len(SHIFT_CENTRES) + 1), ("m",) * (len(SHIFT_CENTRES) + 1)),
+    "two_segment_torso": CandidateSpec("two_segment_torso", "spine",
+                                       tuple(f"bend_{c:+.1f}s" for c in SHIFT_CENTRES) + ("bend_held",),
+                                       (0.05,) * (len(SHIFT_CENTRES) + 1), ("rad",) * (len(SHIFT_CENTRES) + 1)),
+}
+
+
+def facing(M) -> int:
+    """+1 if the gymnast's front is on the counter-clockwise side (the model's convention), -1 if on
+    the clockwise side: a body bends to its front, so the shoulder and hip angles swing further
+    positive than negative with the front counter-clockwise."""
+    lines = marker_lines(M)
+    score = 0.0
+    for phi in (lines["phi_s"], lines["phi_h"]):
+        phi = phi - 2 * np.pi * np.round(np.median(phi) / (2 * np.pi))
+        score += np.max(phi) + np.min(phi)
+    return 1 if score >= 0 else -1
+
+
+@dataclass
+class Trial:
+    """One trial, prepared (times from the first frame; mirrored if the gymnast faces clockwise)."""
+
+    name: str
+    t: np.ndarray
+    markers: np.ndarray              # (n, 8) in MARKER_COLUMNS order, m
+    mirrored: bool
+    t_ref: float                     # s, bottom of the swing (lowest shoulder relative to the bar)
+    x0: np.ndarray                   # initial-state guess
+    phi_s: BSpline = None            # smoothed joint angles, rad (from the skin-corrected markers)
+    phi_h: BSpline = None
+    coarse: np.ndarray = None        # frame indices every ~10 ms (channel resampling)
+    rows: np.ndarray = None          # frames that enter the residual
+
+    @property
+    def n(self):
+        return len(self.t)
+
+
+def prepare_trials(session) -> list:
+    """The session's trials (sorted by name), mirrored to face counter-clockwise."""
+    trials = []
+    L_a = session.model["segments"]["arms"]["length"]
+    for name, df in session.trials.items():
+        t = df["t"].to_numpy(float)
+        t = t - t[0]
+        M = df[list(MARKER_COLUMNS)].to_numpy(float).copy()
+        mirrored = facing(M) < 0
+        if mirrored:
+            M[:, 0::2] *= -1.0
+        B, S = M[:, 0:2], M[:, 2:4]
+        rel = lsq_spline(t, S[:, 1] - B[:, 1], spacing=0.1, k=3)(t)
+        t_ref = float(t[int(np.argmin(rel))])
+        th_a = line_angle(*(S - B).T)
+        e = np.hypot(*(S - B).T) - L_a
+        m0 = max(int(np.searchsorted(t, 0.06)), 6)
+        x0 = np.zeros(8)
+        for i, y in enumerate([B[:, 0], B[:, 1], th_a, e]):
+            c = np.polyfit(t[:m0], y[:m0], 2)
+            x0[i], x0[4 + i] = c[2], c[1]
+        step = max(int(round(0.01 / np.median(np.diff(t)))), 1)
+        idx = np.arange(0, len(t), step)
+        trial = Trial(name, t, M, mirrored, t_ref, x0,
+                      coarse=idx if idx[-1] == len(t) - 1 else np.append(idx, len(t) - 1),
+                      rows=np.arange(len(t)))
+        trials.append(trial)
+    return trials
+
+
+def _segment_frames(M):
+    """Unit vectors (along, lateral) of the torso and leg lines of markers ``M`` (n x 8)."""
+    out = {}
+    for part, (a, b) in (("torso", (2, 4)), ("legs", (4, 6))):
+        v = M[:, b:b + 2] - M[:, a:a + 2]
+        d = v / np.linalg.norm(v, axis=1)[:, None]
+        out[part] = (d, np.column_stack([-d[:, 1], d[:, 0]]))      # n = d turned +90 deg
+    return out
+
+
+def skin_displacement(M, phi, skin: np.ndarray) -> np.ndarray:
+    """Marker displacements (n x 8, m) of the skin parameters ``skin`` (:data:`SKIN` order) for
+    marker lines ``M`` (segment frames) and joint angles ``phi`` (dict ``phi_s``, ``phi_h``)."""
+    frames = _segment_frames(M)
+    out = np.zeros_like(M)
+    col = {"shoulder": 2, "hip": 4, "ankle": 6}
+    for (_, marker, kind, comp), value in zip(SKIN, skin):
+        if value == 0.0:
+            continue
+        part, joint = SKIN_FRAME[marker]
+        d, n = frames[part]
+        axis = d if comp == 0 else n
+        amount = value * (phi[joint] if kind == "slide" else 1.0)
+        out[:, col[marker]:col[marker] + 2] += np.asarray(amount)[..., None] * axis
+    return out
+
+
+@dataclass
+class Fit:
+    """A fitted model: its causes, the parameter vector (layout of :class:`Problem`), the residual
+    vector (noise units) with the data rows' sum of squares per trial, and the optimiser's record."""
+
+    causes: tuple
+    z: np.ndarray
+    residual: np.ndarray
+    ss: dict                  # trial -> data sum of squares (noise units)
+    n: dict                   # trial -> number of data rows
+    iterations: int
+    converged: bool
+    jacobian: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def rms(self) -> float:
+        """RMS of the data residuals, in noise units."""
+        return float(np.sqrt(sum(self.ss.values()) / sum(self.n.values())))
+
+    @property
+    def cost(self) -> float:
+        return float(np.sum(self.residual ** 2))
+
+
+class Problem:
+    """The base model plus ``causes`` applied to a session's prepared trials.
+
+    Parameter vector ``z`` (all scaled to be of order one): nuisance base values in standard
+    errors from the reported value (:data:`NUISANCE`), skin parameters in prior SDs (:data:`SKIN`),
+    the causes' parameters in their scales, then 8 initial-state numbers per trial (scaled by
+    :data:`STATE_SCALE`, offset from each trial's guess).
+    """
+
+    STATE_SCALE = np.array([0.002, 0.002, 0.01, 0.002, 0.02, 0.02, 0.1, 0.02])
+
+    def __init__(self, model: dict, trials, causes=(), noise=None):
+        self.model = model
+        # each problem its own copies: the prescribed angles follow this problem's skin estimate
+        self.trials = [copy.copy(tr) for tr in trials]
+        self.causes = tuple(causes)
+        self.options = ModelOptions(**{c: CANDIDATES[c].law for c in self.causes})
+        self.cm = compiled_model(self.options)
+        self.noise = noise
+        self.weight = 1.0 / (noise.white_sd if noise is not None else 0.002)
+        extra = default_split(model["segments"]["torso"]) if "two_segment_torso" in self.causes else {}
+        self.reported = model_parameters(model, **extra)
+        unc = model.get("uncertainty", {}) or {}
+        self.se = {}
+        for key, pname in NUISANCE:
+            node = unc
+            for part in key.split("."):
+                node = node.get(part, {}) if isinstance(node, dict) else {}
+            self.se[pname] = float(node) if isinstance(node, (int, float)) and node > 0 else DEFAULT_UNCERTAINTY[key]
+        self.n_nuis = len(NUISANCE)
+        self.n_skin = len(SKIN)
+        self.cand = [CANDIDATES[c] for c in self.causes]
+        self.n_cause = sum(len(c.names) for c in self.cand)
+        self.n_shared = self.n_nuis + self.n_skin + self.n_cause
+        self.n = self.n_shared + 8 * len(self.trials)
+        self.skin = np.zeros(self.n_skin)
+        self._skin_key = None
+        self.sos = None
+        if noise is not None and noise.cutoff is not None:
+            self.sos = butter(noise.order, noise.cutoff / (0.5 * noise.rate), output="sos")
+            edge = 0.5 / noise.cutoff
+            for tr in self.trials:
+                tr.rows = np.flatnonzero((tr.t >= edge) & (tr.t <= tr.t[-1] - edge))
+        self.set_skin(self.skin)
+
+    # -- layout ----------------------------------------------------------------------------------
+    def split(self, z):
+        """(nuisance z, skin z, cause values (physical units), list of initial states)."""
+        z = np.asarray(z, float)
+        a, b, c = self.n_nuis, self.n_nuis + self.n_skin, self.n_shared
+        cause = z[b:c] * np.array([s for cs in self.cand for s in cs.scale]) if self.n_cause else np.zeros(0)
+        x0s = [tr.x0 + z[c + 8 * k:c + 8 * (k + 1)] * self.STATE_SCALE for k, tr in enumerate(self.trials)]
+        return z[:a], z[a:b], cause, x0s
+
+    def skin_values(self, z) -> np.ndarray:
+        """Skin parameters (m, m/rad) from ``z``."""
+        return np.asarray(z[self.n_nuis:self.n_nuis + self.n_skin]) * np.array([SKIN_PRIOR[k] for _, _, k, _ in SKIN])
+
+    def nuisance_values(self, z) -> dict:
+        """Base values (parameter names) from ``z``."""
+        return {p: self.reported[p] + self.se[p] * v for (_, p), v in zip(NUISANCE, z[:self.n_nuis])}
+
+    def z0(self) -> np.ndarray:
+        return np.zeros(self.n)
+
+    # -- angles from the skin-corrected markers -----------------------------------------------------
+    def set_skin(self, skin: np.ndarray) -> None:
+        """Prepare every trial's prescribed joint angles (and spine profile) for the skin parameters
+        ``skin`` (m, m/rad): the angles of the markers corrected by them.  Cached: recomputed only
+        when the skin parameters change."""
+        skin = np.asarray(skin, float)
+        if self._skin_key is not None and np.array_equal(skin, self._skin_key):
+            return
+        self._skin_key = skin.copy()
+        self.skin = skin
+        for tr in self.trials:
+            lines = marker_lines(tr.markers)
+            Mc = tr.markers - skin_displacement(tr.markers, lines, skin)
+            lc = marker_lines(Mc)
+            tr.phi_s = lsq_spline(tr.t, lc["phi_s"], spacing=KNOT_SPACING)
+            tr.phi_h = lsq_spline(tr.t, lc["phi_h"], spacing=KNOT_SPACING)
+            tr.corrected = Mc
+
+    # -- simulation --------------------------------------------------------------------------------
+    def params(self, z) -> np.ndarray:
+        nuis, _, cause, _ = self.split(z)
+        values = dict(self.reported)
+        values.update(self.nuisance_values(z))
+        i = 0
+        for c in self.cand:
+            v = cause[i:i + len(c.names)]
+            i += len(c.names)
+            if c.cause == "bar_damping":
+                values["bar_damping"], values["bar_damping_y"] = v
+            elif c.cause == "nonlinear_shoulder":
+                values["shoulder_k2"] = v[0] * values["k_s"] / E_REF
+                values["shoulder_k3"] = v[1] * values["k_s"] / E_REF ** 2
+        return parameter_vector(self.cm.param_names, values)
+
+    def channels(self, trial: Trial, z) -> Channels:
+        _, _, cause, _ = self.split(z)
+        if "two_segment_torso" not in self.causes and "active_shoulder" not in self.causes:
+            return Channels.from_ppolys(["phi_s", "phi_h"], [PPoly.from_spline(trial.phi_s), PPoly.from_spline(trial.phi_h)])
+        t = trial.t
+        cols = {"phi_s": trial.phi_s(t), "phi_h": trial.phi_h(t)}
+        i = 0
+        for c in self.cand:
+            v = cause[i:i + len(c.names)]
+            i += len(c.names)
+            if c.cause == "two_segment_torso":
+                P = self.reported
+                phi_p = shift_basis(t - trial.t_ref) @ v
+                beta = np.arctan2(P["L_w"] * np.sin(phi_p), P["L_u"] + P["L_w"] * np.cos(phi_p))
+                cols["phi_s"] = cols["phi_s"] - beta
+                cols["phi_p"] = phi_p
+                cols["phi_h"] = cols["phi_h"] - phi_p + beta
+            elif c.cause == "active_shoulder":
+                cols["u_s"] = shift_basis(t - trial.t_ref) @ v
+        names = list(self.cm.channels)
+        idx = trial.coarse
+        return Channels.from_samples(names, t[idx], np.column_stack([cols[n][idx] for n in names]), k=5)
+
+    def simulate(self, trial: Trial, z, k: int):
+        """(state X, outputs Y, status) of trial ``k`` for parameters ``z`` (the prescribed angles
+        follow the skin parameters in ``z``)."""
+        self.set_skin(self.skin_values(z))
+        x0 = self.split(z)[3][k]
+        X, Y, status = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.t,
+                                       self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True)
+        return X, Y, status
+
+    def markers(self, trial: Trial, Y, z) -> np.ndarray:
+        """Simulated skin markers (n x 8, m), through the session's filter if it has one."""
+        sim = Y[:, :8] + skin_displacement(Y[:, :8], {"phi_s": trial.phi_s(trial.t), "phi_h": trial.phi_h(trial.t)},
+                                           self.skin_values(z))
+        return self.filtered(sim)
+
+    def filtered(self, sim):
+        if self.sos is None:
+            return sim
+        return sosfiltfilt(self.sos, sim, axis=0)
+
+    def trial_residual(self, trial: Trial, z, k: int, Y=None) -> np.ndarray:
+        """Data residual rows of trial ``k`` (simulated - measured, noise units)."""
+        if Y is None:
+            _, Y, status = self.simulate(trial, z, k)
+            if status != 0 or Y is None or not np.all(np.isfinite(Y[:, :8])):
+                return np.full(len(trial.rows) * 8, FAIL_RESIDUAL)
+        return ((self.markers(trial, Y, z) - trial.markers)[trial.rows] * self.weight).ravel()
+
+    def prior_rows(self, z) -> np.ndarray:
+        return np.asarray(z[:self.n_nuis + self.n_skin], float)
+
+    def residual(self, z, cache=None) -> np.ndarray:
+        rows = []
+        for k, tr in enumerate(self.trials):
+            rows.append(self.trial_residual(tr, z, k))
+            if cache is not None:
+                cache[k] = rows[-1]
+        return np.concatenate(rows + [self.prior_rows(z)])
+
+    def row_blocks(self):
+        """Row slices of each trial in :meth:`residual`, then the prior rows' slice."""
+        out, i = [], 0
+        for tr in self.trials:
+            m = len(tr.rows) * 8
+            out.append(slice(i, i + m))
+            i += m
+        out.append(slice(i, i + self.n_nuis + self.n_skin))
+        return out
+
+    # -- Jacobian ------------------------------------------------------------------------------------
+    def state_columns(self) -> np.ndarray:
+        return np.arange(self.n_shared, self.n)
+
+    def jacobian(self, z, r=None, step: float = 1e-3, columns=None) -> np.ndarray:
+        """Forward-difference Jacobian (rows of :meth:`residual`, columns of ``z``; only ``columns``
+        if given, the others zero), exploiting the structure: a trial's initial state touches only
+        its rows; the shared parameters (nuisance base values, skin markers -- which move the markers
+        and, through the corrected marker lines, the prescribed angles -- and the causes'
+        parameters) touch every trial.  The columns are shared out over :func:`workers` processes."""
+        z = np.asarray(z, float)
+        if r is None:
+            r = self.residual(z)
+        wanted = list(range(self.n)) if columns is None else sorted(int(c) for c in columns)
+        n_workers = workers()
+        if n_workers > 1 and len(wanted) >= 8:
+            import multiprocessing as mp
+
+            global _JOB
+            # shared columns cost a simulation per trial, state columns one: deal them out evenly
+            cost = [len(self.trials) if j < self.n_shared else 1 for j in wanted]
+            order = np.argsort(cost)[::-1]
+            parts, load = [[] for _ in range(n_workers)], [0] * n_workers
+            for i in order:
+                w = int(np.argmin(load))
+                parts[w].append(wanted[i])
+                load[w] += cost[i]
+            _JOB = (self, z, r, step)
+            with mp.get_context("fork").Pool(n_workers) as pool:
+                pieces = pool.map(_jacobian_worker, parts)
+            _JOB = None
+            J = np.zeros((len(r), self.n))
+            for cols, block in zip(parts, pieces):
+                J[:, cols] = block
+        else:
+            J = np.zeros((len(r), self.n))
+            J[:, wanted] = self._columns(z, r, step, wanted)
+        pr = self.row_blocks()[-1]
+        J[pr, :self.n_nuis + self.n_skin] = np.eye(self.n_nuis + self.n_skin)
+        self.set_skin(self.skin_values(z))
+        return J
+
+    def _columns(self, z, r, step, cols) -> np.ndarray:
+        """The Jacobian's data-row columns ``cols`` by forward differences."""
+        blocks = self.row_blocks()
+        out = np.zeros((len(r), len(cols)))
+        for i, j in enumerate(cols):
+            zj = z.copy()
+            zj[j] += step
+            trials = range(len(self.trials)) if j < self.n_shared else [(j - self.n_shared) // 8]
+            for k in trials:
+                out[blocks[k], i] = (self.trial_residual(self.trials[k], zj, k) - r[blocks[k]]) / step
+        return out
+
+
+_JOB = None
+
+
+def _jacobian_worker(cols):
+    problem, z, r, step = _JOB
+    return problem._columns(z, r, step, cols)
+
+
+def workers() -> int:
+    """Processes for a Jacobian: ``$GYMBAR_WORKERS``, else up to 2 (the machine's cores)."""
+    import os
+
+    value = os.environ.get("GYMBAR_WORKERS")
+    return max(1, int(value)) if value else max(1, min(2, os.cpu_count() or 1))
+
+
+def shift_basis(tau) -> np.ndarray:
+    """The active shoulder's basis functions at times ``tau`` (s from the bottom): Gaussian pulses at
+    :data:`SHIFT_CENTRES` of width :data:`SHIFT_WIDTH`, then a smooth step at the bottom (a shift
+    that is held)."""
+    tau = np.asarray(tau, float)
+    cols = [np.exp(-((tau - c) / SHIFT_WIDTH) ** 2) for c in SHIFT_CENTRES]
+    cols.append(0.5 * (1.0 + np.tanh(tau / 0.1)))
+    return np.column_stack(cols)
+
+
+def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1e-6, lam0: float = 1e-3,
+        jacobian=None, refresh: int = 1, final_jacobian: bool = True) -> Fit:
+    """Levenberg-Marquardt on :meth:`Problem.residual` over the parameters ``free`` (indices; default
+    all), from ``z0``.  Converged when a step lowers the cost by less than ``tol`` relative, or no
+    step lowers it.  The Jacobian is computed afresh every ``refresh`` iterations and updated by
+    Broyden's rank-one formula in between; ``jacobian`` is a first one to start from (e.g. a nearby
+    fit's, with new columns added); ``final_jacobian``: the returned fit carries a fresh Jacobian at
+    its end point (what the cross-validation and the null need)."""
+    z = problem.z0() if z0 is None else np.array(z0, float)
+    free = np.arange(problem.n) if free is None else np.asarray(free)
+    r = problem.residual(z)
+    cost = float(r @ r)
+    lam = lam0
+    radius = 2.0              # trust region: no scaled parameter moves more than this in one step
+    converged = False
+    J = None if jacobian is None else np.array(jacobian, float)
+    fresh = False
+    it = 0
+    since = 0
+    for it in range(1, max_iter + 1):
+        if J is None or since >= refresh:
+            J = problem.jacobian(z, r, columns=free)
+            fresh, since = True, 0
+        A = J[:, free]
+        g = A.T @ r
+        H = A.T @ A
+        improved = False
+        for _ in range(10):
+            D = np.diag(np.diag(H)) + 1e-9 * np.eye(len(free))
+            try:
+                dz = -np.linalg.solve(H + lam * D, g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            big = float(np.max(np.abs(dz)))
+            if big > radius:
+                dz *= radius / big
+            zt = z.copy()
+            zt[free] += dz
+            rt = problem.residual(zt)
+            ct = float(rt @ rt)
+            if np.isfinite(ct) and ct < cost:
+                rel = (cost - ct) / max(cost, 1e-300)
+                # Broyden: J += (dr - J dz) dz' / dz'dz on the free columns
+                step_z = zt[free] - z[free]
+                J[:, free] += np.outer(rt - r - J[:, free] @ step_z, step_z) / float(step_z @ step_z)
+                fresh = False
+                z, r, cost = zt, rt, ct
+                lam = max(lam / 3.0, 1e-9)
+                radius = min(2.0 * radius, 20.0)
+                improved = True
+                break
+            lam *= 5.0
+            radius = max(radius / 2.0, 1e-3)
+        since += 1
+        if not improved:
+            if not fresh:             # the updated Jacobian may be stale: try a fresh one first
+                since = refresh
+                continue
+            converged = True          # no downhill step: a minimum (to the Jacobian's accuracy)
+            break
+        if rel < tol:
+            converged = True
+            break
+    if final_jacobian and not fresh:
+        J = problem.jacobian(z, r)
+    blocks = problem.row_blocks()
+    ss = {tr.name: float(np.sum(r[blocks[k]] ** 2)) for k, tr in enumerate(problem.trials)}
+    n = {tr.name: int(blocks[k].stop - blocks[k].start) for k, tr in enumerate(problem.trials)}
+    return Fit(problem.causes, z, r, ss, n, it, converged, J)

@@ -1,0 +1,159 @@
+"""What a candidate gains, and what a residual looks like, when nothing is missing: the null
+distributions behind every verdict, by linearisation.
+
+Near the fitted model the residual is linear in the measurement noise.  Two paths carry the noise:
+
+* the markers themselves (``-eps``, with the session's noise model: level and filter,
+  :mod:`gymbar.analysis.noise`), and
+* the joint angles, which the angle-driven model takes from the same noisy markers: the noise moves
+  the smoothed angles (:func:`angle_noise_map`: the angles' linearisation in the marker coordinates,
+  then the smoothing spline's projection) and the simulated markers follow them (the Jacobian of the
+  residual in the angle splines' coefficients, by finite differences).
+
+A fit removes the part of that noise its parameters can absorb: with ``J`` the Jacobian (data rows
+and the nuisances' prior rows), the fitted residual of noise ``e`` is ``e - J (J'J)^-1 J'e``.  So the
+null distribution of any statistic of the diagnosis -- a candidate's held-out gain under the same
+leave-one-trial-out scheme, or the smooth power left in a residual -- follows from a few hundred
+noise draws pushed through these linear maps, with no further simulation.  The approximation holds
+where the null holds: small residuals around a model that fits (``tests/test_null.py`` checks it
+against refits of simulated null sessions).  Units: noise units (the residual divided by the noise's
+white level) throughout.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from gymbar.core.markers import lsq_spline
+
+__all__ = ["angle_noise_map", "angle_jacobian", "draw_noise", "fitted", "heldout_gain", "smooth_power"]
+
+
+def _dangle(v):
+    """Gradient of the line angle ``atan2(vx, -vy)`` in ``(vx, vy)``: ``(-vy, vx) / |v|^2``."""
+    r2 = np.sum(v * v, axis=1)
+    return np.column_stack([-v[:, 1], v[:, 0]]) / r2[:, None]
+
+
+def angle_noise_map(trial, spacing: float = 0.05):
+    """Linear maps from a trial's marker noise (n x 8, flattened row-major) to the coefficients of
+    its two angle splines (shoulder, hip): a pair of (n_coef x 8 n) matrices."""
+    M = trial.corrected
+    n = len(trial.t)
+    B, S, H, K = M[:, 0:2], M[:, 2:4], M[:, 4:6], M[:, 6:8]
+    ga, gt, gl = _dangle(S - B), _dangle(H - S), _dangle(K - H)
+    # phi_s = th(H - S) - th(S - B); phi_h = th(K - H) - th(H - S); d th(v) = g . dv
+    Ds = np.zeros((n, n, 8))
+    Dh = np.zeros((n, n, 8))
+    i = np.arange(n)
+    Ds[i, i, 4:6] += gt
+    Ds[i, i, 2:4] -= gt
+    Ds[i, i, 2:4] -= ga
+    Ds[i, i, 0:2] += ga
+    Dh[i, i, 6:8] += gl
+    Dh[i, i, 4:6] -= gl
+    Dh[i, i, 4:6] -= gt
+    Dh[i, i, 2:4] += gt
+    spl = lsq_spline(trial.t, np.zeros(n), spacing=spacing)
+    Bm = BSpline.design_matrix(trial.t, spl.t, spl.k).toarray()
+    proj = np.linalg.pinv(Bm)                       # least-squares coefficients of samples
+    return proj @ Ds.reshape(n, 8 * n), proj @ Dh.reshape(n, 8 * n), spl
+
+
+def angle_jacobian(problem, z, k: int, step: float = 1e-4):
+    """The residual rows of trial ``k`` against the coefficients of its two angle splines (shoulder
+    then hip), by forward differences at parameters ``z``: shape (rows, 2 n_coef)."""
+    tr = problem.trials[k]
+    base = problem.trial_residual(tr, z, k)
+    cols = []
+    saved = (tr.phi_s, tr.phi_h)
+    for which in ("phi_s", "phi_h"):
+        spl = getattr(tr, which)
+        for j in range(len(spl.c)):
+            c = spl.c.copy()
+            c[j] += step
+            setattr(tr, which, BSpline(spl.t, c, spl.k))
+            cols.append((problem.trial_residual(tr, z, k) - base) / step)
+            setattr(tr, which, spl)
+    tr.phi_s, tr.phi_h = saved
+    return np.column_stack(cols)
+
+
+def draw_noise(problem, noise_model, rng, size: int, maps=None, angle_jacs=None) -> np.ndarray:
+    """``size`` draws of the data-row residual noise (noise units), shape (data rows, size): each
+    trial's marker noise from ``noise_model``, minus itself on the data side, plus its path through
+    the joint angles when ``maps`` (per trial, :func:`angle_noise_map`) and ``angle_jacs`` (per trial,
+    :func:`angle_jacobian`) are given."""
+    out = []
+    w = problem.weight
+    for k, tr in enumerate(problem.trials):
+        n = len(tr.t)
+        eps = noise_model.draw(rng, n, 8 * size).reshape(n, 8, size)          # m
+        e = -eps[tr.rows].reshape(-1, size) * w
+        if maps is not None and angle_jacs is not None:
+            As, Ah, _ = maps[k]
+            flat = eps.reshape(n * 8, size)
+            dc = np.vstack([As @ flat, Ah @ flat])
+            e = e + angle_jacs[k] @ dc
+        out.append(e)
+    return np.vstack(out)
+
+
+def fitted(J: np.ndarray, e: np.ndarray, n_data: int) -> np.ndarray:
+    """The residual a least-squares fit with Jacobian ``J`` (data rows first, then prior rows) leaves
+    of data-row noise ``e`` (columns are draws): ``e - J_d (J'J)^-1 J_d' e``; data rows only."""
+    Jd = J[:n_data]
+    G = J.T @ J
+    coef = np.linalg.solve(G + 1e-12 * np.trace(G) / len(G) * np.eye(len(G)), Jd.T @ e)
+    return e - Jd @ coef
+
+
+def heldout_gain(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, extra: np.ndarray,
+                 e: np.ndarray) -> np.ndarray:
+    """The linearised held-out gain of adding the columns ``extra`` to a model, for noise ``e``
+    (data rows x draws), under the diagnosis's leave-one-trial-out scheme: for each trial, the shared
+    columns (``shared``, with ``extra``) and the other trials' initial states (``states[k]`` are trial
+    ``k``'s columns) are fitted on the other trials (and the prior rows), then only the held-out
+    trial's initial state is refitted.  ``blocks``: the row slice of each trial, then of the priors.
+    Returns the gain ``1 - sqrt(sum SS_ext / sum SS_base)`` per draw."""
+    prior = blocks[-1]
+    ss = {}
+    for label, cols_shared in (("base", shared), ("ext", np.concatenate([shared, extra]))):
+        total = np.zeros(e.shape[1])
+        for k, held in enumerate(blocks[:-1]):
+            others = [b for i, b in enumerate(blocks[:-1]) if i != k]
+            rows = np.concatenate([np.arange(b.start, b.stop) for b in others] + [np.arange(prior.start, prior.stop)])
+            cols = np.concatenate([cols_shared] + [states[i] for i in range(len(states)) if i != k])
+            A = J[np.ix_(rows, cols)]
+            rhs = np.vstack([e[np.concatenate([np.arange(b.start, b.stop) for b in others])],
+                             np.zeros((prior.stop - prior.start, e.shape[1]))])
+            coef, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+            n_sh = len(cols_shared)
+            pred = e[held] + J[held][:, cols_shared] @ (-coef[:n_sh])
+            S = J[held][:, states[k]]
+            c2, *_ = np.linalg.lstsq(S, pred, rcond=None)
+            r = pred - S @ c2
+            total += np.sum(r * r, axis=0)
+        ss[label] = total
+    return 1.0 - np.sqrt(ss["ext"] / ss["base"])
+
+
+def smooth_power(r: np.ndarray, trials, rate: float, f_max: float = 2.5) -> np.ndarray:
+    """The power (mean square) of a residual's slow part, below ``f_max`` Hz, per column (draw):
+    every trial's residual rows reshaped to its 8 coordinate series, each low-passed (FFT mask on
+    the series detrended by nothing: a slow misfit *is* the signal) and squared."""
+    out = np.zeros(r.shape[1] if r.ndim > 1 else 1)
+    r2 = r if r.ndim > 1 else r[:, None]
+    i = 0
+    count = 0
+    for tr in trials:
+        m = len(tr.rows)
+        block = r2[i:i + 8 * m].reshape(m, 8, -1)
+        i += 8 * m
+        f = np.fft.rfftfreq(m, 1.0 / rate)
+        F = np.fft.rfft(block, axis=0)
+        F[f > f_max] = 0.0
+        slow = np.fft.irfft(F, n=m, axis=0)
+        out += np.sum(slow * slow, axis=(0, 1))
+        count += 8 * m
+    return out / count
