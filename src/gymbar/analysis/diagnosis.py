@@ -53,6 +53,10 @@ NULL_QUANTILE = 0.99
 STRUCTURE_QUANTILE = 0.999
 #: ... and only if the slow residual's RMS exceeds the null's median by this much (noise units)
 STRUCTURE_FLOOR = 0.15
+#: a second cause must exceed this quantile of its null (it is the best of three, after a first) ...
+SECOND_QUANTILE = 0.999
+#: ... and gain at least this share of what the first cause gained
+SECOND_SHARE = 0.2
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
@@ -149,8 +153,12 @@ def _fit_states(problem: Problem, z: np.ndarray, quiet: bool) -> np.ndarray:
 
 
 def _fit_model(problem: Problem, z0: np.ndarray, quiet: bool, label: str):
-    """Fit everything from ``z0``."""
-    f = fit(problem, z0, max_iter=25, refresh=3)
+    """Fit everything from ``z0``: first the initial states with the skin markers (the nuisance base
+    values held), then everything."""
+    skin_states = np.concatenate([np.arange(problem.n_nuis, problem.n_nuis + problem.n_skin),
+                                  problem.state_columns()])
+    f = fit(problem, z0, free=skin_states, max_iter=8, final_jacobian=False)
+    f = fit(problem, f.z, max_iter=25, refresh=2)
     _say(f"  {label}: RMS {f.rms:.3f} noise units after {f.iterations} iterations"
          f"{'' if f.converged else ' (not converged)'}", quiet)
     return f
@@ -277,7 +285,13 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q else 'not significant'}", quiet)
                 if round_ == 0:
                     candidates_out.append(_candidate_record(cause, models[key], g, q, gains0, noise))
-            significant = {c: v for c, v in round_res.items() if v[0] > v[1]}
+            if round_ == 0:
+                significant = {c: v for c, v in round_res.items() if v[0] > v[1]}
+            else:
+                # a second cause: beyond the null's SECOND_QUANTILE, and a material share of the first's gain
+                first_gain = crossval.gain(current.cv, base_cv)
+                significant = {c: v for c, v in round_res.items()
+                               if v[0] > float(np.quantile(v[2], SECOND_QUANTILE)) and v[0] >= SECOND_SHARE * first_gain}
             if not significant:
                 break
             best = max(significant, key=lambda c: significant[c][0])

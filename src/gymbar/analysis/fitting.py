@@ -16,7 +16,9 @@ What is fitted (a *model* is the base model plus a set of causes):
 * the **causes'** parameters (:data:`CANDIDATES`), shared by every trial.
 
 The joint angles are prescribed from the markers (angle drive): from the skin-corrected marker lines,
-smoothed by quintic least-squares splines (knots every 50 ms).  They follow the skin parameters: a
+smoothed by penalised quintic splines (knots every 50 ms, the penalty on the coefficients' third
+differences chosen by generalised cross-validation: it keeps a trial's first and last frames from
+setting wild angular accelerations).  They follow the skin parameters: a
 change of the skin markers' estimate changes the angles (:meth:`Problem.set_skin`), and the skin
 columns of the Jacobian carry both paths, through the markers and through the angles.  For a filtered session the simulated
 markers pass through the same zero-lag low-pass as the data (:mod:`gymbar.analysis.noise`), and the
@@ -37,7 +39,7 @@ from scipy.signal import butter, sosfiltfilt
 
 from gymbar.core.channels import Channels
 from gymbar.core.codegen import compiled_model
-from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines
+from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines, smoother, spline_basis
 from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import default_split, model_parameters, parameter_vector
 from gymbar.core.simulate import simulate_arrays
@@ -133,6 +135,8 @@ class Trial:
     phi_h: BSpline = None
     coarse: np.ndarray = None        # frame indices every ~10 ms (channel resampling)
     rows: np.ndarray = None          # frames that enter the residual
+    knots: np.ndarray = None         # knots of the angle splines
+    smoothing: dict = None           # angle -> (penalty, hat matrix samples -> spline coefficients)
 
     @property
     def n(self):
@@ -164,7 +168,7 @@ def prepare_trials(session) -> list:
         idx = np.arange(0, len(t), step)
         trial = Trial(name, t, M, mirrored, t_ref, x0,
                       coarse=idx if idx[-1] == len(t) - 1 else np.append(idx, len(t) - 1),
-                      rows=np.arange(len(t)))
+                      rows=np.arange(len(t)), knots=spline_basis(t, KNOT_SPACING)[0])
         trials.append(trial)
     return trials
 
@@ -299,8 +303,13 @@ class Problem:
             lines = marker_lines(tr.markers)
             Mc = tr.markers - skin_displacement(tr.markers, lines, skin)
             lc = marker_lines(Mc)
-            tr.phi_s = lsq_spline(tr.t, lc["phi_s"], spacing=KNOT_SPACING)
-            tr.phi_h = lsq_spline(tr.t, lc["phi_h"], spacing=KNOT_SPACING)
+            if tr.smoothing is None:
+                # the smoothing (a P-spline's penalty, by GCV) is chosen once per trial and angle,
+                # from the uncorrected markers, and then held: the angles stay linear in the markers
+                tr.smoothing = {a: smoother(tr.t, marker_lines(tr.markers)[a], KNOT_SPACING)[1:]
+                                for a in ("phi_s", "phi_h")}
+            tr.phi_s = BSpline(tr.knots, tr.smoothing["phi_s"][1] @ lc["phi_s"], 5)
+            tr.phi_h = BSpline(tr.knots, tr.smoothing["phi_h"][1] @ lc["phi_h"], 5)
             tr.corrected = Mc
 
     # -- simulation --------------------------------------------------------------------------------

@@ -39,7 +39,6 @@ Pipeline, as in the paper:
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from dataclasses import dataclass, field
@@ -49,7 +48,7 @@ import numpy as np
 import pandas as pd
 import sympy as sm
 import sympy.physics.mechanics as me
-from scipy.interpolate import PPoly, make_lsq_spline
+from scipy.interpolate import PPoly
 from scipy.optimize import minimize
 from scipy.signal import butter, sosfiltfilt
 

@@ -11,10 +11,11 @@ low-frequency power to its total power).  So the diagnosis estimates a noise *mo
 white noise of level ``s0`` seen through a zero-lag Butterworth low-pass of order ``k`` and
 cut-off ``fc`` (the filter labs apply, forwards and backwards), or white noise (no filter).  It is
 fitted by Whittle's likelihood to the periodograms of the *rigid distances* of every trial: the
-hip-ankle and shoulder-hip distances, detrended by a smooth spline (knots every 0.25 s) and tapered,
-over 3 Hz to the Nyquist frequency.  Those distances are rigid (or change slowly: skin slide, a spine
-or a knee that bends), so above 3 Hz they hold the noise of their two markers and nothing else; the
-model, its fit and the prescribed angles play no part.  Models (white; ``k = 1, 2, 4`` with free
+hip-ankle and, separately, the shoulder-hip distances, detrended by a smooth spline (knots every
+0.25 s) and tapered, over 3 Hz to the Nyquist frequency.  Those distances are rigid (or change
+slowly: skin slide), so above 3 Hz they hold the noise of their two markers and nothing else; the
+model, its fit and the prescribed angles play no part.  A segment that is not rigid (a bent knee, a
+bending spine) adds power to its distance, so of the two estimates the lower one is kept.  Models (white; ``k = 1, 2, 4`` with free
 ``fc``, plus a white floor: the rounding of the recorded values) are compared by BIC.
 
 :meth:`NoiseModel.draw` draws noise with that spectrum (spectral synthesis) for the null
@@ -33,6 +34,7 @@ from gymbar.core.markers import lsq_spline
 __all__ = ["NoiseModel", "estimate_noise", "F_LOW"]
 
 F_LOW = 3.0            # Hz, lowest frequency of the fit
+F_CUT_MIN = 4.0        # Hz, lowest low-pass cut-off considered (a swing's markers are never filtered below)
 TREND_KNOTS = 0.25     # s, knot spacing of the detrending spline
 ORDERS = (1, 2, 4)     # Butterworth orders tried (zero lag: applied twice)
 
@@ -90,13 +92,14 @@ class NoiseModel:
                 "rate_hz": self.rate}
 
 
-def _periodograms(trials):
-    """(frequency, periodogram) pairs of the detrended, tapered rigid distances of each trial: one-
-    sided, m^2/Hz; each distance carries the noise of two markers (its PSD is 2 S(f))."""
+def _periodograms(trials, pair=(4, 6)):
+    """(frequency, periodogram) pairs of one rigid distance of each trial (columns ``pair``:
+    hip-ankle by default), detrended and tapered: one-sided, per coordinate (a distance carries the
+    noise of two markers, its PSD is 2 S(f)), m^2/Hz."""
     out = []
     for tr in trials:
         M = tr.markers
-        for a, b in ((4, 6), (2, 4)):                      # hip-ankle, shoulder-hip
+        for a, b in (pair,):
             d = np.hypot(*(M[:, b:b + 2] - M[:, a:a + 2]).T)
             d = d - lsq_spline(tr.t, d, spacing=TREND_KNOTS, k=3)(tr.t)
             w = np.hanning(len(d))
@@ -124,7 +127,13 @@ def estimate_noise(trials) -> NoiseModel:
     rounding of the recorded values: a file written to the micrometre holds 0.3 um of quantisation
     noise, which above a low-pass filter's cut-off is all there is); the floor is not part of the
     returned model, it is far below anything a fit can use."""
-    pgrams = _periodograms(trials)
+    # each distance alone: a segment that is not rigid (a bent knee, a bending spine) only adds
+    # power, so the distance that shows less is the one to believe
+    fits = [_estimate(_periodograms(trials, pair)) for pair in ((4, 6), (2, 4))]
+    return min(fits, key=lambda m: m.s0)
+
+
+def _estimate(pgrams) -> NoiseModel:
     rate = float(np.median([r for _, _, r in pgrams]))
     n = sum(len(f) for f, _, _ in pgrams)
     level = float(np.median(np.concatenate([p for _, p, _ in pgrams])))
@@ -132,12 +141,12 @@ def estimate_noise(trials) -> NoiseModel:
                           bounds=(math.log(level) - 10, math.log(level) + 10), method="bounded")
     best = (res.fun, NoiseModel(math.exp(res.x), rate))
     for order in ORDERS:
-        for lf0 in np.log(np.geomspace(3.0, 0.4 * rate, 6)):
+        for lf0 in np.log(np.geomspace(F_CUT_MIN, 0.4 * rate, 6)):
             z0 = np.array([math.log(max(level, 1e-30)) + 3.0, math.log(max(level, 1e-30)) - 3.0, lf0])
             fun = lambda z: _nll(pgrams, math.exp(z[0]), math.exp(z[1]), order,
-                                 math.exp(min(max(z[2], math.log(1.5)), math.log(0.49 * rate))))
+                                 math.exp(min(max(z[2], math.log(F_CUT_MIN)), math.log(0.49 * rate))))
             sol = minimize(fun, z0, method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6, "maxiter": 2000})
-            fc = math.exp(min(max(sol.x[2], math.log(1.5)), math.log(0.49 * rate)))
+            fc = math.exp(min(max(sol.x[2], math.log(F_CUT_MIN)), math.log(0.49 * rate)))
             if sol.fun + 2 * math.log(n) < best[0] and fc < 0.45 * rate:     # two more parameters: BIC
                 best = (sol.fun, NoiseModel(math.exp(sol.x[0]), rate, fc, order))
     return best[1]

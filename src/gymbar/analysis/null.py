@@ -24,7 +24,6 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import BSpline
 
-from gymbar.core.markers import lsq_spline
 
 __all__ = ["angle_noise_map", "angle_jacobian", "draw_noise", "fitted", "heldout_gain", "smooth_power"]
 
@@ -54,10 +53,9 @@ def angle_noise_map(trial, spacing: float = 0.05):
     Dh[i, i, 4:6] -= gl
     Dh[i, i, 4:6] -= gt
     Dh[i, i, 2:4] += gt
-    spl = lsq_spline(trial.t, np.zeros(n), spacing=spacing)
-    Bm = BSpline.design_matrix(trial.t, spl.t, spl.k).toarray()
-    proj = np.linalg.pinv(Bm)                       # least-squares coefficients of samples
-    return proj @ Ds.reshape(n, 8 * n), proj @ Dh.reshape(n, 8 * n), spl
+    # the angles' smoothers (penalised splines, held fixed per trial): samples -> coefficients
+    hs, hh = trial.smoothing["phi_s"][1], trial.smoothing["phi_h"][1]
+    return hs @ Ds.reshape(n, 8 * n), hh @ Dh.reshape(n, 8 * n), None
 
 
 def angle_jacobian(problem, z, k: int, step: float = 1e-4):

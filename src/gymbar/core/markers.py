@@ -62,3 +62,49 @@ def knot_spline(t, y, n_knots: int, k: int = 5) -> BSpline:
     knots = np.linspace(t[0], t[-1], n_knots)
     full = np.concatenate([[t[0]] * k, knots, [t[-1]] * k])
     return make_lsq_spline(t, np.asarray(y, float), full, k=k)
+
+
+def spline_basis(t, spacing: float = 0.05, k: int = 5):
+    """The knots and the design matrix (n x n_coef) of degree-``k`` B-splines with interior knots
+    every ``spacing`` s over the span of ``t`` (as :func:`lsq_spline`)."""
+    t = np.asarray(t, float)
+    n_int = max(int(np.floor((t[-1] - t[0]) / spacing)), 1)
+    interior = np.linspace(t[0], t[-1], n_int + 1)[1:-1]
+    knots = np.concatenate([[t[0]] * (k + 1), interior, [t[-1]] * (k + 1)])
+    return knots, BSpline.design_matrix(t, knots, k).toarray()
+
+
+def smoother(t, y, spacing: float = 0.05, k: int = 5, lam: float | None = None, order: int = 3):
+    """A penalised least-squares spline (P-spline) of ``y(t)``: degree-``k`` B-splines with knots
+    every ``spacing`` s, coefficients minimising ``|y - B c|^2 + lam |D c|^2`` with ``D`` the
+    ``order``-th difference of neighbouring coefficients.  The penalty tames the ends, where a plain
+    least-squares spline lets a few noisy samples set the derivatives (a joint angle's second
+    derivative at a trial's first frame is otherwise noise, and drives the model's joints).
+    ``lam=None`` chooses it by generalised cross-validation.  Returns ``(BSpline, lam, hat)`` with
+    ``hat`` the linear map (n_coef x n) from samples to coefficients."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    knots, B = spline_basis(t, spacing, k)
+    m = B.shape[1]
+    D = np.diff(np.eye(m), n=order, axis=0)
+    BtB, DtD = B.T @ B, D.T @ D
+    scale = np.trace(BtB) / max(np.trace(DtD), 1e-300)
+
+    def solve(lam_):
+        A = BtB + lam_ * DtD
+        hat = np.linalg.solve(A, B.T)
+        return hat, hat @ y
+
+    if lam is None:
+        n = len(t)
+        best = None
+        for rel in np.geomspace(1e-8, 1e1, 28):
+            hat, c = solve(rel * scale)
+            rss = float(np.sum((B @ c - y) ** 2))
+            edf = float(np.trace(B @ hat))
+            gcv = n * rss / max(n - edf, 1.0) ** 2
+            if best is None or gcv < best[0]:
+                best = (gcv, rel * scale)
+        lam = best[1]
+    hat, c = solve(lam)
+    return BSpline(knots, c, k), float(lam), hat

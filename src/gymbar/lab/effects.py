@@ -198,6 +198,22 @@ def _offline_torso(torso: Segment, length_fraction: float, mass_fraction: float,
     return upper, lower, alpha
 
 
+def _consistent(split, mass_fraction: float):
+    """``split(mass_fraction)``, or with the nearest upper-part mass fraction (steps of 0.025,
+    alternately smaller and larger, within 0.3-0.85) for which the parts keep the whole's mass centre
+    and inertia: not every split of a torso is a torso."""
+    error = None
+    steps = [0.0] + [s * d for d in np.arange(0.025, 0.56, 0.025) for s in (-1.0, 1.0)]
+    for mf in (mass_fraction + d for d in steps):
+        if not 0.3 <= mf <= 0.85:
+            continue
+        try:
+            return split(float(mf))
+        except ValueError as err:
+            error = err
+    raise error
+
+
 @dataclass
 class Truth:
     """What :func:`build_truth` returns: the model, the extra prescribed joints' functions of time
@@ -247,12 +263,12 @@ def build_truth(model_json: dict, effects, t_bottom: float, weight: float) -> Tr
             torso = body.torso[0]
             c, w = tb + sh["delay"], sh["width"]
             if eff.law == "offline":
-                upper, lower, rest = _offline_torso(torso, sh["length_fraction"], sh["mass_fraction"],
-                                                    sh["offset"])
+                upper, lower, rest = _consistent(lambda mf: _offline_torso(torso, sh["length_fraction"], mf,
+                                                                           sh["offset"]), sh["mass_fraction"])
                 bend = lambda t, c=c, w=w, s=sh["sign"]: s * a * _bump(t, c, w)
             else:
-                upper, lower = split_segment(torso, ("upper_torso", "lower_torso"), sh["length_fraction"],
-                                             sh["mass_fraction"])
+                upper, lower = _consistent(lambda mf: split_segment(torso, ("upper_torso", "lower_torso"),
+                                                                    sh["length_fraction"], mf), sh["mass_fraction"])
                 rest = 0.0
                 if eff.law == "arch_hollow":
                     bend = lambda t, c=c, w=w: a * (-0.5 * _bump(t, c - 0.45, 1.2 * w) + _bump(t, c + 0.1, w))

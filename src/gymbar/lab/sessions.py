@@ -50,7 +50,8 @@ from gymbar.lab.measure import LAB_SE, Measurement, draw_skin, measure, reported
 from gymbar.session import write_session
 
 __all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_signature",
-           "magnitude_for_signature", "make_session", "write_truth", "BOOK_DATASETS"]
+           "magnitude_for_signature", "session_signature", "calibrate", "make_session", "write_truth",
+           "BOOK_DATASETS"]
 
 MARGIN = 0.25           # s recorded beyond each end of the window (for the filter)
 
@@ -232,6 +233,41 @@ def magnitude_for_signature(effect: Effect, ratio: float, noise: float, seed: in
         m0, s0, m1 = m1, s1, m2
         s1 = signature(m1)
     return effect.scaled(m1)
+
+
+def session_signature(spec: SessionSpec) -> float:
+    """Mean signature (m) of the session ``spec`` makes, over its own trials (the same draws as
+    :func:`make_session`: the same techniques and windows), without writing anything."""
+    rng = np.random.default_rng(spec.seed)
+    _, skin = _session_errors(spec, rng)
+    return float(np.mean([simulate_trial(spec, rng, skin)[1]["signature_rms_m"] for _ in range(spec.n_trials)]))
+
+
+def calibrate(spec: SessionSpec, ratios) -> SessionSpec:
+    """``spec`` with each effect's magnitude set so that the effect alone gives the session's own
+    trials a mean signature of ``ratios[i]`` x the noise: secant steps on the signature as a
+    function of the magnitude (at most four, stopping within 5 %)."""
+    from dataclasses import replace
+
+    effects = []
+    for eff, ratio in zip(spec.effects, ratios):
+        target = ratio * spec.noise
+
+        def signature(m, eff=eff):
+            return session_signature(replace(spec, effects=(eff.scaled(m),)))
+
+        m0, s0 = 0.0, 0.0
+        m1 = eff.magnitude if eff.magnitude > 0 else REFERENCE[eff.name]
+        s1 = signature(m1)
+        for _ in range(4):
+            if abs(s1 - target) < 0.05 * target:
+                break
+            m2 = m1 + (target - s1) * (m1 - m0) / (s1 - s0) if s1 != s0 else m1
+            m2 = float(np.clip(m2, 0.2 * m1, 5.0 * m1))
+            m0, s0, m1 = m1, s1, m2
+            s1 = signature(m1)
+        effects.append(eff.scaled(m1))
+    return replace(spec, effects=tuple(effects))
 
 
 def make_session(spec: SessionSpec, out: Path, truth_path: Path | None = None, overwrite: bool = False) -> dict:

@@ -26,7 +26,7 @@ session: 5 trials of 1.5 s, with a real lab's errors (skin markers, a ``model.js
 measurement errors).
 
 **A case** (:func:`run_case`): each effect's magnitude is set so that its signature is the drawn
-ratio times the noise on a calibration trial (:func:`gymbar.lab.sessions.magnitude_for_signature`),
+ratio times the noise on the session's own trials (:func:`gymbar.lab.sessions.calibrate`),
 the session is written where the diagnosis can see it and the truth in another folder, and the
 diagnosis runs as a user runs it (``python -m gymbar diagnose SESSION --out RESULT --quiet``, a new
 process).  The statistics use the signature the truth file reports for the session's own trials
@@ -188,7 +188,7 @@ def judge(kind: str, hidden, causes, unexplained: bool) -> dict:
 def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     """Make case ``c`` (session under ``workdir/sessions``, truth under ``workdir/truth``), diagnose
     it as a user would, and return its record."""
-    from gymbar.lab.sessions import SessionSpec, magnitude_for_signature, make_session
+    from gymbar.lab.sessions import SessionSpec, calibrate, make_session
 
     workdir = Path(workdir)
     key = case_key(c)
@@ -196,11 +196,12 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     truth_file = workdir / "truth" / f"{key}.json"
     result_file = workdir / "results" / f"{key}.json"
     t0 = time.perf_counter()
-    effects = tuple(magnitude_for_signature(Effect(e["name"], e["law"], REFERENCE[e["name"]], e["shape"]),
-                                            e["ratio"], c["noise"], c["seed"]) for e in c["effects"])
+    effects = tuple(Effect(e["name"], e["law"], REFERENCE[e["name"]], e["shape"]) for e in c["effects"])
     spec = SessionSpec(seed=c["seed"], effects=effects, n_trials=c["n_trials"], rate=c["rate"], noise=c["noise"],
                        cutoff=c["cutoff"], duration=c["duration"], real_lab=c["real_lab"],
                        uncertainty=c["uncertainty"])
+    # each effect's magnitude set on the session's own trials
+    spec = calibrate(spec, [e["ratio"] for e in c["effects"]])
     truth = make_session(spec, session, truth_file, overwrite=True)
     t1 = time.perf_counter()
     result_file.parent.mkdir(parents=True, exist_ok=True)
