@@ -1,62 +1,105 @@
-"""The diagnosis, tested blind: the virtual lab hides an effect (or none) chosen by a seed, only the
-session is written where the diagnosis can see it, and ``python -m gymbar diagnose`` must name it.
+"""The diagnosis, tested blind on data its own model did not make.
 
-The quick subset here covers every cause and none, raw and filtered data, several rates and noise
-levels and subtle cases (signature 1.5-2x the noise); ``make sweep`` runs 40 sessions.
+Every session here comes from the virtual lab's independent simulator (hand-written Newton-Euler,
+scipy's integrator: ``gymbar.lab.truth``) with a real lab's errors: ``model.json`` values off by
+their measurement errors, skin markers (offsets and slides), noise, some of them filtered.  Only
+the session is written where the diagnosis can see it; ``gymbar diagnose`` runs as a user runs it.
+The blind cases: nothing missing (raw and filtered, which must not be blamed on anything), a clear
+effect of each kind that must be named, a knee that bends (outside the vocabulary: the honest answer
+is "unexplained"), and a session the base model cannot fit at all (labels swapped by a typo), which
+must be reported as a failed fit, never as "nothing missing".  ``make sweep`` measures the rates
+over a hundred sessions; these are the fast guarantees.
 """
+import json
+import os
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from gymbar.analysis.diagnosis import noise_level, prepare_trial, rigid_torso_ratio
+from gymbar.analysis.fitting import CANDIDATES, Problem, facing, prepare_trials
+from gymbar.analysis.noise import estimate_noise
+from gymbar.lab.sessions import SessionSpec, calibrate, effect, make_session
 from gymbar.session import read_session
-from gymbar.lab.sessions import SessionSpec, make_session
-from gymbar.core.options import EXTENSIONS
-from gymbar.lab.sweep import CLASSES, case_spec, run_case
 
-# (seed, subtle): seed % 5 picks the class, (seed // 5) % 2 == 1 means low-pass filtered
-CASES = [
-    (0, False),    # none, raw
-    (5, False),    # none, filtered
-    (1, False),    # bar damping, raw
-    (7, True),     # nonlinear shoulder, filtered, subtle
-    (3, False),    # active shoulder, raw
-    (9, False),    # two-segment torso, filtered
-    (12, True),    # nonlinear shoulder, raw, subtle
-    (16, True),    # bar damping, filtered, subtle
-]
+ENV = {**os.environ, "GYMBAR_WORKERS": "1"}     # pytest-xdist runs two tests at once on two cores
 
 
-def test_cases_cover_every_cause_none_raw_filtered_and_subtle():
-    drawn = [case_spec(seed, subtle)[1] for seed, subtle in CASES]
-    assert {d["effect"] for d in drawn} == set(CLASSES)
-    assert {d["cutoff_hz"] is None for d in drawn} == {True, False}
-    assert any(d["subtle"] and d["effect"] != "none" for d in drawn)
-    assert all(1e-3 <= d["noise_m"] <= 3e-3 and 120 <= d["rate"] <= 240 for d in drawn)
+def diagnose(session, tmp_path):
+    out = tmp_path / "result.json"
+    proc = subprocess.run([sys.executable, "-m", "gymbar", "diagnose", str(session), "--out", str(out)],
+                          capture_output=True, text=True, env=ENV)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(out.read_text()), proc.stdout
 
 
-@pytest.mark.parametrize("seed, subtle", CASES)
-def test_diagnosis_names_the_hidden_effect(seed, subtle, tmp_path):
-    case = run_case(seed, tmp_path, subtle=subtle)
-    expected = [] if case["effect"] == "none" else [case["effect"]]
-    assert case["causes"] == expected, case["report"]
-    if expected:
-        assert case["heldout_gain"] > 0.03
-        assert case["extended_rms_m"] < case["baseline_rms_m"]
-    # the result follows the contract, and the report says what was decided
-    r = case["result"]
-    assert set(r["causes"]) <= set(EXTENSIONS)
+def blind(tmp_path, seed, effects=(), ratios=(), **kw):
+    spec = SessionSpec(seed=seed, effects=tuple(effects), **kw)
+    if effects:
+        spec = calibrate(spec, ratios)
+    session, truth = tmp_path / "session", tmp_path / "elsewhere" / "truth.json"
+    make_session(spec, session, truth)
+    return session, json.loads(truth.read_text())
+
+
+def check_contract(r):
+    assert set(r["causes"]) <= set(CANDIDATES)
     assert r["baseline"]["rms_m"] > 0 and r["extended"]["rms_m"] > 0
-    assert isinstance(r["heldout_gain"], float)
-    assert {c["cause"] for c in r["candidates"]} == set(EXTENSIONS)
-    assert all(set(c) >= {"cause", "rms_m", "score"} for c in r["candidates"])
-    assert "verdict" in case["report"]
+    assert isinstance(r["heldout_gain"], float) and isinstance(r["unexplained"], bool)
+    assert {c["cause"] for c in r["candidates"]} == set(CANDIDATES) or r["fit_failed"]
+    assert all(set(c) >= {"cause", "rms_m", "score", "null_quantile"} for c in r["candidates"])
+    for key, p in r["parameters"].items():
+        assert set(p) >= {"reported", "fitted", "shift_se"}, key
+
+
+@pytest.mark.parametrize("seed, cutoff", [(101, None), (102, 8.0)], ids=["raw", "filtered"])
+def test_nothing_missing_is_blamed_on_nothing(tmp_path, seed, cutoff):
+    session, truth = blind(tmp_path, seed, cutoff=cutoff, rate=200.0, noise=0.0015, uncertainty="stated")
+    r, report = diagnose(session, tmp_path)
+    check_contract(r)
+    assert r["causes"] == [], report
+    assert not r["unexplained"], report
+    assert "nothing the candidates describe is missing" in report
+
+
+@pytest.mark.parametrize("name, seed", [("bar_damping", 111), ("active_shoulder", 112)])
+def test_a_clear_effect_is_named(tmp_path, name, seed):
+    session, truth = blind(tmp_path, seed, [effect(name, seed)], [4.0], noise=0.002, uncertainty="none")
+    r, report = diagnose(session, tmp_path)
+    check_contract(r)
+    assert r["causes"][:1] == [name], report
+    assert r["heldout_gain"] > 0 and r["extended"]["rms_m"] < r["baseline"]["rms_m"]
+    named = next(c for c in r["candidates"] if c["cause"] == name)
+    assert named["heldout_gain"] > named["null_quantile"]
+
+
+def test_a_bent_knee_is_unexplained(tmp_path):
+    session, truth = blind(tmp_path, 121, [effect("knee_bend", 121)], [3.0], noise=0.002)
+    r, report = diagnose(session, tmp_path)
+    assert r["unexplained"] is True, report
+    assert any("legs are not rigid" in w for w in r["warnings"]), report
+    assert "unexplained: yes" in report
+
+
+def test_a_fit_that_fails_is_reported_not_excused(tmp_path):
+    session, _ = blind(tmp_path, 131, noise=0.002, n_trials=3)
+    for csv in (session / "trials").glob("*.csv"):          # a typo: hip and ankle labels swapped
+        text = csv.read_text().splitlines()
+        head = text[0].split(",")
+        i, j = head.index("hip_x"), head.index("ankle_x")
+        head[i], head[j] = head[j], head[i]
+        i, j = head.index("hip_y"), head.index("ankle_y")
+        head[i], head[j] = head[j], head[i]
+        csv.write_text("\n".join([",".join(head)] + text[1:]) + "\n")
+    r, report = diagnose(session, tmp_path)
+    assert r["fit_failed"] is True and r["unexplained"] is True, report
+    assert r["causes"] == []
+    assert "fit failed" in report and "nothing the candidates describe is missing" not in report
 
 
 def test_bad_session_exits_non_zero_naming_the_problem(tmp_path):
-    make_session(SessionSpec(seed=1, n_trials=2), tmp_path / "S")
+    make_session(SessionSpec(seed=1, n_trials=2, duration=0.5), tmp_path / "S")
     trial = tmp_path / "S" / "trials" / "swing_01.csv"
     trial.write_text(trial.read_text().replace("hip_y", "hipy", 1))
     out = tmp_path / "r.json"
@@ -67,38 +110,42 @@ def test_bad_session_exits_non_zero_naming_the_problem(tmp_path):
     assert not out.exists()
 
 
-@pytest.fixture(scope="module")
-def rigid_session(tmp_path_factory):
-    path = tmp_path_factory.mktemp("rigid") / "S"
-    make_session(SessionSpec(seed=4, effect="nonlinear_shoulder", magnitude=0.5, n_trials=3, noise=0.002), path)
-    return read_session(path)
+# --- the pieces, against the lab's truth ----------------------------------------------------------
+def test_noise_model_recovers_level_and_filter(tmp_path):
+    for seed, rate, noise, cutoff in ((141, 200.0, 0.002, None), (142, 150.0, 0.001, 10.0)):
+        make_session(SessionSpec(seed=seed, rate=rate, noise=noise, cutoff=cutoff, n_trials=3, uncertainty="none"),
+                     tmp_path / f"S{seed}")
+        nm = estimate_noise(prepare_trials(read_session(tmp_path / f"S{seed}")))
+        assert nm.white_sd == pytest.approx(noise, rel=0.25)
+        if cutoff is None:
+            assert nm.cutoff is None
+        else:
+            assert nm.cutoff == pytest.approx(cutoff, rel=0.2)
 
 
-def test_noise_is_estimated_from_the_data(rigid_session):
-    trials = [prepare_trial(n, df, rigid_session.model) for n, df in rigid_session.trials.items()]
-    assert noise_level(trials) == pytest.approx(0.002, rel=0.15)
+def test_facing_is_found_for_every_trial(tmp_path):
+    truth = make_session(SessionSpec(seed=151, n_trials=5, duration=1.0, uncertainty="none"), tmp_path / "S")
+    trials = prepare_trials(read_session(tmp_path / "S"))
+    assert [tr.mirrored for tr in trials] == [t["measurement"]["mirror"] for t in truth["trials"]]
 
 
-def test_rigid_torso_check_is_quiet_for_a_rigid_torso_and_loud_for_a_bending_one(rigid_session, tmp_path):
-    trials = [prepare_trial(n, df, rigid_session.model) for n, df in rigid_session.trials.items()]
-    assert rigid_torso_ratio(trials) < 2.0
-    make_session(SessionSpec(seed=4, effect="two_segment_torso", magnitude=0.4, n_trials=3, noise=0.002),
-                 tmp_path / "B")
-    bent = read_session(tmp_path / "B")
-    trials = [prepare_trial(n, df, bent.model) for n, df in bent.trials.items()]
-    assert rigid_torso_ratio(trials) > 4.0
-
-
-def test_joint_angles_from_noise_free_markers_are_the_prescribed_ones(tmp_path):
-    make_session(SessionSpec(seed=8, n_trials=2, noise=0.0), tmp_path / "S")
-    truth = make_session(SessionSpec(seed=8, n_trials=2, noise=0.0), tmp_path / "S2")
+def test_the_fit_recovers_the_skin_markers_of_noise_free_data(tmp_path):
+    """Noise-free, with skin markers and the true base values: the base model with its skin
+    nuisance fits to well below a millimetre and finds the lab's offsets."""
+    truth = make_session(SessionSpec(seed=161, n_trials=3, noise=0.0, uncertainty="none"), tmp_path / "S")
     s = read_session(tmp_path / "S")
-    from gymbar.core.technique import Technique, joint_angles
-    for (name, df), tt in zip(s.trials.items(), truth["trials"]):
-        tr = prepare_trial(name, df, s.model)
-        tech = Technique(**tt["technique"])
-        phi_s, phi_h = joint_angles(tech, tt["bottom_time_s"])
-        t_sim = tr.t + tt["measurement"]["start"]
-        sign = -1.0 if tt["measurement"]["mirror"] else 1.0
-        assert np.max(np.abs(tr.phi_s(tr.t) - sign * phi_s(t_sim))) < 2e-3
-        assert np.max(np.abs(tr.phi_h(tr.t) - sign * phi_h(t_sim))) < 2e-3
+    s.model = {k: v for k, v in truth["true_model"].items()}
+    trials = prepare_trials(s)
+    from gymbar.analysis.fitting import SKIN, fit
+    from gymbar.analysis.noise import NoiseModel
+
+    p = Problem(s.model, trials, (), NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0))
+    f = fit(p, free=p.state_columns(), max_iter=15, final_jacobian=False)
+    f = fit(p, f.z, max_iter=20, final_jacobian=False)
+    assert f.rms * 0.002 < 2e-4
+    fitted = p.skin_values(f.z)
+    for (name, marker, kind, comp), value in zip(SKIN, fitted):
+        if kind == "offset":
+            true = truth["skin_markers"]["offsets_m"][marker][comp]
+            assert abs(value - true) < 1e-3, name
+    assert facing(trials[0].markers) == 1

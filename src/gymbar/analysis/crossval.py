@@ -39,7 +39,8 @@ class CrossValidation:
 def _steps(problem, z, J, rows, cols, trials, n_steps):
     """Chord-method Gauss-Newton steps on the residual rows ``rows`` over columns ``cols``."""
     A = J[np.ix_(rows, cols)]
-    Q, R = np.linalg.qr(A)
+    G = A.T @ A
+    G += 1e-12 * np.trace(G) / len(G) * np.eye(len(G))
     z = z.copy()
 
     def residual_of(zz):
@@ -56,7 +57,7 @@ def _steps(problem, z, J, rows, cols, trials, n_steps):
     cost = float(r @ r)
     for _ in range(n_steps):
         try:
-            dz = -np.linalg.solve(R, Q.T @ r)
+            dz = -np.linalg.solve(G, A.T @ r)
         except np.linalg.LinAlgError:
             break
         zt = z.copy()

@@ -46,8 +46,13 @@ from gymbar.analysis.noise import estimate_noise
 
 __all__ = ["NULL_QUANTILE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "report"]
 
-#: a candidate is significant if its held-out gain exceeds this quantile of its null distribution
+#: a candidate is significant if its held-out gain exceeds its null's median plus NULL_SCALE times
+#: the distance from that median to the null's NULL_QUANTILE quantile.  The null is linearised
+#: around the fit (:mod:`gymbar.analysis.null`); where the fit is strongly nonlinear (a trial that
+#: starts near the handstand) it is narrower than the truth, and NULL_SCALE, chosen on the calibration
+#: sweep's sessions with nothing hidden (``make sweep``; chapter 7), widens it
 NULL_QUANTILE = 0.99
+NULL_SCALE = 1.0
 #: structure beyond this quantile of the null (and :data:`STRUCTURE_FLOOR` beyond its median) is
 #: "unexplained"
 STRUCTURE_QUANTILE = 0.999
@@ -55,6 +60,7 @@ STRUCTURE_QUANTILE = 0.999
 STRUCTURE_FLOOR = 0.15
 #: a second cause must exceed this quantile of its null (it is the best of three, after a first) ...
 SECOND_QUANTILE = 0.999
+SECOND_SCALE = 1.0
 #: ... and gain at least this share of what the first cause gained
 SECOND_SHARE = 0.2
 #: draws of the linearised null
@@ -172,6 +178,12 @@ def _null_gains(problem: Problem, J: np.ndarray, cand_cols, e: np.ndarray) -> np
     return null.heldout_gain(J, blocks, shared, states, np.asarray(cand_cols), e)
 
 
+def _threshold(gains0: np.ndarray, quantile: float, scale: float) -> float:
+    """The null's median plus ``scale`` times its distance to the null's ``quantile`` quantile."""
+    med = float(np.median(gains0))
+    return med + scale * (float(np.quantile(gains0, quantile)) - med)
+
+
 def _cause_columns(problem: Problem, cause: str) -> np.ndarray:
     i = problem.n_nuis + problem.n_skin
     for c in problem.cand:
@@ -261,7 +273,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     ajac = [null.angle_jacobian(base_p, base_f.z, k) for k in range(len(trials))]
     e = null.draw_noise(base_p, noise, rng, draws, maps, ajac)
 
-    candidates_out, models = [], {(): base}
+    rounds, models = [[] for _ in range(max_causes)], {(): base}
+    base_structure = None if failed else _structure(base_p, base_f, e, rate)
     causes: tuple = ()
     current = base
     if not failed:
@@ -278,20 +291,19 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 f = fit(p, z0, max_iter=10, jacobian=J0, refresh=4)
                 cv = crossval.cross_validate(p, f)
                 g = crossval.gain(cv, current.cv)
-                q = float(np.quantile(gains0, NULL_QUANTILE))
+                q = _threshold(gains0, NULL_QUANTILE, NULL_SCALE)
                 models[key] = Model(p, f, cv)
                 round_res[cause] = (g, q, gains0)
                 _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q else 'not significant'}", quiet)
-                if round_ == 0:
-                    candidates_out.append(_candidate_record(cause, models[key], g, q, gains0, noise))
+                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise))
             if round_ == 0:
                 significant = {c: v for c, v in round_res.items() if v[0] > v[1]}
             else:
                 # a second cause: beyond the null's SECOND_QUANTILE, and a material share of the first's gain
                 first_gain = crossval.gain(current.cv, base_cv)
                 significant = {c: v for c, v in round_res.items()
-                               if v[0] > float(np.quantile(v[2], SECOND_QUANTILE)) and v[0] >= SECOND_SHARE * first_gain}
+                               if v[0] > _threshold(v[2], SECOND_QUANTILE, SECOND_SCALE) and v[0] >= SECOND_SHARE * first_gain}
             if not significant:
                 break
             best = max(significant, key=lambda c: significant[c][0])
@@ -313,10 +325,12 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "baseline": {"rms_m": base_f.rms * sd},
         "extended": {"rms_m": final.fit.rms * sd},
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
-        "candidates": candidates_out,
+        "candidates": rounds[0],
+        "second_round": {"given": list(causes[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
         "unexplained": unexplained,
         "fit_failed": bool(failed),
         "structure": structure,
+        "base_structure": base_structure,
         "parameters": _parameters(final),
         "skin_markers_m": {name: float(v) for (name, *_), v in zip(SKIN, final.problem.skin_values(final.fit.z))},
         "noise": noise.to_json(),
@@ -334,6 +348,8 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise) -> dict:
     return {"cause": cause, "rms_m": m.fit.rms * noise.white_sd, "score": 100.0 * g,
             "heldout_gain": g, "heldout_rms_m": m.cv.heldout_rms * noise.white_sd,
             "null_quantile": q, "null_median": float(np.median(gains0)), "significant": bool(g > q),
+            "null_quantiles": {str(p): float(np.quantile(gains0, p)) for p in (0.9, 0.95, 0.99, 0.995, 0.999)},
+            "null_sd": float(np.std(gains0)),
             "parameters": _cause_values(m)}
 
 

@@ -41,7 +41,7 @@ from gymbar.core.channels import Channels
 from gymbar.core.codegen import compiled_model
 from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines, smoother, spline_basis
 from gymbar.core.model import ModelOptions
-from gymbar.core.parameters import default_split, model_parameters, parameter_vector
+from gymbar.core.parameters import default_split_offline, model_parameters, parameter_vector, split_torso_offline
 from gymbar.core.simulate import simulate_arrays
 
 __all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "Trial", "prepare_trials",
@@ -50,6 +50,14 @@ __all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSp
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
 RTOL, ATOL = 1e-7, 1e-9   # integration tolerances of the fits
 MAX_STEPS = 20_000        # a swing takes a few hundred steps: beyond this the simulation has failed
+#: s of each trial before the simulation starts: however the angles are smoothed, their derivatives
+#: at a trial's first frames rest on a handful of noisy samples, and a wrong joint acceleration there
+#: kicks the whole body; from a few frames in, the data on both sides determine them
+FIRST_SKIP = 0.1
+#: s at each trial's end whose frames are simulated but left out of the residual, for the same reason
+LAST_SKIP = 0.1
+#: s at each end over which the angle splines' coefficients are penalised (0: plain least squares)
+SMOOTH_ENDS = 0.0
 FAIL_RESIDUAL = 50.0      # residual (noise units) of a frame whose simulation failed
 E_REF = 0.05              # m, elongation at which a shoulder's stiffening is expressed
 
@@ -81,6 +89,9 @@ SKIN_FRAME = {"shoulder": ("torso", "phi_s"), "hip": ("legs", "phi_h"), "ankle":
 #: from the bottom of the swing (s), their amplitudes shared by every trial
 SHIFT_CENTRES = (-0.4, -0.2, 0.0, 0.2, 0.4)
 SHIFT_WIDTH = 0.12
+#: the spine candidate's joint lies this far (m) off the shoulder-hip line, behind it (the lumbar
+#: spine): the chord then changes to first order with the bend, and grows as well as shrinks
+SPINE_OFFSET = -0.02
 
 
 @dataclass(frozen=True)
@@ -137,6 +148,12 @@ class Trial:
     rows: np.ndarray = None          # frames that enter the residual
     knots: np.ndarray = None         # knots of the angle splines
     smoothing: dict = None           # angle -> (penalty, hat matrix samples -> spline coefficients)
+    first: int = 0                   # the simulation starts at frame ``first`` (see FIRST_SKIP)
+
+    @property
+    def ts(self) -> np.ndarray:
+        """Times of the simulated frames (s)."""
+        return self.t[self.first:]
 
     @property
     def n(self):
@@ -159,16 +176,23 @@ def prepare_trials(session) -> list:
         t_ref = float(t[int(np.argmin(rel))])
         th_a = line_angle(*(S - B).T)
         e = np.hypot(*(S - B).T) - L_a
-        m0 = max(int(np.searchsorted(t, 0.06)), 6)
+        first = int(np.searchsorted(t, FIRST_SKIP - 1e-9))
+        m0 = max(int(np.searchsorted(t, t[first] + 0.06)) - first, 6)
         x0 = np.zeros(8)
         for i, y in enumerate([B[:, 0], B[:, 1], th_a, e]):
-            c = np.polyfit(t[:m0], y[:m0], 2)
+            c = np.polyfit(t[first:first + m0] - t[first], y[first:first + m0], 2)
             x0[i], x0[4 + i] = c[2], c[1]
         step = max(int(round(0.01 / np.median(np.diff(t)))), 1)
-        idx = np.arange(0, len(t), step)
+        n_sim = len(t) - first
+        idx = np.arange(0, n_sim, step)
+        # the angles' smoothing (a P-spline's penalty, by GCV) is chosen once per trial and angle,
+        # from the uncorrected markers, and then held: the angles stay linear in the markers
+        lines = marker_lines(M)
+        smoothing = {a: smoother(t, lines[a], KNOT_SPACING, ends=SMOOTH_ENDS)[1:] for a in ("phi_s", "phi_h")}
         trial = Trial(name, t, M, mirrored, t_ref, x0,
-                      coarse=idx if idx[-1] == len(t) - 1 else np.append(idx, len(t) - 1),
-                      rows=np.arange(len(t)), knots=spline_basis(t, KNOT_SPACING)[0])
+                      coarse=idx if idx[-1] == n_sim - 1 else np.append(idx, n_sim - 1),
+                      rows=np.flatnonzero((t >= t[first]) & (t <= t[-1] - LAST_SKIP + 1e-9)), knots=spline_basis(t, KNOT_SPACING)[0], smoothing=smoothing,
+                      first=first)
         trials.append(trial)
     return trials
 
@@ -244,7 +268,11 @@ class Problem:
         self.cm = compiled_model(self.options)
         self.noise = noise
         self.weight = 1.0 / (noise.white_sd if noise is not None else 0.002)
-        extra = default_split(model["segments"]["torso"]) if "two_segment_torso" in self.causes else {}
+        extra, self.spine_rest = {}, 0.0
+        if "two_segment_torso" in self.causes:
+            extra = default_split_offline(model["segments"]["torso"], SPINE_OFFSET)
+            self.spine_rest = extra.pop("rest")
+            self.torso_mass_fraction = extra["m_u"] / float(model["segments"]["torso"]["mass"])
         self.reported = model_parameters(model, **extra)
         unc = model.get("uncertainty", {}) or {}
         self.se = {}
@@ -266,7 +294,7 @@ class Problem:
             self.sos = butter(noise.order, noise.cutoff / (0.5 * noise.rate), output="sos")
             edge = 0.5 / noise.cutoff
             for tr in self.trials:
-                tr.rows = np.flatnonzero((tr.t >= edge) & (tr.t <= tr.t[-1] - edge))
+                tr.rows = np.flatnonzero((tr.t >= tr.t[tr.first] + edge) & (tr.t <= tr.t[-1] - max(edge, LAST_SKIP)))
         self.set_skin(self.skin)
 
     # -- layout ----------------------------------------------------------------------------------
@@ -303,11 +331,6 @@ class Problem:
             lines = marker_lines(tr.markers)
             Mc = tr.markers - skin_displacement(tr.markers, lines, skin)
             lc = marker_lines(Mc)
-            if tr.smoothing is None:
-                # the smoothing (a P-spline's penalty, by GCV) is chosen once per trial and angle,
-                # from the uncorrected markers, and then held: the angles stay linear in the markers
-                tr.smoothing = {a: smoother(tr.t, marker_lines(tr.markers)[a], KNOT_SPACING)[1:]
-                                for a in ("phi_s", "phi_h")}
             tr.phi_s = BSpline(tr.knots, tr.smoothing["phi_s"][1] @ lc["phi_s"], 5)
             tr.phi_h = BSpline(tr.knots, tr.smoothing["phi_h"][1] @ lc["phi_h"], 5)
             tr.corrected = Mc
@@ -317,6 +340,12 @@ class Problem:
         nuis, _, cause, _ = self.split(z)
         values = dict(self.reported)
         values.update(self.nuisance_values(z))
+        if "two_segment_torso" in self.causes:
+            # the torso's fitted values, split the way the reported ones were
+            torso = {"length": values["L_t"], "mass": values["m_t"], "com": values["c_t"], "inertia": values["I_t"]}
+            split = split_torso_offline(torso, SPINE_OFFSET, mass_fraction=self.torso_mass_fraction, strict=False)
+            split.pop("rest")
+            values.update(split)
         i = 0
         for c in self.cand:
             v = cause[i:i + len(c.names)]
@@ -332,16 +361,18 @@ class Problem:
         _, _, cause, _ = self.split(z)
         if "two_segment_torso" not in self.causes and "active_shoulder" not in self.causes:
             return Channels.from_ppolys(["phi_s", "phi_h"], [PPoly.from_spline(trial.phi_s), PPoly.from_spline(trial.phi_h)])
-        t = trial.t
+        t = trial.ts
         cols = {"phi_s": trial.phi_s(t), "phi_h": trial.phi_h(t)}
         i = 0
         for c in self.cand:
             v = cause[i:i + len(c.names)]
             i += len(c.names)
             if c.cause == "two_segment_torso":
+                # the spine bends from its rest angle; the measured (chord) joint angles become the
+                # model's relative angles through the chord's angle beta to the upper torso's axis
                 P = self.reported
-                phi_p = shift_basis(t - trial.t_ref) @ v
-                beta = np.arctan2(P["L_w"] * np.sin(phi_p), P["L_u"] + P["L_w"] * np.cos(phi_p))
+                phi_p = self.spine_rest + shift_basis(t - trial.t_ref) @ v
+                beta = np.arctan2(P["spine_offset"] + P["L_w"] * np.sin(phi_p), P["L_u"] + P["L_w"] * np.cos(phi_p))
                 cols["phi_s"] = cols["phi_s"] - beta
                 cols["phi_p"] = phi_p
                 cols["phi_h"] = cols["phi_h"] - phi_p + beta
@@ -356,13 +387,14 @@ class Problem:
         follow the skin parameters in ``z``)."""
         self.set_skin(self.skin_values(z))
         x0 = self.split(z)[3][k]
-        X, Y, status = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.t,
+        X, Y, status = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
                                        self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True)
         return X, Y, status
 
     def markers(self, trial: Trial, Y, z) -> np.ndarray:
-        """Simulated skin markers (n x 8, m), through the session's filter if it has one."""
-        sim = Y[:, :8] + skin_displacement(Y[:, :8], {"phi_s": trial.phi_s(trial.t), "phi_h": trial.phi_h(trial.t)},
+        """Simulated skin markers (m, one row per simulated frame), through the session's filter if it
+        has one."""
+        sim = Y[:, :8] + skin_displacement(Y[:, :8], {"phi_s": trial.phi_s(trial.ts), "phi_h": trial.phi_h(trial.ts)},
                                            self.skin_values(z))
         return self.filtered(sim)
 
@@ -377,7 +409,8 @@ class Problem:
             _, Y, status = self.simulate(trial, z, k)
             if status != 0 or Y is None or not np.all(np.isfinite(Y[:, :8])):
                 return np.full(len(trial.rows) * 8, FAIL_RESIDUAL)
-        return ((self.markers(trial, Y, z) - trial.markers)[trial.rows] * self.weight).ravel()
+        return ((self.markers(trial, Y, z) - trial.markers[trial.first:])[trial.rows - trial.first]
+                * self.weight).ravel()
 
     def prior_rows(self, z) -> np.ndarray:
         return np.asarray(z[:self.n_nuis + self.n_skin], float)

@@ -77,11 +77,16 @@ def angle_jacobian(problem, z, k: int, step: float = 1e-4):
     return np.column_stack(cols)
 
 
-def draw_noise(problem, noise_model, rng, size: int, maps=None, angle_jacs=None) -> np.ndarray:
-    """``size`` draws of the data-row residual noise (noise units), shape (data rows, size): each
-    trial's marker noise from ``noise_model``, minus itself on the data side, plus its path through
-    the joint angles when ``maps`` (per trial, :func:`angle_noise_map`) and ``angle_jacs`` (per trial,
-    :func:`angle_jacobian`) are given."""
+def draw_noise(problem, noise_model, rng, size: int, maps=None, angle_jacs=None, priors: bool = True) -> np.ndarray:
+    """``size`` draws of the residual noise (noise units), shape (rows, size): each trial's marker
+    noise from ``noise_model``, minus itself on the data side, plus its path through the joint angles
+    when ``maps`` (per trial, :func:`angle_noise_map`) and ``angle_jacs`` (per trial,
+    :func:`angle_jacobian`) are given; then, with ``priors``, one standard normal per prior row.
+
+    The prior rows' noise is the reported values' own error: a ``model.json`` value is a measurement,
+    off by about its standard error, and the fit's prior pulls towards it.  That error is shared by
+    every trial, so a candidate fitted on some trials can learn to undo it on the others: without it
+    the null would miss the held-out gain a candidate makes of a mis-measured base value."""
     out = []
     w = problem.weight
     for k, tr in enumerate(problem.trials):
@@ -94,16 +99,19 @@ def draw_noise(problem, noise_model, rng, size: int, maps=None, angle_jacs=None)
             dc = np.vstack([As @ flat, Ah @ flat])
             e = e + angle_jacs[k] @ dc
         out.append(e)
+    if priors:
+        out.append(rng.standard_normal((problem.n_nuis + problem.n_skin, size)))
     return np.vstack(out)
 
 
 def fitted(J: np.ndarray, e: np.ndarray, n_data: int) -> np.ndarray:
     """The residual a least-squares fit with Jacobian ``J`` (data rows first, then prior rows) leaves
-    of data-row noise ``e`` (columns are draws): ``e - J_d (J'J)^-1 J_d' e``; data rows only."""
+    of noise ``e`` (columns are draws; data rows, or data then prior rows):
+    ``e - J_d (J'J)^-1 J' e``; data rows only."""
     Jd = J[:n_data]
     G = J.T @ J
-    coef = np.linalg.solve(G + 1e-12 * np.trace(G) / len(G) * np.eye(len(G)), Jd.T @ e)
-    return e - Jd @ coef
+    coef = np.linalg.solve(G + 1e-12 * np.trace(G) / len(G) * np.eye(len(G)), J[:len(e)].T @ e)
+    return e[:n_data] - Jd @ coef
 
 
 def heldout_gain(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, extra: np.ndarray,
@@ -113,23 +121,40 @@ def heldout_gain(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, 
     columns (``shared``, with ``extra``) and the other trials' initial states (``states[k]`` are trial
     ``k``'s columns) are fitted on the other trials (and the prior rows), then only the held-out
     trial's initial state is refitted.  ``blocks``: the row slice of each trial, then of the priors.
-    Returns the gain ``1 - sqrt(sum SS_ext / sum SS_base)`` per draw."""
+    Returns the gain ``1 - sqrt(sum SS_ext / sum SS_base)`` per draw.
+
+    Every fold's normal equations are the whole data's minus the held-out trial's (Gram matrices
+    ``J'J`` and ``J'e`` computed once), so a fold costs a small solve, not a least-squares problem."""
+    trial_blocks = blocks[:-1]
+    extra = np.asarray(extra)
+    all_cols = np.concatenate([shared, extra] + list(states))
+    Jc = J[:, all_cols]
+    index = {int(c): i for i, c in enumerate(all_cols)}
+    G = Jc.T @ Jc                                   # data and prior rows
+    Ge = np.zeros((len(all_cols), e.shape[1]))
+    per_G, per_Ge = [], []
+    for b in trial_blocks:
+        Jb = Jc[b]
+        per_G.append(Jb.T @ Jb)
+        per_Ge.append(Jb.T @ e[b])
+        Ge += per_Ge[-1]
     prior = blocks[-1]
+    if e.shape[0] > prior.start:                    # the prior rows' noise (reported values' errors)
+        Ge += Jc[prior].T @ e[prior]
     ss = {}
-    for label, cols_shared in (("base", shared), ("ext", np.concatenate([shared, extra]))):
+    for label, sh in (("base", shared), ("ext", np.concatenate([shared, extra]))):
         total = np.zeros(e.shape[1])
-        for k, held in enumerate(blocks[:-1]):
-            others = [b for i, b in enumerate(blocks[:-1]) if i != k]
-            rows = np.concatenate([np.arange(b.start, b.stop) for b in others] + [np.arange(prior.start, prior.stop)])
-            cols = np.concatenate([cols_shared] + [states[i] for i in range(len(states)) if i != k])
-            A = J[np.ix_(rows, cols)]
-            rhs = np.vstack([e[np.concatenate([np.arange(b.start, b.stop) for b in others])],
-                             np.zeros((prior.stop - prior.start, e.shape[1]))])
-            coef, *_ = np.linalg.lstsq(A, rhs, rcond=None)
-            n_sh = len(cols_shared)
-            pred = e[held] + J[held][:, cols_shared] @ (-coef[:n_sh])
-            S = J[held][:, states[k]]
-            c2, *_ = np.linalg.lstsq(S, pred, rcond=None)
+        sh_idx = np.array([index[int(c)] for c in sh])
+        for k, held in enumerate(trial_blocks):
+            idx = np.concatenate([sh_idx] + [np.array([index[int(c)] for c in states[i]])
+                                             for i in range(len(states)) if i != k])
+            A = (G - per_G[k])[np.ix_(idx, idx)]
+            rhs = (Ge - per_Ge[k])[idx]
+            coef = np.linalg.solve(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)), rhs)
+            n_sh = len(sh_idx)
+            pred = e[held] - Jc[held][:, sh_idx] @ coef[:n_sh]
+            S = Jc[held][:, [index[int(c)] for c in states[k]]]
+            c2 = np.linalg.solve(S.T @ S, S.T @ pred)
             r = pred - S @ c2
             total += np.sum(r * r, axis=0)
         ss[label] = total

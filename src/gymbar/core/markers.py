@@ -74,21 +74,31 @@ def spline_basis(t, spacing: float = 0.05, k: int = 5):
     return knots, BSpline.design_matrix(t, knots, k).toarray()
 
 
-def smoother(t, y, spacing: float = 0.05, k: int = 5, lam: float | None = None, order: int = 3):
-    """A penalised least-squares spline (P-spline) of ``y(t)``: degree-``k`` B-splines with knots
-    every ``spacing`` s, coefficients minimising ``|y - B c|^2 + lam |D c|^2`` with ``D`` the
-    ``order``-th difference of neighbouring coefficients.  The penalty tames the ends, where a plain
-    least-squares spline lets a few noisy samples set the derivatives (a joint angle's second
-    derivative at a trial's first frame is otherwise noise, and drives the model's joints).
-    ``lam=None`` chooses it by generalised cross-validation.  Returns ``(BSpline, lam, hat)`` with
-    ``hat`` the linear map (n_coef x n) from samples to coefficients."""
+def smoother(t, y, spacing: float = 0.05, k: int = 5, lam: float | None = None, order: int = 3,
+             ends: float = 0.1):
+    """A least-squares spline of ``y(t)`` (degree ``k``, knots every ``spacing`` s) whose ends are
+    tamed: the coefficients minimise ``|y - B c|^2 + lam |D c|^2`` with ``D`` the ``order``-th
+    differences of the coefficients whose support starts (or ends) within ``ends`` s of the span's
+    first (last) sample.
+    A plain least-squares spline lets the few noisy samples at an end set its derivatives (a joint
+    angle's second derivative at a trial's first frame is otherwise noise, and drives the model's
+    joints); a penalty over the whole span would also round every fast movement inside it, the same
+    way in every trial, a bias a candidate could take for an effect.  ``lam=None`` chooses it by
+    generalised cross-validation.  Returns ``(BSpline, lam, hat)`` with ``hat`` the linear map
+    (n_coef x n) from samples to coefficients."""
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     knots, B = spline_basis(t, spacing, k)
     m = B.shape[1]
     D = np.diff(np.eye(m), n=order, axis=0)
+    # a difference row touches coefficients j..j+order; the support of coefficient j is
+    # [knots[j], knots[j+k+1]]: keep the rows whose coefficients all start near the first frame,
+    # or all end near the last
+    near = np.array([(knots[j + order] < t[0] + ends) or (knots[j + k + 1] > t[-1] - ends)
+                     for j in range(m - order)])
+    D = D[near] if near.any() else D[:0]
     BtB, DtD = B.T @ B, D.T @ D
-    scale = np.trace(BtB) / max(np.trace(DtD), 1e-300)
+    scale = np.trace(BtB) / max(np.trace(DtD), 1e-300) if len(D) else 1.0
 
     def solve(lam_):
         A = BtB + lam_ * DtD

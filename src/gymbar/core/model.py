@@ -127,7 +127,8 @@ def _used_parameters(o: ModelOptions) -> list:
     if o.two_segment_torso:
         used = [n for n in used if n not in ("L_t", "m_t", "c_t", "I_t")]
     else:
-        used = [n for n in used if n not in ("L_u", "m_u", "c_u", "I_u", "L_w", "m_w", "c_w", "I_w")]
+        used = [n for n in used if n not in ("L_u", "m_u", "c_u", "I_u", "L_w", "m_w", "c_w", "I_w",
+                                             "spine_offset", "c_wl")]
     if not o.bar_damping:
         used.remove("bar_damping")
     if o.bar_damping != "anisotropic":
@@ -229,8 +230,11 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     parts = [("arms", A, Ga, P["m_a"], P["I_a"])]
     if o.two_segment_torso:
         Gu = S.locatenew("G_u", P["c_u"] * along(Tu))
-        Sp = S.locatenew("P", P["L_u"] * along(Tu))
-        Gw = Sp.locatenew("G_w", P["c_w"] * along(Tw))
+        # the spine joint may lie off the upper torso's axis (spine_offset, along its lateral
+        # vector), and the lower torso's mass centre off its own (c_wl): a lumbar spine behind the
+        # shoulder-hip line makes the chord grow as well as shrink
+        Sp = S.locatenew("P", P["L_u"] * along(Tu) + P["spine_offset"] * Tu.x)
+        Gw = Sp.locatenew("G_w", P["c_w"] * along(Tw) + P["c_wl"] * Tw.x)
         H = Sp.locatenew("H", P["L_w"] * along(Tw))
         parts += [("upper_torso", Tu, Gu, P["m_u"], P["I_u"]), ("lower_torso", Tw, Gw, P["m_w"], P["I_w"])]
     else:

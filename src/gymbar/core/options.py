@@ -133,6 +133,9 @@ PARAMETER_DOC = {
     "m_w": "lower-torso mass, kg",
     "c_w": "lower-torso mass-centre distance from the spine joint, m",
     "I_w": "lower-torso moment of inertia, kg m^2",
+    "spine_offset": "spine joint's offset from the upper torso's axis, along its lateral vector (the axis "
+                    "turned 90 deg counter-clockwise), m",
+    "c_wl": "lower-torso mass-centre offset from its axis, along its lateral vector, m",
     "L_l": "leg length, hip to ankle, m",
     "m_l": "leg mass (both legs), kg",
     "c_l": "leg mass-centre distance from the hip, m",

@@ -11,14 +11,14 @@ from gymbar.core.options import PARAMETER_DOC
 
 #: values of the extension parameters at zero magnitude
 EXTENSION_DEFAULTS = {"bar_damping": 0.0, "bar_damping_y": 0.0, "shoulder_k2": 0.0, "shoulder_k3": 0.0, "shoulder_kn": 0.0,
-                      "shoulder_e0": 0.02}
+                      "shoulder_e0": 0.02, "spine_offset": 0.0, "c_wl": 0.0}
 #: the sign() of the Coulomb friction is tanh(omega / friction_eps); 1e-3 rad/s is far below the
 #: arm angular speeds of a swing (several rad/s) except for the instant it turns.
 FRICTION_EPS = 1e-3
 
 
 def split_torso(torso: dict, length_fraction: float = 0.5, mass_fraction: float = 0.5,
-                upper_com_fraction: float = 0.5) -> dict:
+                upper_com_fraction: float = 0.5, strict: bool = True) -> dict:
     """Split a one-segment torso into upper and lower parts with the *same* rigid-body properties.
 
     ``torso`` has ``length, mass, com, inertia`` (com from the shoulder, inertia about the mass
@@ -27,6 +27,8 @@ def split_torso(torso: dict, length_fraction: float = 0.5, mass_fraction: float 
     that the whole keeps its mass centre, and the remaining moment of inertia is shared in proportion
     to mass.  Held straight, the two parts are therefore exactly the one-segment torso.
     Returns ``L_u, m_u, c_u, I_u, L_w, m_w, c_w, I_w`` (lower-part com measured from the spine joint).
+    ``strict=False`` skips the two consistency checks (a fit that moves the torso's values a standard
+    error or so keeps the split it started with, smoothly, rather than failing at the boundary).
     """
     L, m, c, inertia = (float(torso[k]) for k in ("length", "mass", "com", "inertia"))
     L_u = length_fraction * L
@@ -34,14 +36,48 @@ def split_torso(torso: dict, length_fraction: float = 0.5, mass_fraction: float 
     m_w = m - m_u
     c_u = upper_com_fraction * L_u
     z_w = (m * c - m_u * c_u) / m_w
-    if not (L_u <= z_w <= L):
+    if strict and not (L_u <= z_w <= L):
         raise ValueError(f"torso split: lower mass centre at {z_w:.3f} m is outside the lower part "
                          f"[{L_u:.3f}, {L:.3f}] m; choose other fractions")
     rest = inertia - m_u * (c_u - c) ** 2 - m_w * (z_w - c) ** 2
-    if rest <= 0:
+    if strict and rest <= 0:
         raise ValueError(f"torso split: the parts' offsets alone exceed the torso inertia {inertia} kg m^2")
     return {"L_u": L_u, "m_u": m_u, "c_u": c_u, "I_u": rest * m_u / m,
             "L_w": L - L_u, "m_w": m_w, "c_w": z_w - L_u, "I_w": rest * m_w / m}
+
+
+def split_torso_offline(torso: dict, offset: float, length_fraction: float = 0.5, mass_fraction: float = 0.5,
+                        upper_com_fraction: float = 0.5, strict: bool = True) -> dict:
+    """Split a one-segment torso into two parts with the spine joint ``offset`` (m) off the
+    shoulder-hip line (along the upper part's lateral vector), with the *same* rigid-body properties
+    when the spine is at rest: the upper part runs from the shoulder along the shoulder-hip line, the
+    lower part from the offset joint to the hip; masses, mass centre and inertia as
+    :func:`split_torso`.  Returns ``L_u, m_u, c_u, I_u, L_w, m_w, c_w, c_wl, I_w, spine_offset`` and
+    ``rest``, the spine angle (rad) at which the parts make the straight torso."""
+    base = split_torso(torso, length_fraction, mass_fraction, upper_com_fraction, strict)
+    L = float(torso["length"])
+    L_u = base["L_u"]
+    z_w = L_u + base["c_w"]                        # lower mass centre along the chord, from the shoulder
+    L_w = float(np.hypot(L - L_u, offset))
+    rest = float(np.arctan2(-offset, L - L_u))     # lower axis relative to the upper one
+    v = np.array([z_w - L_u, -offset])             # joint -> lower mass centre, upper frame (along, lateral)
+    d_w = np.array([np.cos(rest), np.sin(rest)])
+    n_w = np.array([-np.sin(rest), np.cos(rest)])
+    return {**base, "L_w": L_w, "c_w": float(v @ d_w), "c_wl": float(v @ n_w), "spine_offset": float(offset),
+            "rest": rest}
+
+
+def default_split_offline(torso: dict, offset: float) -> dict:
+    """:func:`split_torso_offline` with the mass shares of :func:`default_split`."""
+    try:
+        return split_torso_offline(torso, offset)
+    except ValueError as first:
+        for mass_fraction in (0.55, 0.6, 0.65, 0.7, 0.75, 0.8):
+            try:
+                return split_torso_offline(torso, offset, mass_fraction=mass_fraction)
+            except ValueError:
+                continue
+        raise first
 
 
 def default_split(torso: dict) -> dict:
