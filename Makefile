@@ -23,7 +23,7 @@ JUPYTER_BOOK := $(VENV)/bin/jupyter-book
 SANITIZE     := tools/nbval_sanitize.cfg
 
 .DEFAULT_GOAL := help
-.PHONY: help venv .venv test lint test-unit test-notebooks test-cross-cpu book notebooks html chapter bench sweep fits kip results clean FORCE
+.PHONY: help venv .venv test lint test-unit test-notebooks test-cross-cpu book notebooks html chapter bench sweep fits kip results diagnoses clean FORCE
 
 help:
 	@echo "Targets (each one creates $(VENV) from environment.txt first if needed):"
@@ -100,8 +100,18 @@ chapter: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run_all.py
 
+# the blind sweeps of the diagnosis (chapter 7 reads both): calibration first, then the test split
 sweep: $(STAMP)
-	$(PY) -m gymbar sweep --force
+	$(PY) -m gymbar sweep --split calibration --force
+	$(PY) -m gymbar sweep --split test --force
+
+# the diagnosis chapter's committed diagnoses of the book's sessions (book/07_diagnosis.ipynb reads them)
+DIAG_SESSIONS := swing_none swing_mystery swing_torque_none swing_torque_spine
+diagnoses: $(STAMP)
+	@for s in $(DIAG_SESSIONS); do \
+	  echo "$(PY) -m gymbar diagnose data/sessions/$$s --out data/diagnosis/$$s.json --force"; \
+	  $(PY) -m gymbar diagnose data/sessions/$$s --out data/diagnosis/$$s.json --force --quiet || exit 1; \
+	done
 
 # the swing chapter's committed fits (book/06_swing.ipynb reads them)
 SWING_SESSIONS := swing_torque_none swing_torque_spine

@@ -13,7 +13,7 @@ def test_lab_writes_a_session_and_its_truth_apart_and_validate_accepts_it(tmp_pa
             "--effect", "bar_damping", "--magnitude", "200", "--trials", "2", "--rate", "120")
     assert p.returncode == 0, p.stderr
     truth = json.loads((tmp_path / "truth.json").read_text())
-    assert truth["effect"] == "bar_damping" and truth["spec"]["rate"] == 120.0
+    assert truth["effects"] == ["bar_damping"] and truth["spec"]["rate"] == 120.0
     assert not any("truth" in f.name for f in (tmp_path / "S").rglob("*"))
     v = run("validate", str(tmp_path / "S"))
     assert v.returncode == 0 and "OK (2 trials" in v.stdout
@@ -107,7 +107,7 @@ def test_fit_swing_kip_and_sweep_refuse_foreign_files_and_inputs(tmp_path):
     for args in (("fit-swing", str(s), "--out", str(trial)), ("fit-swing", str(s), "--out", str(foreign), "--force"),
                  ("kip", "--study", str(tmp_path), "--out", str(trial)),
                  ("kip", "--study", str(tmp_path), "--out", str(foreign), "--force"),
-                 ("sweep", "--n", "1", "--out", str(foreign), "--force")):
+                 ("sweep", "--limit", "1", "--out", str(foreign), "--force")):
         p = run(*args)
         assert p.returncode == 1 and ("inside" in p.stderr or "not written by" in p.stderr), (args, p.stderr)
         assert "Traceback" not in p.stderr

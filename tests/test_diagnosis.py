@@ -15,7 +15,6 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from gymbar.analysis.fitting import CANDIDATES, Problem, facing, prepare_trials

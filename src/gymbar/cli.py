@@ -60,7 +60,7 @@ def cmd_diagnose(argv) -> int:
     from gymbar.analysis.diagnosis import diagnose, report
 
     d = diagnose(session, quiet=a.quiet)
-    print(report(d))
+    print(report(d, timing=True))
     write_json_atomic(a.out, d.result, stamp=stamp)
     print(f"wrote {a.out}")
     return 0

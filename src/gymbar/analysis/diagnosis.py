@@ -20,7 +20,9 @@ The method (the book's diagnosis chapter explains each step and measures it):
 4. **The null**: what each candidate gains when nothing is missing, with this session's trials,
    rates, noise level and filter -- by linearisation around the base fit, a few hundred noise draws
    through the same cross-validation (:mod:`gymbar.analysis.null`).  A candidate is **significant**
-   if its held-out gain exceeds the null's :data:`NULL_QUANTILE` quantile.  The significant
+   if its held-out gain exceeds the null's threshold: its median plus :data:`NULL_SCALE` times the
+   distance to its :data:`NULL_QUANTILE` quantile (:data:`NULL_SCALE` is chosen on the calibration
+   sweep, and frozen before the test sweep).  The significant
    candidate with the largest gain is a cause; then the same test is repeated for a second cause
    on top of the first, with the null recomputed around the extended fit.
 5. **Is anything left?**  The extended (or base) model's residual is tested for structure the null
@@ -44,7 +46,7 @@ from gymbar.analysis import crossval, null
 from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials
 from gymbar.analysis.noise import estimate_noise
 
-__all__ = ["NULL_QUANTILE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "report"]
+__all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "fit_base", "report"]
 
 #: a candidate is significant if its held-out gain exceeds its null's median plus NULL_SCALE times
 #: the distance from that median to the null's NULL_QUANTILE quantile.  The null is linearised
@@ -96,6 +98,23 @@ class Diagnosis:
     models: dict = field(default_factory=dict)     # tuple of causes -> Model
     final: Model = None
     seconds: float = 0.0
+    nulls: dict = field(default_factory=dict)      # cause -> the null's held-out gains (first round)
+    thresholds: dict = field(default_factory=dict)  # cause -> the first round's threshold
+
+    def residuals(self, causes: tuple = None, k: int = 0):
+        """Marker residuals (simulated - measured, m) of trial ``k`` under the model with ``causes``
+        (default: the final one): a DataFrame with ``t`` (s from the trial's first frame) and
+        ``r_<marker column>``."""
+        import pandas as pd
+
+        from gymbar.core.markers import MARKER_COLUMNS
+
+        m = self.final if causes is None else self.models[tuple(causes)]
+        tr = m.problem.trials[k]
+        r = m.problem.trial_residual(tr, m.fit.z, k).reshape(-1, 8) / m.problem.weight
+        out = pd.DataFrame(r, columns=[f"r_{c}" for c in MARKER_COLUMNS])
+        out.insert(0, "t", tr.t[tr.rows])
+        return out
 
 
 def _embed(src: Problem, z_src: np.ndarray, dst: Problem) -> np.ndarray:
@@ -168,6 +187,24 @@ def _fit_model(problem: Problem, z0: np.ndarray, quiet: bool, label: str):
     _say(f"  {label}: RMS {f.rms:.3f} noise units after {f.iterations} iterations"
          f"{'' if f.converged else ' (not converged)'}", quiet)
     return f
+
+
+def fit_base(problem: Problem, quiet: bool = True):
+    """The base model's fit as the diagnosis makes it: the initial states alone from several starts,
+    then the skin markers with them, then everything; retried from other starts if it ends far
+    above the noise or unconverged.  Returns ``(fit, failed)``: ``failed`` if the residual RMS still
+    exceeds :data:`FAIL_RATIO` times the noise."""
+    z = _fit_states(problem, problem.z0(), quiet)
+    f = _fit_model(problem, z, quiet, "base model")
+    failed = (not f.converged and f.rms > 1.5) or f.rms > FAIL_RATIO
+    if failed:
+        _say("  the base fit ended far above the noise: retrying from other starts", quiet)
+        z = _fit_states(problem, f.z, quiet)
+        retry = _fit_model(problem, z, quiet, "base model (retry)")
+        if retry.cost < f.cost:
+            f = retry
+        failed = f.rms > FAIL_RATIO
+    return f, bool(failed)
 
 
 def _null_gains(problem: Problem, J: np.ndarray, cand_cols, e: np.ndarray) -> np.ndarray:
@@ -255,16 +292,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 
     # -- the base model -------------------------------------------------------------------------
     base_p = Problem(model, trials, (), noise)
-    z = _fit_states(base_p, base_p.z0(), quiet)
-    base_f = _fit_model(base_p, z, quiet, "base model")
-    failed = (not base_f.converged and base_f.rms > 1.5) or base_f.rms > FAIL_RATIO
-    if failed:
-        _say("  the base fit ended far above the noise: retrying from other starts", quiet)
-        z = _fit_states(base_p, base_f.z, quiet)
-        retry = _fit_model(base_p, z, quiet, "base model (retry)")
-        if retry.cost < base_f.cost:
-            base_f = retry
-        failed = base_f.rms > FAIL_RATIO
+    base_f, failed = fit_base(base_p, quiet)
     base_cv = crossval.cross_validate(base_p, base_f)
     base = Model(base_p, base_f, base_cv)
 
@@ -274,6 +302,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     e = null.draw_noise(base_p, noise, rng, draws, maps, ajac)
 
     rounds, models = [[] for _ in range(max_causes)], {(): base}
+    nulls, thresholds = {}, {}
     base_structure = None if failed else _structure(base_p, base_f, e, rate)
     causes: tuple = ()
     current = base
@@ -297,6 +326,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q else 'not significant'}", quiet)
                 rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise))
+                if round_ == 0:
+                    nulls[cause], thresholds[cause] = gains0, q
             if round_ == 0:
                 significant = {c: v for c, v in round_res.items() if v[0] > v[1]}
             else:
@@ -341,7 +372,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     }
     seconds = time.perf_counter() - t_start
     result["seconds"] = seconds
-    return Diagnosis(result, trials, noise, base, models, final, seconds)
+    return Diagnosis(result, trials, noise, base, models, final, seconds, nulls, thresholds)
 
 
 def _candidate_record(cause, m: Model, g, q, gains0, noise) -> dict:
@@ -389,14 +420,15 @@ def _warnings(causes, unexplained, failed, structure) -> list:
     return w
 
 
-def report(d: Diagnosis) -> str:
+def report(d: Diagnosis, timing: bool = False) -> str:
     """A short report of a diagnosis: every line true of the numbers in ``d.result``."""
     r = d.result
     sd = d.noise.white_sd
     lines = [f"trials: {len(d.trials)}; noise estimated from the data: {d.noise.describe()}",
              f"base model RMS: {1e3 * r['baseline']['rms_m']:.2f} mm ({r['baseline']['rms_m'] / sd:.2f} x the noise's white level)",
-             "candidates (fitted on all trials; held-out gain over the base model, and what the candidate gains "
-             f"by chance: the null's {100 * NULL_QUANTILE:.0f} % quantile):"]
+             "candidates (fitted on all trials; held-out gain over the base model, and the threshold of what "
+             f"the candidate gains by chance: the null's median + {NULL_SCALE:g} x its distance to the null's "
+             f"{100 * NULL_QUANTILE:.0f} % quantile):"]
     for c in r["candidates"]:
         lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  held-out gain {c['score']:+6.2f} %  "
                      f"null {100 * c['null_quantile']:+6.2f} %  {'significant' if c['significant'] else '-'}")
@@ -416,7 +448,7 @@ def report(d: Diagnosis) -> str:
     moved = [f"{k} {v['shift_se']:+.1f} SE" for k, v in r["parameters"].items() if abs(v["shift_se"]) >= 2.0]
     if moved:
         lines.append("base values moved by 2 SE or more: " + ", ".join(moved))
-    lines.append(f"remaining RMS / noise: {r['residual_rms_over_noise']:.2f}; time {d.seconds:.1f} s")
+    lines.append(f"remaining RMS / noise: {r['residual_rms_over_noise']:.2f}" + (f"; time {d.seconds:.1f} s" if timing else ""))
     return "\n".join(lines)
 
 

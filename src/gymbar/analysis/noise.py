@@ -111,6 +111,14 @@ def _periodograms(trials, pair=(4, 6)):
     return out
 
 
+def distance_spectra(trials, pair=(4, 6)):
+    """Periodograms (per coordinate, one-sided, m^2/Hz) of one rigid distance of each trial: the
+    columns ``pair`` of the markers (hip-ankle ``(4, 6)``, shoulder-hip ``(2, 4)``), detrended and
+    tapered; a list of ``(frequency (Hz), periodogram, rate (Hz))``, from 3 Hz up.  What
+    :func:`estimate_noise` fits."""
+    return _periodograms(trials, pair)
+
+
 def _nll(pgrams, s0, floor, order, cutoff):
     """Whittle's negative log-likelihood of the periodograms for ``s0 G(f) + floor``."""
     total = 0.0

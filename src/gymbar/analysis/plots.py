@@ -117,6 +117,25 @@ def residual_traces(axes, residuals: dict, columns, scale: float = 1e3, unit: st
     return axes
 
 
+def noise_spectrum(ax, trials, model, pair=(4, 6), label: str = "hip-ankle distance"):
+    """The periodograms of a rigid distance (every trial, grey; their mean, black) with the fitted
+    noise model's spectrum (:class:`gymbar.analysis.noise.NoiseModel`), per coordinate, mm^2/Hz."""
+    from gymbar.analysis.noise import distance_spectra
+
+    spectra = distance_spectra(trials, pair)
+    for f, p, _ in spectra:
+        ax.semilogy(f, 1e6 * p, color="0.75", lw=0.6)
+    n = min(len(f) for f, _, _ in spectra)
+    f0 = spectra[0][0][:n]
+    ax.semilogy(f0, 1e6 * np.mean([p[:n] for _, p, _ in spectra], axis=0), color="k", lw=1.2,
+                label=f"{label}: mean periodogram")
+    ax.semilogy(f0, 1e6 * model.psd(f0), color="C3", lw=2, label="fitted noise model")
+    ax.set(xlabel="frequency (Hz)", ylabel="PSD per coordinate (mm$^2$/Hz)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    return ax
+
+
 def animation_html(anim, name: str = "swing", **kw) -> str:
     """``anim.to_jshtml(**kw)`` with matplotlib's random element id replaced by ``name``, so that a
     notebook re-run gives the same bytes (matplotlib draws a fresh ``uuid4`` for every call)."""

@@ -51,7 +51,7 @@ from gymbar.session import write_session
 
 __all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_signature",
            "magnitude_for_signature", "session_signature", "calibrate", "make_session", "write_truth",
-           "BOOK_DATASETS"]
+           "BOOK_DATASETS", "residual_signature"]
 
 MARGIN = 0.25           # s recorded beyond each end of the window (for the filter)
 
@@ -132,19 +132,23 @@ def effect_signature(t, M, state0: dict, base_params: dict) -> float:
     return float(np.sqrt(np.mean((base[list(MARKER_COLUMNS)].to_numpy() - M) ** 2)))
 
 
-def _chord_state(frame, L_a: float) -> dict:
-    """The base model's state at a window's first row from the joint centres: bar position and
-    velocity, the arm line's angle and the shoulder elongation, their rates from a quadratic fitted
-    to the first seven rows (s, m, rad)."""
-    t = frame["t"].to_numpy()[:7] - frame["t"].iloc[0]
-    B = frame[["bar_x", "bar_y"]].to_numpy()[:7]
-    rel = frame[["shoulder_x", "shoulder_y"]].to_numpy()[:7] - B
+def _chord_state(frame, L_a: float, t0: float) -> dict:
+    """The base model's state at time ``t0`` from a noise-free truth ``frame`` (joint centres and the
+    bar's state, sampled finely around ``t0``): bar position and velocity, the arm line's angle and
+    the shoulder elongation, their rates from interpolating cubic splines over the whole frame
+    (exact to the sampling's fourth order: a polynomial fitted to a few rows would add its own
+    error, which at a bar's or shoulder's vibration is many times the noise)."""
+    from scipy.interpolate import CubicSpline
+
+    t = frame["t"].to_numpy()
+    B = frame[["bar_x", "bar_y"]].to_numpy()
+    rel = frame[["shoulder_x", "shoulder_y"]].to_numpy() - B
     th = np.unwrap(np.arctan2(rel[:, 0], -rel[:, 1]))
     e = np.hypot(*rel.T) - L_a
-    rate = lambda y: float(np.polyfit(t, y, 2)[1])
-    return {"x_b": float(B[0, 0]), "y_b": float(B[0, 1]), "theta_a": float(th[0]), "e": float(e[0]),
-            "u_x_b": float(frame["u_x_b"].iloc[0]), "u_y_b": float(frame["u_y_b"].iloc[0]),
-            "u_theta_a": rate(th), "u_e": rate(e)}
+    at = lambda y, nu=0: float(CubicSpline(t, y)(t0, nu))
+    return {"x_b": at(B[:, 0]), "y_b": at(B[:, 1]), "theta_a": at(th), "e": at(e),
+            "u_x_b": at(frame["u_x_b"].to_numpy()), "u_y_b": at(frame["u_y_b"].to_numpy()),
+            "u_theta_a": at(th, 1), "u_e": at(e, 1)}
 
 
 def simulate_trial(spec: SessionSpec, rng, skin=None) -> tuple:
@@ -181,7 +185,7 @@ def simulate_trial(spec: SessionSpec, rng, skin=None) -> tuple:
     signature = 0.0
     if spec.effects:
         fw = f[window].reset_index(drop=True)
-        state0 = _chord_state(fw, true["segments"]["arms"]["length"])
+        state0 = _chord_state(f, true["segments"]["arms"]["length"], float(fw["t"].iloc[0]))
         signature = effect_signature(fw["t"].to_numpy(), fw[list(MARKER_COLUMNS)].to_numpy(), state0,
                                      model_parameters(true))
     trial = measure(t, skin_positions(f, skin), meas, rng)
@@ -241,6 +245,34 @@ def session_signature(spec: SessionSpec) -> float:
     rng = np.random.default_rng(spec.seed)
     _, skin = _session_errors(spec, rng)
     return float(np.mean([simulate_trial(spec, rng, skin)[1]["signature_rms_m"] for _ in range(spec.n_trials)]))
+
+
+def residual_signature(spec: SessionSpec) -> float:
+    """RMS (m) of what the base model, with every nuisance the diagnosis fits (initial states, the
+    base values within their uncertainty, skin markers), cannot absorb of the session ``spec``'s
+    noise-free data: the session made again without noise (the same draws otherwise: the same
+    trials, errors and filter) and fitted by :func:`gymbar.analysis.diagnosis.fit_base`, weighted
+    as a session with ``spec``'s noise would be.
+
+    :func:`effect_signature` measures how far an effect moves the markers; this measures how much
+    of that no base-model fit can explain -- an effect the nuisances absorb is invisible to any
+    analysis of these data, however large its raw signature."""
+    import tempfile
+    from dataclasses import replace
+
+    from gymbar.analysis.diagnosis import fit_base
+    from gymbar.analysis.fitting import Problem, prepare_trials
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.session import read_session
+
+    with tempfile.TemporaryDirectory() as tmp:
+        make_session(replace(spec, noise=0.0), Path(tmp) / "session")
+        session = read_session(Path(tmp) / "session")
+    trials = prepare_trials(session)
+    rate = spec.rate
+    nm = NoiseModel(2.0 * spec.noise ** 2 / rate, rate, spec.cutoff, 4 if spec.cutoff else 0)
+    f, _ = fit_base(Problem(session.model, trials, (), nm))
+    return float(f.rms * nm.white_sd)
 
 
 def calibrate(spec: SessionSpec, ratios) -> SessionSpec:

@@ -79,6 +79,11 @@ RATIO_TWO = (2.0, 6.0)         # of each effect of a two-effect case
 N_TRIALS, DURATION = 5, 1.5
 #: signature/noise bins of the detection curve (the first takes anything below 2, the last anything above 4)
 SIG_BINS = (("1-2", 1.0, 2.0), ("2-3", 2.0, 3.0), ("3-4", 3.0, 4.0), ("4-6", 4.0, 6.0))
+#: residual-signature/noise bins (what the base model's nuisances cannot absorb; the last takes the rest)
+RESIDUAL_BINS = (("<0.1", 0.0, 0.1), ("0.1-0.2", 0.1, 0.2), ("0.2-0.4", 0.2, 0.4), ("0.4-0.8", 0.4, 0.8),
+                 (">=0.8", 0.8, np.inf))
+#: vocabulary cases whose residual signature reaches this (x the noise) are counted apart
+RESIDUAL_GOAL = 0.2
 Z95 = 1.959963984540054
 STAMP = "gymbar sweep"
 
@@ -188,7 +193,7 @@ def judge(kind: str, hidden, causes, unexplained: bool) -> dict:
 def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     """Make case ``c`` (session under ``workdir/sessions``, truth under ``workdir/truth``), diagnose
     it as a user would, and return its record."""
-    from gymbar.lab.sessions import SessionSpec, calibrate, make_session
+    from gymbar.lab.sessions import SessionSpec, calibrate, make_session, residual_signature
 
     workdir = Path(workdir)
     key = case_key(c)
@@ -203,6 +208,8 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     # each effect's magnitude set on the session's own trials
     spec = calibrate(spec, [e["ratio"] for e in c["effects"]])
     truth = make_session(spec, session, truth_file, overwrite=True)
+    # how much of the effects no base-model fit can absorb (noise-free; see residual_signature)
+    residual = residual_signature(spec) / spec.noise if spec.effects else 0.0
     t1 = time.perf_counter()
     result_file.parent.mkdir(parents=True, exist_ok=True)
     result_file.unlink(missing_ok=True)
@@ -220,9 +227,10 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
         "hidden": c["hidden"], "outside": c["outside"],
         "effects": [e.name for e in effects],
         "laws": {e.name: e.law for e in effects},
-        "magnitudes": {e.name: e.magnitude for e in effects},
+        "magnitudes": {e.name: e.magnitude for e in spec.effects},
         "target_ratios": {e["name"]: e["ratio"] for e in c["effects"]},
         "signature_over_noise": truth["signature_over_noise"],
+        "residual_signature_over_noise": residual,
         "rate": c["rate"], "noise_m": c["noise"], "cutoff_hz": c["cutoff"], "uncertainty": c["uncertainty"],
         "causes": causes, "unexplained": unexplained,
         **judge(c["kind"], c["hidden"], causes, unexplained),
@@ -291,6 +299,13 @@ def summarize(records: list[dict]) -> dict:
             row[cause if cause in cols else "other"] += 1
         row["unexplained"] += bool(r["unexplained"])
 
+    res = lambda r: r.get("residual_signature_over_noise")
+    detection_residual = {}
+    for name in VOCABULARY:
+        mine = [r for r in of("single") if r["hidden"] == [name] and res(r) is not None]
+        detection_residual[name] = {b: _rate([r for r in mine if lo <= res(r) < hi], lambda r: name in r["causes"])
+                                    for b, lo, hi in RESIDUAL_BINS}
+    vocab_res = [r for r in of("single", "two") if res(r) is not None and res(r) >= RESIDUAL_GOAL]
     detection = {}
     for name in VOCABULARY:
         mine = [r for r in of("single") if r["hidden"] == [name]]
@@ -325,6 +340,9 @@ def summarize(records: list[dict]) -> dict:
             "signature_ge_2": "the truth file's signature_over_noise >= 2 (vocabulary cases: single and two)",
             "confusion": "rows: what was hidden; columns: each cause named (a case naming two counts in both), "
                          "'nothing' if none, 'unexplained' if flagged",
+            "residual_signature": "residual_signature_over_noise: the RMS that the base model, with all its "
+                                  "nuisances fitted, leaves of the session's noise-free data, over the noise "
+                                  "(gymbar.lab.sessions.residual_signature); absorbed: below RESIDUAL_GOAL",
             "detection": "single-effect cases: the hidden effect among the causes named, by signature/noise bin "
                          "(the first bin takes anything below 2, the last anything above 4)",
             "intervals": "Wilson score, 95 %",
@@ -333,6 +351,9 @@ def summarize(records: list[dict]) -> dict:
         "accuracy_by_kind": {k: _rate(of(k), lambda r: r["correct"]) for k in ("none", "single", "two", "outside")},
         "false_alarm_rate": _rate(of("none"), lambda r: r["false_alarm"]),
         "accuracy_signature_ge_2": _rate(vocab_ge2, lambda r: r["correct"]),
+        "accuracy_residual_ge": {"threshold": RESIDUAL_GOAL, **_rate(vocab_res, lambda r: r["correct"])},
+        "absorbed_signature_ge_2": _rate(vocab_ge2, lambda r: res(r) is not None and res(r) < RESIDUAL_GOAL),
+        "detection_residual": detection_residual,
         "unexplained_outside_ge_2": _rate(out_ge2, lambda r: r["unexplained"]),
         "unexplained_inside": _rate(of("none", "single", "two"), lambda r: r["unexplained"]),
         "outside": outside,
@@ -365,6 +386,12 @@ def print_summary(s: dict, file=None) -> None:
     for name, bins in s["detection"].items():
         out(f"{name[:19]:19s}" + "".join(f"{str(v['k']) + '/' + str(v['n']):>12s}" for v in bins.values()))
     out()
+    if s.get("detection_residual"):
+        out("detection by residual signature / noise (what the base model's nuisances cannot absorb)")
+        out(" " * 19 + "".join(f"{b:>12s}" for b, _, _ in RESIDUAL_BINS))
+        for name, bins in s["detection_residual"].items():
+            out(f"{name[:19]:19s}" + "".join(f"{str(v['k']) + '/' + str(v['n']):>12s}" for v in bins.values()))
+        out()
     for name, v in s["outside"].items():
         named = ", ".join(f"{c} {k}x" for c, k in v["causes_named"].items())
         out(f"outside {name}: flagged unexplained {_fmt(v['flagged_unexplained'])}; a cause named "
@@ -375,6 +402,9 @@ def print_summary(s: dict, file=None) -> None:
     out(f"sweep_accuracy: {_fmt(s['accuracy'])}")
     out(f"sweep_false_alarm_rate: {_fmt(s['false_alarm_rate'])}")
     out(f"sweep_accuracy_signature_ge_2: {_fmt(s['accuracy_signature_ge_2'])}")
+    if "accuracy_residual_ge" in s:
+        out(f"sweep_accuracy_residual_ge_{s['accuracy_residual_ge']['threshold']:g}: {_fmt(s['accuracy_residual_ge'])}")
+        out(f"sweep_absorbed_signature_ge_2: {_fmt(s['absorbed_signature_ge_2'])}")
     out(f"sweep_unexplained_outside_ge_2: {_fmt(s['unexplained_outside_ge_2'])}")
     out(f"sweep_unexplained_inside: {_fmt(s['unexplained_inside'])}")
     if s["median_diagnosis_s"] is not None:

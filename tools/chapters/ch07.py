@@ -1,0 +1,456 @@
+"""Source of book/07_diagnosis.ipynb (run: python tools/chapters/ch07.py; then make notebooks).
+
+The notebook is written from this file so that its cells can be reviewed as code; the executed
+outputs are made by tools/run_notebooks.py like every other chapter's.
+"""
+from pathlib import Path
+
+import nbformat
+from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+
+cells = []
+md = lambda s: cells.append(new_markdown_cell(s.strip("\n")))
+code = lambda s, tags=(): cells.append(new_code_cell(s.strip("\n"), metadata={"tags": list(tags)}))
+
+md(r'''
+# What the simulation gets wrong, and why
+
+```{admonition} What you will learn
+:class: tip
+- how to fit the base model to every trial of a measured session **with a real lab's errors**: the
+  reported body values off by their uncertainty, skin markers that sit off the joint centres and
+  slide, noise of unknown level that may have been low-pass filtered;
+- how to tell, from the data alone, whether the simulation lacks something: candidate extensions
+  judged on trials they were **not** fitted to, against what each candidate gains **by chance**
+  with this session's own trials, rate, noise and filter (the *null*);
+- when the honest answer is "none of the candidates" (*unexplained*), and when it is "the fit
+  failed", which is never "nothing is missing";
+- how often the rule is right on a blind sweep of sessions made by an **independent** simulator,
+  with confidence intervals, and where it fails.
+```
+
+The source paper fitted its swing to 2.15 cm RMS, found the errors *correlated*, and could only
+suggest causes: "a nonlinear shoulder model with active translational control and a two-segment
+torso". This chapter decides such a question from data. It runs the machinery behind
+`gymbar diagnose` (`gymbar.analysis.diagnosis`) on one session, step by step.
+
+The session here, like every data set in this book, comes from the project's **virtual lab**
+(`gymbar.lab`, `data/README.md`). The chapter treats it as a reader's data: it reads only the
+session folder, and opens the lab's truth file only in the appendix, after the verdict. Point the
+`session` parameter at your own session (check it first with `gymbar validate SESSION`).
+''')
+
+code(r'''
+session = "../data/sessions/swing_mystery"   # a session directory: model.json + trials/*.csv
+committed = "../data/diagnosis"               # `make diagnoses`: the book sessions' committed results
+calibration_file = "../data/sweep/calibration.json"   # `make sweep`: the calibration sweep
+sweep_file = "../data/sweep/sweep.json"               # `make sweep`: the test sweep
+''', tags=["parameters"])
+
+code(r'''
+from pathlib import Path
+import json
+import numpy as np
+import pandas as pd
+import matplotlib.pyplot as plt
+
+from gymbar.session import read_session
+from gymbar.analysis import diagnosis as dg
+from gymbar.analysis import fitting, plots
+from gymbar.core.markers import MARKER_COLUMNS
+
+plt.rcParams.update({"figure.dpi": 110})
+S = read_session(session)
+print(f"{len(S.trials)} trials; model.json version {S.model.get('version', 1)}; "
+      f"uncertainty block: {'yes' if S.model.get('uncertainty') else 'no (the analysis uses its defaults)'}")
+''')
+
+md(r'''
+## The measured swings
+
+Each trial is a swing from near the handstand down through the bottom of the bar. Trials may start
+at any phase, run either way, and carry any clock: the analysis uses only times from each trial's
+first frame and angles from its own marker lines, and mirrors every trial to one facing.
+''')
+
+code(r'''
+fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
+for ax, (name, frame) in zip(axes, S.trials.items()):
+    plots.stick_figures(ax, frame, n=10, label_times=False)
+    ax.set_title(name)
+fig.suptitle("Measured stick figures (bar - shoulder - hip - ankle markers), earliest dark")
+fig.tight_layout()
+plt.show()
+''')
+
+md(r'''
+## Step 1: the noise, from what must be rigid
+
+Whatever the model lacks, the legs are one rigid segment: the hip–ankle marker distance changes only
+by noise (and by skin sliding, which is slow). Its spectrum above 3 Hz therefore shows the noise,
+and its *shape* shows whether the data were low-pass filtered before they reached us. The analysis
+fits a white level through a zero-lag Butterworth low-pass of order 1, 2 or 4 (or no filter) to
+the periodograms by Whittle's likelihood, chooses by BIC, and does the same for the shoulder–hip
+distance: a spine that bends only adds power, so the distance that shows less is believed
+(`gymbar.analysis.noise.estimate_noise`). A filtered session's residuals are coloured even when the
+model is right; the analysis puts its simulations through the same filter and draws its null from
+the same coloured noise.
+''')
+
+code(r'''
+trials = fitting.prepare_trials(S)
+noise = dg.estimate_noise(trials)
+print("noise:", noise.describe())
+fig, ax = plt.subplots(figsize=(8, 3.8))
+plots.noise_spectrum(ax, trials, noise)
+ax.set_title("Hip-ankle distance: the noise seen through a rigid segment")
+plt.show()
+''')
+
+md(r'''
+## Step 2: the base model with a real lab's errors, and the candidates
+
+The diagnosis (`dg.diagnose`) fits the base model to all trials at once. Besides each trial's
+initial state (8 numbers) it estimates the session's **nuisances**:
+
+- the 14 base values of `model.json` (segment masses, mass centres, inertias; bar stiffness and
+  mass; friction; shoulder stiffness and damping) may move, each penalised by its standard error
+  (the session's `uncertainty` block, or the analysis's defaults, which are this book's measurement
+  chapters' errors);
+- the **skin markers**: a constant offset of the shoulder, hip and ankle markers from their joint
+  centres, and a slide of the shoulder and hip markers with their joint angle. They move the
+  *markers*, not the body: the joint angles that drive the model are computed from the corrected
+  markers, and the simulated joint centres are moved by the same amounts before they are compared.
+
+The fit starts with the initial states alone, trial by trial and from several starts of the arm's
+angular velocity (a swing that begins just before the handstand goes over the top or falls back
+on a sliver of it), then adds the skin markers, then everything. A fit that ends far above the
+noise or does not converge is retried from other starts; if it still fails, the verdict is
+"the fit failed", never "nothing is missing".
+
+Then each candidate (`fitting.CANDIDATES`) is fitted on top, with the parameters shared by all
+trials:
+
+| candidate | what it adds | its parameters |
+| --- | --- | --- |
+| `bar_damping` | viscous damping of the bar, horizontal and vertical apart | two damping coefficients (N s/m) |
+| `nonlinear_shoulder` | the shoulder spring stiffens: $k_2 e\lvert e\rvert + k_3 e^3$ on top of $k_s e$ | extra tension at 5 cm, as fractions of the linear spring's |
+| `active_shoulder` | the spring's rest length is pulled in or let out over the swing | 5 pulses (around the bottom, ±0.2 s, ±0.4 s) and a held step, m |
+| `two_segment_torso` | a spine joint 2 cm behind the shoulder–hip line bends over the swing | the same 6 time functions, rad |
+
+Only what changes the dynamics may be named: a skin marker's slide is a nuisance, not an effect.
+
+The whole diagnosis takes about a minute on two cores:
+''')
+
+code(r'''
+d = dg.diagnose(S, quiet=True)
+r = d.result
+base = d.base
+print(f"base model: RMS {1e3 * r['baseline']['rms_m']:.2f} mm = {base.fit.rms:.2f} x the noise's white level, "
+      f"{'converged' if base.fit.converged else 'NOT converged'}")
+''')
+
+md(r'''
+What the fit did with the nuisances. A base value that moved by two standard errors or more is worth
+a second look in the lab (the report lists them); the skin markers are estimated to about a
+millimetre:
+''')
+
+code(r'''
+params = pd.DataFrame(r["parameters"]).T[["reported", "fitted", "standard_error", "shift_se"]]
+params["shift_se"] = params["shift_se"].astype(float).round(1)
+skin = pd.Series(r["skin_markers_m"], name="fitted (mm or mm/rad)") * 1e3
+display(params.astype({"reported": float, "fitted": float}).round(4))
+display(skin.round(1).to_frame())
+''')
+
+md(r'''
+## Step 3: the held-out gain, and what a candidate gains by chance
+
+A candidate always fits a little better on the trials it was fitted to: it has more parameters.
+What counts is whether its **shared** parameters predict **other** trials. For each trial in turn
+the shared parameters are refitted on the other trials, the held-out trial's own initial state is
+refitted, and its residual is kept (`gymbar.analysis.crossval`). The **held-out gain** is
+$1 - \mathrm{RMS}_\text{held-out}(\text{candidate}) / \mathrm{RMS}_\text{held-out}(\text{base})$.
+
+But even a held-out gain can come from chance: noise and skin that happen to look like the
+candidate's signature in all trials, the reported values' own errors (shared by every trial), the
+noise in the joint angles that drive the model. How much, depends on this session: its trials,
+rate, noise level and filter. So the diagnosis computes it: a few hundred draws of this session's
+noise (its fitted spectrum, through the joint angles into the model, and the reported values'
+errors into the priors), each put through the same cross-validation, linearised around the base fit
+(`gymbar.analysis.null`). That is each candidate's **null distribution**. A candidate is
+significant if its gain exceeds the null's median by more than `NULL_SCALE` times the distance
+from the median to the 99 % quantile. `NULL_SCALE` was chosen on the calibration sweep (below) and
+frozen before the test sweep; it widens the linearised null where the fit is strongly nonlinear.
+''')
+
+code(r'''
+print(f"NULL_QUANTILE = {dg.NULL_QUANTILE}, NULL_SCALE = {dg.NULL_SCALE}")
+fig, axes = plt.subplots(1, len(d.nulls), figsize=(13, 3.4), sharey=True)
+for ax, rec in zip(axes, r["candidates"]):
+    cause = rec["cause"]
+    ax.hist(100 * d.nulls[cause], bins=30, color="0.7", label="null: gains by chance")
+    ax.axvline(100 * d.thresholds[cause], color="k", ls="--", label="threshold")
+    ax.axvline(100 * rec["heldout_gain"], color="C3" if rec["significant"] else "C0", lw=2.5,
+               label="this session")
+    ax.set(title=cause, xlabel="held-out gain (%)")
+    ax.grid(alpha=0.3)
+axes[0].set_ylabel("null draws")
+axes[0].legend(fontsize=7)
+fig.tight_layout()
+plt.show()
+''')
+
+code(r'''
+table = pd.DataFrame([{"candidate": c["cause"], "RMS, all trials (mm)": 1e3 * c["rms_m"],
+                       "held-out gain (%)": 100 * c["heldout_gain"],
+                       "null median (%)": 100 * c["null_median"], "threshold (%)": 100 * c["null_quantile"],
+                       "significant": c["significant"]} for c in r["candidates"]]).set_index("candidate")
+table.round(2)
+''')
+
+md(r'''
+The significant candidate with the largest gain is named. A second round then tries the other
+candidates on top of it, with the null recomputed around the extended fit; a second cause must
+exceed the null's 99.9 % threshold and gain at least a fifth of what the first gained (two effects
+can be present, but the best of three after a first is a multiple comparison).
+
+## Step 4: is anything left?
+
+Naming the best candidate is not the end: the extended model may still be wrong (the true law is
+never exactly a candidate's), or the cause may be outside the vocabulary altogether: a knee that
+bends, an elbow that gives. The residual of the final model is tested for what the null does not
+explain: the power of its slow part (below 2.5 Hz) over all markers, and the rigidity of each
+segment the markers span (hip–ankle, shoulder–hip, bar–shoulder), each against its own null
+(99.9 % quantile, and 0.15 noise units above the null's median). Structure that remains makes the
+verdict **unexplained**: "something is missing that none of the candidates describes". A bent
+knee shows as legs that are not rigid; the diagnosis then says so instead of naming the candidate
+that mimics it best.
+''')
+
+code(r'''
+st = pd.DataFrame(r["structure"]).T[["observed", "null_median", "null_quantile", "excess_rms", "flag"]]
+st.columns = ["observed", "null median", "null 99.9 %", "excess RMS (noise units)", "flag"]
+display(st.astype({c: float for c in st.columns[:4]}).round(3))
+print(dg.report(d))
+''')
+
+code(r'''
+fig, axes = plt.subplots(4, 1, figsize=(9, 8), sharex=True)
+labels = {(): "base model"}
+keys = [()] + ([tuple(r["causes"])] if r["causes"] else [])
+for key in keys:
+    res = d.residuals(key, 0)
+    for ax, marker in zip(axes, ["bar", "shoulder", "hip", "ankle"]):
+        ax.plot(res.t, 1e3 * np.hypot(res[f"r_{marker}_x"], res[f"r_{marker}_y"]), lw=1,
+                label=labels.get(key, "extended: " + " + ".join(key)))
+for ax, marker in zip(axes, ["bar", "shoulder", "hip", "ankle"]):
+    ax.axhline(1e3 * noise.sd * np.sqrt(2), color="0.4", ls=":", lw=1, label="noise (2-D RMS)")
+    ax.set_ylabel(f"{marker} error (mm)")
+    ax.grid(alpha=0.3)
+axes[0].legend(fontsize=8, loc="upper right")
+axes[-1].set_xlabel("t from the trial's first frame (s)")
+fig.suptitle(f"Marker errors of trial {d.trials[0].name}, before and after the extension")
+fig.tight_layout()
+plt.show()
+''')
+
+md(r'''
+The numbers above were computed just now. `make diagnoses` commits the same diagnosis of each book
+session (`data/diagnosis/`); a re-run must agree with it within the fit's tolerance, and name the
+same causes:
+''')
+
+code(r'''
+ref_file = Path(committed) / (Path(session).name + ".json")
+if ref_file.exists():
+    ref = json.loads(ref_file.read_text())
+    assert ref["causes"] == r["causes"] and ref["unexplained"] == r["unexplained"], (ref["causes"], r["causes"])
+    worst = max(abs(a["heldout_gain"] - b["heldout_gain"]) for a, b in zip(ref["candidates"], r["candidates"]))
+    assert worst < 2e-3, worst
+    print(f"committed result {ref_file.name}: same verdict; held-out gains agree within 0.2 percentage points")
+else:
+    print("no committed result for this session (a reader's own): nothing to compare")
+''')
+
+md(r'''
+## The book's other sessions
+
+`swing_none` has nothing hidden; `swing_torque_spine` (chapter 6) has a spine that bends by up to
+0.29 rad, made with a torque-driven model. Their committed diagnoses (`make diagnoses`):
+''')
+
+code(r'''
+rows = []
+for name in ["swing_none", "swing_mystery", "swing_torque_none", "swing_torque_spine"]:
+    f = Path(committed) / f"{name}.json"
+    if not f.exists():
+        continue
+    res = json.loads(f.read_text())
+    best = max(res["candidates"], key=lambda c: c["heldout_gain"] - c["null_quantile"]) if res["candidates"] else None
+    rows.append({"session": name, "causes named": ", ".join(res["causes"]) or "-",
+                 "unexplained": res["unexplained"], "fit failed": res["fit_failed"],
+                 "base RMS / noise": res["baseline"]["rms_m"] / res["noise"]["white_sd_m"],
+                 "closest candidate": best["cause"] if best else "-",
+                 "its gain - threshold (%)": 100 * (best["heldout_gain"] - best["null_quantile"]) if best else np.nan})
+pd.DataFrame(rows).set_index("session").round(2)
+''')
+
+md(r'''
+## How often is the rule right? A blind sweep on an independent lab
+
+A diagnosis tested only on data made by the model it fits is tested on the one kind of data it will
+never meet: there, apart from the hidden effect, the base model is exactly right, the markers sit
+on the joint centres and `model.json` holds the generator's exact values. The first version of this
+chapter's rule scored 40 of 40 on such data, then 7 of 10 on sessions from an independent
+simulator, and 4 of 10 when those sessions carried a real lab's errors.
+
+So the sweep's sessions come from **the lab's own simulator** (`gymbar.lab.truth`): a separate
+Newton–Euler formulation of the contract's physics, written without `gymbar.core` (a test checks it
+against the project's model to 1e-6 m on the base physics). Its effect laws come from families
+wider than the candidates': linear, quadratic or anisotropic bar damping; an exponential, piecewise
+or asymmetric shoulder; one or two pulls, ramps; a spine with another joint position, stiffness,
+profile and mass split. And each session is recorded as a real lab records: `model.json` values
+off by the measurement chapters' errors (half the sessions state an `uncertainty` block), skin
+markers (offsets of 2–10 mm, slides of 1–3 mm per rad), 100–250 Hz, 1–3 mm noise, a third low-pass
+filtered at 6–15 Hz, any start phase, either direction. Outside the vocabulary, some sessions have
+a knee that bends, an elbow that gives or hands that slip.
+
+What the lab is **not**: real. It has no marker dropouts or mislabelled frames, its gymnast is
+planar and symmetric, its noise is Gaussian, and its effects, however varied, were written by the
+same people who wrote the candidates. A real session can fail in ways no sweep here measures.
+
+`NULL_SCALE` was chosen on the **calibration** sweep (seeds 10000 and up), then frozen; the
+**test** sweep (seeds 50000 and up, 104 sessions) was run once with it. Both are made by
+`make sweep` (about an hour on two cores); this chapter reads their committed results.
+''')
+
+code(r'''
+def load(path):
+    p = Path(path)
+    return json.loads(p.read_text()) if p.exists() else None
+
+cal, test = load(calibration_file), load(sweep_file)
+def fmt(w):
+    return "n/a" if not w or not w["n"] else f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
+for name, sw in [("calibration", cal), ("test", test)]:
+    if sw is None:
+        print(f"{name}: not run (make sweep)")
+        continue
+    s = sw["summary"]
+    print(f"{name}: {s['n']} sessions; accuracy {fmt(s['accuracy'])}; false alarms {fmt(s['false_alarm_rate'])}; "
+          f"correct at signature >= 2x noise {fmt(s['accuracy_signature_ge_2'])}")
+''')
+
+code(r'''
+if test is not None:
+    conf = pd.DataFrame(test["summary"]["confusion"]).T
+    conf.index.name = "hidden"
+    conf.columns.name = "named"
+    display(conf)
+''')
+
+code(r'''
+if test is not None:
+    cases = pd.DataFrame(test["cases"])
+    fig, ax = plt.subplots(figsize=(8, 3.8))
+    edges = np.array([1, 1.5, 2, 3, 4, 6.5])
+    single = cases[cases.kind == "single"]
+    for i, eff in enumerate(dg.CANDIDATES):
+        sub = single[single.hidden.apply(lambda h: h == [eff])]
+        x = sub.signature_over_noise.to_numpy()
+        hit = sub.causes.apply(lambda c: eff in c).to_numpy()
+        mids, frac = [], []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            m = (x >= lo) & (x < hi)
+            if m.any():
+                mids.append(0.5 * (lo + hi)); frac.append(hit[m].mean())
+        ax.plot(mids, frac, "o-", label=eff)
+    ax.set(xlabel="effect signature / marker noise", ylabel="fraction detected", ylim=(-0.05, 1.05),
+           title="Detection curve, test sweep (single-effect sessions)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    plt.show()
+''')
+
+md(r'''
+The *signature* of an effect is the error an angle-driven base model makes on the lab's noise-free
+trials when it is given the true start: how far the effect moves the markers, in units of the noise.
+Below about twice the noise, an effect is at the edge of what five trials can show.
+
+Every case's record (the candidates' gains, their nulls' quantiles, the structure tests) is in the
+sweep file; the cases it got wrong:
+''')
+
+code(r'''
+if test is not None:
+    wrong = cases[~cases.correct][["seed", "kind", "effect", "signature_over_noise", "cutoff_hz", "causes", "unexplained"]]
+    display(wrong.round(2))
+''')
+
+md(r'''
+## Truth appendix (the analysis above never read this)
+
+The lab keeps what it hid in `data/truth/`. Only now, after the verdict, does the chapter open it,
+when there is one (a reader's own session has none).
+''')
+
+code(r'''
+truth_file = Path(session).parent.parent / "truth" / (Path(session).name + ".json")
+if truth_file.exists():
+    truth = json.loads(truth_file.read_text())
+    print("hidden:", [f"{e['name']} ({e['law']} law, magnitude {e['magnitude']:.3g})" for e in truth["spec"]["effects"]] or "nothing")
+    print("signature / noise:", round(truth["signature_over_noise"], 1))
+    print(f"diagnosis named: {r['causes'] or 'nothing'}; unexplained: {r['unexplained']}")
+else:
+    print("no truth file: this is a reader's own session")
+''')
+
+md(r'''
+## What the diagnosis gets wrong
+
+- It can only **name** what it has a candidate for. Outside the vocabulary, the best it can do is
+  "unexplained", and only when the missing effect leaves structure the null does not explain: a
+  small elbow give that looks like a shoulder pull is named as one (the sweep's `outside` rows).
+- The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
+  starts just before the handstand) it is too narrow; `NULL_SCALE` widens it by a factor chosen on
+  the calibration sweep, which is an empirical patch, not a derivation.
+- The candidates' laws are simple and their time profiles fixed (pulses at set times from the
+  bottom). When the true law differs, the extended model leaves a remainder above the noise, and the
+  structure tests may then call the session unexplained even though the cause was named.
+- The spine is seen through the shoulder–hip marker distance and the legs' orientation; a small bend
+  that keeps the chord length is below what five trials resolve.
+- The sweep measures the rule on the lab, not on the world (see above).
+
+## Exercises
+
+1. Diagnose `../data/sessions/swing_none` (re-run this chapter with `-p session
+   ../data/sessions/swing_none`). How far below their thresholds are the four candidates' gains?
+2. Make a session with a knee that bends (`gymbar lab --out /tmp/K --truth /tmp/K.json --effect
+   knee_bend --seed 3`) and diagnose it. Which structure test fires, and what happens to the
+   candidates?
+3. Set `dg.NULL_SCALE = 1.0` and re-run the calibration sweep's `none` sessions from their records:
+   how many false alarms would there have been?
+
+```{admonition} Solutions
+:class: dropdown
+
+1. All four gains sit below their thresholds, the structure tests stay within their nulls and the
+   remaining RMS is at the noise: "nothing the candidates describe is missing".
+2. The legs' rigidity test: the hip–ankle distance varies beyond the noise. The verdict is
+   `unexplained: true`; a candidate may still gain (the bend changes the dynamics), but the report
+   warns that the extended model is not adequate.
+3. Each record stores `heldout_gain`, `null_median` and `null_quantiles["0.99"]`: a candidate
+   would have been named where `heldout_gain > null_quantiles["0.99"]`. Count the `none` records
+   with any such candidate (chapter's calibration file).
+```
+''')
+
+nb = new_notebook(cells=cells, metadata={
+    "kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
+    "language_info": {"name": "python"}})
+out = Path(__file__).resolve().parents[2] / "book" / "07_diagnosis.ipynb"
+nbformat.write(nb, out)
+print(f"wrote {out}")
