@@ -15,6 +15,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from gymbar.analysis.fitting import CANDIDATES, Problem, facing, prepare_trials
@@ -148,3 +149,24 @@ def test_the_fit_recovers_the_skin_markers_of_noise_free_data(tmp_path):
             true = truth["skin_markers"]["offsets_m"][marker][comp]
             assert abs(value - true) < 1e-3, name
     assert facing(trials[0].markers) == 1
+
+
+def test_every_candidate_at_zero_is_the_base_model_at_any_nuisance_values(tmp_path):
+    """A candidate's held-out gain is measured from the base fit: at zero magnitude it must be the
+    base model, whatever the nuisances (base values moved, skin markers, initial states) -- the
+    torso candidate once reproduced it only at the reported torso values."""
+    from gymbar.analysis.diagnosis import _embed
+    from gymbar.analysis.noise import NoiseModel
+
+    make_session(SessionSpec(seed=171, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    base = Problem(s.model, prepare_trials(s), (), nm)
+    z = base.z0()
+    rng = np.random.default_rng(0)
+    z[:base.n_nuis + base.n_skin] = rng.normal(0.0, 1.0, base.n_nuis + base.n_skin)
+    r0 = base.residual(z)
+    for cause in CANDIDATES:
+        p = Problem(s.model, prepare_trials(s), (cause,), nm)
+        r1 = p.residual(_embed(base, z, p))
+        assert np.max(np.abs(r1 - r0)) < 1e-3, cause        # noise units: 2 micrometres

@@ -13,7 +13,7 @@ import sympy as sm
 
 from gymbar.core.codegen import compiled_model
 from gymbar.core.model import ModelOptions, build_model
-from gymbar.core.parameters import example_model, model_parameters, parameter_vector
+from gymbar.core.parameters import example_model, model_parameters, parameter_vector, split_torso_offline
 from gymbar.core.simulate import initial_state, simulate
 from gymbar.core.channels import Channels
 
@@ -46,10 +46,14 @@ TIMES = np.linspace(0.0, 2.0, 401)
      {"shoulder_kn": 2e4, "shoulder_e0": 0.02}),
     (ModelOptions(active_shoulder=True), {"phi_s": 0.3, "phi_h": -0.4, "u_s": 0.01}, {}),
     (ModelOptions(two_segment_torso=True), {"phi_s": 0.3, "phi_p": 0.2, "phi_h": -0.4}, {}),
+    (ModelOptions(nonlinear_shoulder="poly"), {"phi_s": 0.3, "phi_h": -0.4}, {"shoulder_k2": 4e5, "shoulder_k3": 3e7}),
+    (ModelOptions(two_segment_torso=True), {"phi_s": 0.3, "phi_p": 0.2, "phi_h": -0.4}, "offline"),
     (ModelOptions(drive="torque"), {"T_s": 0.0, "T_h": 0.0}, {}),
     (ModelOptions(drive="torque", two_segment_torso=True), {"T_s": 0.0, "T_p": 0.0, "T_h": 0.0}, {}),
 ], ids=lambda v: v.key if isinstance(v, ModelOptions) else None)
 def test_energy_is_conserved_without_dissipation(options, channels, extra):
+    if extra == "offline":          # a spine joint 2 cm off the shoulder-hip line
+        extra = offline_split()
     m = compiled_model(options)
     x0 = initial_state(m, theta_a=2.6, u_theta_a=-1.0, e=0.01,
                        **({"phi_s": 0.3, "phi_h": -0.4} if options.drive == "torque" else {}))
@@ -139,6 +143,27 @@ SWING_T = np.linspace(0.0, 1.5, 301)
 MARKER_COLS = ["bar_x", "bar_y", "shoulder_x", "shoulder_y", "hip_x", "hip_y", "ankle_x", "ankle_y"]
 
 
+def offline_split(offset=-0.02):
+    split = split_torso_offline(MODEL["segments"]["torso"], offset, mass_fraction=0.6)
+    split.pop("rest")
+    return split
+
+
+def test_offline_spine_at_rest_is_the_one_segment_torso():
+    """The spine joint off the shoulder-hip line, held at its rest angle: the same rigid torso
+    (mass, mass centre and inertia conserved by the split), so the same swing."""
+    split = split_torso_offline(MODEL["segments"]["torso"], -0.02, mass_fraction=0.6)
+    rest = split.pop("rest")
+    x0 = {"theta_a": 2.8, "u_theta_a": -0.5}
+    base = swing_markers(ModelOptions(), model_parameters(MODEL), angle_channels(), x0, SWING_T)
+    names = ["phi_s", "phi_p", "phi_h"]
+    funcs = [lambda t: technique(t)["phi_s"], lambda t: rest + 0.0 * t, lambda t: technique(t)["phi_h"] - rest]
+    ext = swing_markers(ModelOptions(two_segment_torso=True), model_parameters(MODEL, **split),
+                        Channels.from_functions(names, funcs, -0.1, 1.7), x0, SWING_T)
+    assert abs(rest) > 0.05
+    np.testing.assert_allclose(ext[MARKER_COLS].to_numpy(), base[MARKER_COLS].to_numpy(), atol=1e-8)
+
+
 def angle_channels(extra_names=(), extra_funcs=()):
     names = ["phi_s", "phi_h", *extra_names]
     funcs = [lambda t: technique(t)["phi_s"], lambda t: technique(t)["phi_h"], *extra_funcs]
@@ -150,6 +175,7 @@ def angle_channels(extra_names=(), extra_funcs=()):
     (ModelOptions(bar_damping="anisotropic"), {"bar_damping": 0.0, "bar_damping_y": 0.0}, {}),
     (ModelOptions(nonlinear_shoulder=True), {"shoulder_k3": 0.0}, {}),
     (ModelOptions(nonlinear_shoulder="exponential"), {"shoulder_kn": 0.0}, {}),
+    (ModelOptions(nonlinear_shoulder="poly"), {"shoulder_k2": 0.0, "shoulder_k3": 0.0}, {}),
     (ModelOptions(active_shoulder=True), {}, {"u_s": lambda t: 0.0 * t}),
     (ModelOptions(two_segment_torso=True), {}, {"phi_p": lambda t: 0.0 * t}),
 ], ids=lambda v: v.key if isinstance(v, ModelOptions) else None)

@@ -16,9 +16,12 @@ What is fitted (a *model* is the base model plus a set of causes):
 * the **causes'** parameters (:data:`CANDIDATES`), shared by every trial.
 
 The joint angles are prescribed from the markers (angle drive): from the skin-corrected marker lines,
-smoothed by penalised quintic splines (knots every 50 ms, the penalty on the coefficients' third
-differences chosen by generalised cross-validation: it keeps a trial's first and last frames from
-setting wild angular accelerations).  They follow the skin parameters: a
+by least-squares quintic splines (knots every 50 ms; no penalty, which would round every fast
+movement the same way in every trial, a bias a candidate could take for an effect).  A spline's
+derivatives at a trial's first and last frames rest on a handful of noisy samples, so each trial is
+simulated from :data:`FIRST_SKIP` s in, and its last :data:`LAST_SKIP` s are simulated but left out
+of the residual.  A candidate's changes to the prescribed channels are fitted on the same knots, so
+at zero it is the base model to rounding.  The angles follow the skin parameters: a
 change of the skin markers' estimate changes the angles (:meth:`Problem.set_skin`), and the skin
 columns of the Jacobian carry both paths, through the markers and through the angles.  For a filtered session the simulated
 markers pass through the same zero-lag low-pass as the data (:mod:`gymbar.analysis.noise`), and the
@@ -144,11 +147,11 @@ class Trial:
     x0: np.ndarray                   # initial-state guess
     phi_s: BSpline = None            # smoothed joint angles, rad (from the skin-corrected markers)
     phi_h: BSpline = None
-    coarse: np.ndarray = None        # frame indices every ~10 ms (channel resampling)
     rows: np.ndarray = None          # frames that enter the residual
     knots: np.ndarray = None         # knots of the angle splines
     smoothing: dict = None           # angle -> (penalty, hat matrix samples -> spline coefficients)
     first: int = 0                   # the simulation starts at frame ``first`` (see FIRST_SKIP)
+    lsq: np.ndarray = None           # least-squares map: samples at ``ts`` -> angle-spline coefficients
 
     @property
     def ts(self) -> np.ndarray:
@@ -182,17 +185,13 @@ def prepare_trials(session) -> list:
         for i, y in enumerate([B[:, 0], B[:, 1], th_a, e]):
             c = np.polyfit(t[first:first + m0] - t[first], y[first:first + m0], 2)
             x0[i], x0[4 + i] = c[2], c[1]
-        step = max(int(round(0.01 / np.median(np.diff(t)))), 1)
-        n_sim = len(t) - first
-        idx = np.arange(0, n_sim, step)
-        # the angles' smoothing (a P-spline's penalty, by GCV) is chosen once per trial and angle,
-        # from the uncorrected markers, and then held: the angles stay linear in the markers
+        # the angles' smoothing is chosen once per trial and angle, from the uncorrected markers, and
+        # then held: the angles stay linear in the markers
         lines = marker_lines(M)
         smoothing = {a: smoother(t, lines[a], KNOT_SPACING, ends=SMOOTH_ENDS)[1:] for a in ("phi_s", "phi_h")}
         trial = Trial(name, t, M, mirrored, t_ref, x0,
-                      coarse=idx if idx[-1] == n_sim - 1 else np.append(idx, n_sim - 1),
-                      rows=np.flatnonzero((t >= t[first]) & (t <= t[-1] - LAST_SKIP + 1e-9)), knots=spline_basis(t, KNOT_SPACING)[0], smoothing=smoothing,
-                      first=first)
+                      rows=np.flatnonzero((t >= t[first]) & (t <= t[-1] - LAST_SKIP + 1e-9)),
+                      knots=spline_basis(t, KNOT_SPACING)[0], smoothing=smoothing, first=first)
         trials.append(trial)
     return trials
 
@@ -358,29 +357,39 @@ class Problem:
         return parameter_vector(self.cm.param_names, values)
 
     def channels(self, trial: Trial, z) -> Channels:
+        """The prescribed channels of ``trial``: the joint angles' splines exactly, plus what the
+        candidates add (the spine's bend and its effect on the measured chord angles, the shoulder's
+        shift), least-squares fitted on the angle splines' own knots, so that every channel is a
+        spline on the same breakpoints and a candidate at zero is the base model to rounding."""
         _, _, cause, _ = self.split(z)
-        if "two_segment_torso" not in self.causes and "active_shoulder" not in self.causes:
-            return Channels.from_ppolys(["phi_s", "phi_h"], [PPoly.from_spline(trial.phi_s), PPoly.from_spline(trial.phi_h)])
-        t = trial.ts
-        cols = {"phi_s": trial.phi_s(t), "phi_h": trial.phi_h(t)}
-        i = 0
-        for c in self.cand:
-            v = cause[i:i + len(c.names)]
-            i += len(c.names)
-            if c.cause == "two_segment_torso":
-                # the spine bends from its rest angle; the measured (chord) joint angles become the
-                # model's relative angles through the chord's angle beta to the upper torso's axis
-                P = self.reported
-                phi_p = self.spine_rest + shift_basis(t - trial.t_ref) @ v
-                beta = np.arctan2(P["spine_offset"] + P["L_w"] * np.sin(phi_p), P["L_u"] + P["L_w"] * np.cos(phi_p))
-                cols["phi_s"] = cols["phi_s"] - beta
-                cols["phi_p"] = phi_p
-                cols["phi_h"] = cols["phi_h"] - phi_p + beta
-            elif c.cause == "active_shoulder":
-                cols["u_s"] = shift_basis(t - trial.t_ref) @ v
+        splines = {"phi_s": trial.phi_s, "phi_h": trial.phi_h}
+        if "two_segment_torso" in self.causes or "active_shoulder" in self.causes:
+            t = trial.ts
+            if trial.lsq is None:
+                trial.lsq = np.linalg.pinv(BSpline.design_matrix(t, trial.knots, 5).toarray())
+            add = {}
+            i = 0
+            for c in self.cand:
+                v = cause[i:i + len(c.names)]
+                i += len(c.names)
+                if c.cause == "two_segment_torso":
+                    # the spine bends from its rest angle; the measured (chord) joint angles become the
+                    # model's relative angles through the chord's angle beta to the upper torso's axis
+                    P = self.reported
+                    phi_p = self.spine_rest + shift_basis(t - trial.t_ref) @ v
+                    beta = np.arctan2(P["spine_offset"] + P["L_w"] * np.sin(phi_p), P["L_u"] + P["L_w"] * np.cos(phi_p))
+                    add["phi_s"] = -beta
+                    add["phi_p"] = phi_p
+                    add["phi_h"] = beta - phi_p
+                elif c.cause == "active_shoulder":
+                    add["u_s"] = shift_basis(t - trial.t_ref) @ v
+            for name, values in add.items():
+                coef = trial.lsq @ values
+                if name in splines:
+                    coef = splines[name].c + coef
+                splines[name] = BSpline(trial.knots, coef, 5)
         names = list(self.cm.channels)
-        idx = trial.coarse
-        return Channels.from_samples(names, t[idx], np.column_stack([cols[n][idx] for n in names]), k=5)
+        return Channels.from_ppolys(names, [PPoly.from_spline(splines[n]) for n in names])
 
     def simulate(self, trial: Trial, z, k: int):
         """(state X, outputs Y, status) of trial ``k`` for parameters ``z`` (the prescribed angles
