@@ -168,5 +168,6 @@ def test_every_candidate_at_zero_is_the_base_model_at_any_nuisance_values(tmp_pa
     r0 = base.residual(z)
     for cause in CANDIDATES:
         p = Problem(s.model, prepare_trials(s), (cause,), nm)
-        r1 = p.residual(_embed(base, z, p))
-        assert np.max(np.abs(r1 - r0)) < 1e-3, cause        # noise units: 2 micrometres
+        r1 = p.residual(_embed(base, z, p))                  # data, priors, then the cause's priors
+        assert np.max(np.abs(r1[:len(r0)] - r0)) < 1e-3, cause   # noise units: 2 micrometres
+        assert np.all(r1[len(r0):] == 0.0), cause

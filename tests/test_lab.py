@@ -8,6 +8,7 @@ import pytest
 
 from gymbar.files import compare_trees
 from gymbar.session import read_session, validate_session
+from gymbar.lab.effects import Effect
 from gymbar.lab.book import make_book_data, sha256
 from gymbar.lab.sessions import BOOK_DATASETS, Measurement, SessionSpec, make_session, measure
 
@@ -61,10 +62,11 @@ def test_session_data_do_not_carry_the_truth():
 
 
 def test_same_seed_same_session_other_seed_other_session(tmp_path):
-    spec = SessionSpec(seed=5, effect="bar_damping", magnitude=200.0, n_trials=2)
+    damping = Effect("bar_damping", "linear", 200.0)
+    spec = SessionSpec(seed=5, effects=(damping,), n_trials=2, duration=1.0)
     make_session(spec, tmp_path / "a")
     make_session(spec, tmp_path / "b")
-    make_session(SessionSpec(seed=6, effect="bar_damping", magnitude=200.0, n_trials=2), tmp_path / "c")
+    make_session(SessionSpec(seed=6, effects=(damping,), n_trials=2, duration=1.0), tmp_path / "c")
     a, b, c = (read_session(tmp_path / x) for x in "abc")
     for name in a.trials:
         pd.testing.assert_frame_equal(a.trials[name], b.trials[name])
@@ -79,11 +81,15 @@ def clean_swing(rate=200.0, duration=2.0):
     return pd.DataFrame(cols)
 
 
+def _arrays(frame):
+    return frame["t"].to_numpy(), frame.iloc[:, 1:].to_numpy()
+
+
 def test_measurement_adds_the_stated_noise_and_the_filter_removes_most_of_it():
     clean = clean_swing()
     rng = np.random.default_rng(1)
     m = Measurement(rate=200.0, noise=0.002, duration=1.5, start=0.25, clock_offset=17.5)
-    raw = measure(clean, m, rng)
+    raw = measure(*_arrays(clean), m, rng)
     window = clean[(clean.t >= 0.25 - 1e-9) & (clean.t <= 1.75 + 1e-9)].reset_index(drop=True)
     err = raw.iloc[:, 1:].to_numpy() - window.iloc[:, 1:].to_numpy()
     assert np.std(err) == pytest.approx(0.002, rel=0.05)
@@ -92,7 +98,7 @@ def test_measurement_adds_the_stated_noise_and_the_filter_removes_most_of_it():
     assert raw.t.iloc[0] == pytest.approx(17.5)
     np.testing.assert_allclose(np.diff(raw.t), 1 / 200.0, atol=1e-9)
     assert len(raw) == len(window) == 301
-    filt = measure(clean, Measurement(rate=200.0, noise=0.002, cutoff=8.0, duration=1.5, start=0.25),
+    filt = measure(*_arrays(clean), Measurement(rate=200.0, noise=0.002, cutoff=8.0, duration=1.5, start=0.25),
                    np.random.default_rng(1))
     err_f = filt.iloc[:, 1:].to_numpy() - window.iloc[:, 1:].to_numpy()
     # an 8 Hz low-pass keeps ~sqrt(2 * 8 / 200) of white noise (zero-lag: applied twice)
@@ -103,8 +109,8 @@ def test_measurement_adds_the_stated_noise_and_the_filter_removes_most_of_it():
 
 def test_mirror_flips_the_swing_direction():
     clean = clean_swing()
-    a = measure(clean, Measurement(noise=0.0, start=0.25), np.random.default_rng(0))
-    b = measure(clean, Measurement(noise=0.0, start=0.25, mirror=True), np.random.default_rng(0))
+    a = measure(*_arrays(clean), Measurement(noise=0.0, start=0.25), np.random.default_rng(0))
+    b = measure(*_arrays(clean), Measurement(noise=0.0, start=0.25, mirror=True), np.random.default_rng(0))
     for col in a.columns:
         if col.endswith("_x"):
             np.testing.assert_allclose(b[col], -a[col], atol=1e-12)

@@ -12,6 +12,7 @@ from gymbar.analysis import swing_fit as sf
 from gymbar.core import generators
 from gymbar.core.codegen import compiled_model
 from gymbar.lab.sessions import Measurement, measure
+from gymbar.core.markers import MARKER_COLUMNS
 from gymbar.core.model import ModelOptions
 from gymbar.core.simulate import initial_state, simulate
 
@@ -122,8 +123,9 @@ def test_facing_is_found_from_the_hip_and_mirrored_back():
     model = ls.gymnast()
     _, _, _, f = ls.simulate_trial(spec, model, np.random.default_rng(7))
     rng = np.random.default_rng(0)
-    plain = measure(f, Measurement(rate=200.0, noise=0.001, duration=1.5, start=0.1), rng)
-    mirror = measure(f, Measurement(rate=200.0, noise=0.001, duration=1.5, start=0.1, mirror=True), rng)
+    arrays = f["t"].to_numpy(), f[list(MARKER_COLUMNS)].to_numpy()
+    plain = measure(*arrays, Measurement(rate=200.0, noise=0.001, duration=1.5, start=0.1), rng)
+    mirror = measure(*arrays, Measurement(rate=200.0, noise=0.001, duration=1.5, start=0.1, mirror=True), rng)
     assert sf.facing(plain) == 1 and sf.facing(mirror) == -1
     k1, k2 = sf.kinematics("a", plain, model), sf.kinematics("b", mirror, model)
     assert not k1.mirrored and k2.mirrored

@@ -1,17 +1,18 @@
-"""Leave-one-trial-out cross-validation of a fitted model, by the chord method.
+"""Leave-one-trial-out cross-validation of a fitted model, linearised around the fit.
 
 For each trial the model's shared parameters (nuisance base values, skin markers, the causes'
-parameters) and the other trials' initial states are refitted on the other trials alone; then only
-the held-out trial's initial state is refitted, with the shared parameters fixed, and its residual
-is the trial's *held-out* error.  The held-out gain of an extension is ``1 - sqrt(sum SS_ext /
-sum SS_base)`` over the trials.
+parameters) and the other trials' initial states are refitted on the other trials alone (and the
+priors); then only the held-out trial's initial state is refitted, with the shared parameters
+fixed, and its residual is the trial's *held-out* error.  The held-out gain of an extension is
+``1 - sqrt(sum SS_ext / sum SS_base)`` over the trials.
 
-The refits start from the all-trial fit and take Gauss-Newton steps with its Jacobian (the *chord
-method*: the Jacobian is not recomputed, the residual is): each fold's steps use only the other
-trials' rows, so the held-out trial never enters its own fold's parameters; the start point is
-shared by all folds, which the steps remove to first order.  Two steps for the fold, two for the
-held-out initial state; each step is accepted only if it lowers the cost.  The same scheme,
-linearised, is :func:`gymbar.analysis.null.heldout_gain`.
+The refits are Gauss-Newton steps from the all-trial fit with its Jacobian, taken exactly, not
+simulated (the *approximate* leave-one-out of the statistics literature).  Simulating each fold's
+step and keeping it only if it lowered the fold's cost, as an earlier version did, made the
+verdict chaotic: a fold whose step was refused kept parameters fitted with its held-out trial, and
+whether it was refused depended on rounding.  Linearised, the held-out error is a smooth,
+deterministic function of the fit, and it is the very operator the null pushes its noise draws
+through (:func:`gymbar.analysis.null.heldout_gain`): observed gain and null are computed alike.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CrossValidation", "cross_validate", "gain"]
+__all__ = ["CrossValidation", "heldout_ss", "cross_validate", "gain"]
 
 
 @dataclass
@@ -28,7 +29,6 @@ class CrossValidation:
 
     causes: tuple
     heldout_ss: dict
-    fold_shared: list
     n: dict
 
     @property
@@ -36,61 +36,60 @@ class CrossValidation:
         return float(np.sqrt(sum(self.heldout_ss.values()) / sum(self.n.values())))
 
 
-def _steps(problem, z, J, rows, cols, trials, n_steps):
-    """Chord-method Gauss-Newton steps on the residual rows ``rows`` over columns ``cols``."""
-    A = J[np.ix_(rows, cols)]
-    G = A.T @ A
-    G += 1e-12 * np.trace(G) / len(G) * np.eye(len(G))
-    z = z.copy()
+def heldout_ss(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, e: np.ndarray) -> np.ndarray:
+    """Linearised leave-one-trial-out sums of squares of residual ``e`` (rows x columns, data rows
+    then optionally prior rows) for a model with Jacobian ``J``: for each trial, the columns
+    ``shared`` and the other trials' initial states (``states[k]``: trial ``k``'s columns) take the
+    Gauss-Newton step on the other trials' rows and the prior rows; the held-out trial's residual
+    is moved by it; then only its own initial state takes its step on its own rows.  ``blocks``:
+    the row slice of each trial, then of the priors.  Returns shape (trials, columns of ``e``).
 
-    def residual_of(zz):
-        full = np.concatenate([problem.trial_residual(tr, zz, k) if k in trials else np.zeros(0)
-                               for k, tr in enumerate(problem.trials)] + [problem.prior_rows(zz)])
-        return full
+    Every fold's normal equations are the whole data's minus the held-out trial's (the Gram matrices
+    ``J'J`` and ``J'e`` are computed once), so a fold costs a small solve, not a fit."""
+    e2 = e if e.ndim > 1 else e[:, None]
+    trial_blocks = blocks[:-1]
+    shared = np.asarray(shared, int)
+    all_cols = np.concatenate([shared] + [np.asarray(s, int) for s in states])
+    Jc = J[:, all_cols]
+    index = {int(c): i for i, c in enumerate(all_cols)}
+    G = Jc.T @ Jc                                   # data and prior rows
+    Ge = np.zeros((len(all_cols), e2.shape[1]))
+    per_G, per_Ge = [], []
+    for b in trial_blocks:
+        Jb = Jc[b]
+        per_G.append(Jb.T @ Jb)
+        per_Ge.append(Jb.T @ e2[b])
+        Ge += per_Ge[-1]
+    prior = blocks[-1]
+    if e2.shape[0] > prior.start:                   # the prior rows' residual (or noise)
+        Ge += Jc[prior].T @ e2[prior]
+    sh_idx = np.array([index[int(c)] for c in shared], int)
+    out = np.zeros((len(trial_blocks), e2.shape[1]))
+    for k, held in enumerate(trial_blocks):
+        idx = np.concatenate([sh_idx] + [np.array([index[int(c)] for c in states[i]], int)
+                                         for i in range(len(states)) if i != k])
+        A = (G - per_G[k])[np.ix_(idx, idx)]
+        rhs = (Ge - per_Ge[k])[idx]
+        coef = np.linalg.solve(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)), rhs)
+        pred = e2[held] - Jc[held][:, sh_idx] @ coef[:len(sh_idx)]
+        S = Jc[held][:, [index[int(c)] for c in states[k]]]
+        c2 = np.linalg.solve(S.T @ S, S.T @ pred)
+        r = pred - S @ c2
+        out[k] = np.sum(r * r, axis=0)
+    return out
 
-    blocks = problem.row_blocks()
-    keep = np.concatenate([np.arange(blocks[k].start, blocks[k].stop) for k in sorted(trials)]
-                          + [np.arange(blocks[-1].start, blocks[-1].stop)])
-    pos = {int(r): i for i, r in enumerate(keep)}
-    sel = np.array([pos[int(r)] for r in rows])
-    r = residual_of(z)[sel]
-    cost = float(r @ r)
-    for _ in range(n_steps):
-        try:
-            dz = -np.linalg.solve(G, A.T @ r)
-        except np.linalg.LinAlgError:
-            break
-        zt = z.copy()
-        zt[cols] += dz
-        rt = residual_of(zt)[sel]
-        ct = float(rt @ rt)
-        if not np.isfinite(ct) or ct >= cost:
-            break
-        z, r, cost = zt, rt, ct
-    return z
 
-
-def cross_validate(problem, fit, n_steps: int = 2) -> CrossValidation:
+def cross_validate(problem, fit) -> CrossValidation:
     """Leave-one-trial-out held-out errors of ``fit`` (a :class:`gymbar.analysis.fitting.Fit` of
-    ``problem`` with its Jacobian)."""
-    J = fit.jacobian
+    ``problem`` with its Jacobian), linearised around the fit (:func:`gymbar.analysis.null.heldout_ss`)."""
     blocks = problem.row_blocks()
     n_tr = len(problem.trials)
     shared = np.arange(problem.n_shared)
     states = [np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1)) for k in range(n_tr)]
-    prior_rows = np.arange(blocks[-1].start, blocks[-1].stop)
-    held, folds, n = {}, [], {}
-    for k, tr in enumerate(problem.trials):
-        others = [i for i in range(n_tr) if i != k]
-        rows = np.concatenate([np.arange(blocks[i].start, blocks[i].stop) for i in others] + [prior_rows])
-        cols = np.concatenate([shared] + [states[i] for i in others])
-        zf = _steps(problem, fit.z, J, rows, cols, set(others), n_steps)
-        zh = _steps(problem, zf, J, np.arange(blocks[k].start, blocks[k].stop), states[k], {k}, n_steps)
-        r = problem.trial_residual(tr, zh, k)
-        held[tr.name] = float(r @ r)
-        n[tr.name] = len(r)
-        folds.append(zf[:problem.n_shared].copy())
-    return CrossValidation(problem.causes, held, folds, n)
+    ss = heldout_ss(fit.jacobian, blocks, shared, states, fit.residual)[:, 0]
+    held = {tr.name: float(v) for tr, v in zip(problem.trials, ss)}
+    n = {tr.name: int(blocks[k].stop - blocks[k].start) for k, tr in enumerate(problem.trials)}
+    return CrossValidation(problem.causes, held, n)
 
 
 def gain(ext: CrossValidation, base: CrossValidation) -> float:

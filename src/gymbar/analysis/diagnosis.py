@@ -13,7 +13,8 @@ The method (the book's diagnosis chapter explains each step and measures it):
    more.  The joint angles follow the skin markers' estimate (they are computed from the corrected
    markers).  A fit that ends far above
    the noise, or does not converge, is retried; if it still fails the result says so
-   (``unexplained``, ``fit_failed``) and names no cause.
+   (``unexplained``, ``fit_failed``) and names no cause.  So does a final fit that needs a base
+   value more than :data:`FAIL_SHIFT` standard errors from its reported value.
 3. **Each candidate** (:data:`gymbar.analysis.fitting.CANDIDATES`) is fitted on top, and
    cross-validated across trials (:mod:`gymbar.analysis.crossval`): its *held-out gain* over the
    base model is measured on trials its parameters were not fitted to.
@@ -69,6 +70,10 @@ SECOND_SHARE = 0.2
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
 FAIL_RATIO = 5.0
+#: ... and so has a final fit that reaches the data only by moving a base value more than this many
+#: standard errors from its reported value (the reported values are measurements of this subject: a
+#: fit that needs one 10 SE away has fitted some other body, e.g. with two marker labels swapped)
+FAIL_SHIFT = 10.0
 
 
 def _say(msg, quiet):
@@ -137,9 +142,29 @@ def _embed(src: Problem, z_src: np.ndarray, dst: Problem) -> np.ndarray:
     return z
 
 
+def _embed_rows(src: Problem, M: np.ndarray, dst: Problem) -> np.ndarray:
+    """Rows of ``src``'s residual layout (data, then priors) moved to ``dst``'s: the data rows and
+    the nuisance, skin and shared causes' prior rows kept, an added cause's prior rows zero."""
+    n_data = src.row_blocks()[-1].start
+    out = np.zeros((n_data + dst.n_prior,) + M.shape[1:])
+    out[:n_data] = M[:n_data]
+    n_ns = src.n_nuis + src.n_skin
+    out[n_data:n_data + n_ns] = M[n_data:n_data + n_ns]
+    i_src, i_dst = n_data + n_ns, n_data + n_ns
+    src_c = {c.cause for c in src.cand}
+    for c in dst.cand:
+        k = len(c.names)
+        if c.cause in src_c:
+            out[i_dst:i_dst + k] = M[i_src:i_src + k]
+            i_src += k
+        i_dst += k
+    return out
+
+
 def _embed_jacobian(src: Problem, J_src: np.ndarray, dst: Problem, new_cols, J_new: np.ndarray) -> np.ndarray:
     """The Jacobian of ``dst`` at the point embedded from ``src``: ``src``'s columns where the two
     share a parameter, the newly computed ``new_cols`` (of ``J_new``) for the added cause."""
+    J_src = _embed_rows(src, J_src, dst)
     J = np.zeros((J_src.shape[0], dst.n))
     n_ns = src.n_nuis + src.n_skin
     J[:, :n_ns] = J_src[:, :n_ns]
@@ -153,6 +178,8 @@ def _embed_jacobian(src: Problem, J_src: np.ndarray, dst: Problem, new_cols, J_n
         i_dst += k
     J[:, dst.n_shared:] = J_src[:, src.n_shared:]
     J[:, new_cols] = J_new[:, new_cols]
+    pr = dst.row_blocks()[-1]
+    J[pr, :dst.n_shared] = np.diag(dst.prior_scale())
     return J
 
 
@@ -316,7 +343,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 z0 = _embed(current.problem, current.fit.z, p)
                 cols = _cause_columns(p, cause)
                 J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, cols, p.jacobian(z0, columns=cols))
-                gains0 = _null_gains(p, J0, cols, e)
+                gains0 = _null_gains(p, J0, cols, _embed_rows(current.problem, e, p))
                 f = fit(p, z0, max_iter=10, jacobian=J0, refresh=4)
                 cv = crossval.cross_validate(p, f)
                 g = crossval.gain(cv, current.cv)
@@ -344,6 +371,15 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
             ajac = [null.angle_jacobian(current.problem, current.fit.z, k) for k in range(len(trials))]
             e = null.draw_noise(current.problem, noise, rng, draws, maps, ajac)
 
+    # -- a fit that needs another body is no fit of this subject ------------------------------------
+    shifts = {k: v["shift_se"] for k, v in _parameters(current).items()}
+    implausible = {k: v for k, v in shifts.items() if abs(v) > FAIL_SHIFT}
+    tried = causes
+    if implausible and not failed:
+        _say(f"  the fit needs base values far from their reported ones ({_shifts_text(implausible)}): "
+             "no cause is named", quiet)
+        failed, causes, current = True, (), base
+
     # -- is anything left? -------------------------------------------------------------------------
     final = current
     e_final = null.draw_noise(final.problem, noise, rng, draws, maps,
@@ -357,7 +393,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "extended": {"rms_m": final.fit.rms * sd},
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
-        "second_round": {"given": list(causes[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
+        "second_round": {"given": list(tried[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
         "unexplained": unexplained,
         "fit_failed": bool(failed),
         "structure": structure,
@@ -368,7 +404,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "noise_m": noise.sd,
         "extension_parameters": _cause_values(final),
         "residual_rms_over_noise": final.fit.rms,
-        "warnings": _warnings(causes, unexplained, failed, structure),
+        "warnings": _warnings(causes, unexplained, failed, structure, implausible),
     }
     seconds = time.perf_counter() - t_start
     result["seconds"] = seconds
@@ -402,9 +438,17 @@ def _parameters(m: Model) -> dict:
     return out
 
 
-def _warnings(causes, unexplained, failed, structure) -> list:
+def _shifts_text(shifts: dict) -> str:
+    return ", ".join(f"{k} {v:+.1f} SE" for k, v in sorted(shifts.items(), key=lambda kv: -abs(kv[1])))
+
+
+def _warnings(causes, unexplained, failed, structure, implausible=None) -> list:
     w = []
-    if failed:
+    if failed and implausible:
+        w.append(f"the fit reaches the data only with base values far beyond their stated uncertainty "
+                 f"({_shifts_text(implausible)}; more than {FAIL_SHIFT:g} SE): it has fitted some other body. "
+                 "No cause is named; check the session (marker labels, units, the reported values)")
+    elif failed:
         w.append("the base model could not be fitted to these data (its residual stays far above the noise): "
                  "no cause is named; check the session (units, marker labels, a swing the model can make)")
     if unexplained and causes and not failed:

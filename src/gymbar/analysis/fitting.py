@@ -85,6 +85,12 @@ SKIN = (("shoulder_offset_along", "shoulder", "offset", 0), ("shoulder_offset_la
         ("hip_slide_along", "hip", "slide", 0), ("hip_slide_lateral", "hip", "slide", 1),
         ("ankle_offset_along", "ankle", "offset", 0), ("ankle_offset_lateral", "ankle", "offset", 1))
 SKIN_PRIOR = {"offset": 0.005, "slide": 0.003}
+#: the causes' parameters have a weak normal prior at zero of this SD in their scale units
+#: (:class:`CandidateSpec`: 500 N s/m of bar damping, 0.5 of stiffening, 15 mm of shoulder shift,
+#: 0.25 rad of bend): far beyond any effect a swing shows, it changes no fit of a real effect, but it
+#: bounds the directions the data leave flat (a shift that the initial states undo), where a fold of
+#: the cross-validation would otherwise step far on a rounding error
+CAUSE_PRIOR = 5.0
 #: the segment whose frame each marker's offset lives in, and the joint angle it slides with
 SKIN_FRAME = {"shoulder": ("torso", "phi_s"), "hip": ("legs", "phi_h"), "ankle": ("legs", None)}
 
@@ -125,14 +131,45 @@ CANDIDATES = {
 
 def facing(M) -> int:
     """+1 if the gymnast's front is on the counter-clockwise side (the model's convention), -1 if on
-    the clockwise side: a body bends to its front, so the shoulder and hip angles swing further
-    positive than negative with the front counter-clockwise."""
+    the clockwise side, from this trial alone: a body bends to its front, so over a whole swing the
+    shoulder and hip angles swing further positive than negative with the front counter-clockwise.
+    A window that sees only part of a swing (the arched fall from the handstand) can mislead it:
+    :func:`session_facing` pools the evidence of a session's trials."""
+    return 1 if _bend_score(M) >= 0 else -1
+
+
+def _bend_score(M) -> float:
+    """``max + min`` of the shoulder and hip angles (rad), summed: positive if the body bends further
+    to the counter-clockwise side."""
     lines = marker_lines(M)
     score = 0.0
     for phi in (lines["phi_s"], lines["phi_h"]):
         phi = phi - 2 * np.pi * np.round(np.median(phi) / (2 * np.pi))
-        score += np.max(phi) + np.min(phi)
-    return 1 if score >= 0 else -1
+        score += float(np.max(phi) + np.min(phi))
+    return score
+
+
+def _rotation(M) -> int:
+    """The sign of the arm line's net rotation over the trial (+1 counter-clockwise), 0 if it turns
+    by less than a quarter turn (a swing back and forth)."""
+    B, S = M[:, 0:2], M[:, 2:4]
+    theta = np.unwrap(line_angle(*(S - B).T))
+    turn = float(theta[-1] - theta[0])
+    return 0 if abs(turn) < 0.5 * np.pi else (1 if turn > 0 else -1)
+
+
+def session_facing(markers: list) -> list:
+    """The facing (+1/-1, as :func:`facing`) of each of a session's trials (marker arrays n x 8).
+
+    A session's trials are one skill: the gymnast rotates the same way relative to his front in
+    every trial, so a trial recorded from the other side (mirrored) also rotates the other way.
+    The bend evidence of every trial that turns by more than a quarter turn is pooled, each trial's
+    score signed by its rotation, and the pooled sign gives each such trial's facing from its own
+    rotation; a trial that does not turn (a swing back and forth) keeps its own evidence."""
+    scores = [_bend_score(M) for M in markers]
+    turns = [_rotation(M) for M in markers]
+    pooled = sum(d * s for d, s in zip(turns, scores))
+    return [(1 if pooled * d >= 0 else -1) if d else (1 if s >= 0 else -1) for d, s in zip(turns, scores)]
 
 
 @dataclass
@@ -164,14 +201,16 @@ class Trial:
 
 
 def prepare_trials(session) -> list:
-    """The session's trials (sorted by name), mirrored to face counter-clockwise."""
+    """The session's trials (sorted by name), mirrored to face counter-clockwise
+    (:func:`session_facing`)."""
     trials = []
     L_a = session.model["segments"]["arms"]["length"]
-    for name, df in session.trials.items():
+    faces = session_facing([df[list(MARKER_COLUMNS)].to_numpy(float) for df in session.trials.values()])
+    for (name, df), face in zip(session.trials.items(), faces):
         t = df["t"].to_numpy(float)
         t = t - t[0]
         M = df[list(MARKER_COLUMNS)].to_numpy(float).copy()
-        mirrored = facing(M) < 0
+        mirrored = face < 0
         if mirrored:
             M[:, 0::2] *= -1.0
         B, S = M[:, 0:2], M[:, 2:4]
@@ -422,7 +461,18 @@ class Problem:
                 * self.weight).ravel()
 
     def prior_rows(self, z) -> np.ndarray:
-        return np.asarray(z[:self.n_nuis + self.n_skin], float)
+        """The prior rows: the nuisances' and skin parameters' ``z`` (standard errors, prior SDs),
+        then the causes' ``z / CAUSE_PRIOR`` (a weak prior at zero, see :data:`CAUSE_PRIOR`)."""
+        z = np.asarray(z, float)
+        return np.concatenate([z[:self.n_nuis + self.n_skin], z[self.n_nuis + self.n_skin:self.n_shared] / CAUSE_PRIOR])
+
+    @property
+    def n_prior(self) -> int:
+        return self.n_shared
+
+    def prior_scale(self) -> np.ndarray:
+        """d(prior row)/dz of each shared parameter: 1, or 1/CAUSE_PRIOR for a cause's."""
+        return np.concatenate([np.ones(self.n_nuis + self.n_skin), np.full(self.n_cause, 1.0 / CAUSE_PRIOR)])
 
     def residual(self, z, cache=None) -> np.ndarray:
         rows = []
@@ -439,7 +489,7 @@ class Problem:
             m = len(tr.rows) * 8
             out.append(slice(i, i + m))
             i += m
-        out.append(slice(i, i + self.n_nuis + self.n_skin))
+        out.append(slice(i, i + self.n_prior))
         return out
 
     # -- Jacobian ------------------------------------------------------------------------------------
@@ -480,7 +530,7 @@ class Problem:
             J = np.zeros((len(r), self.n))
             J[:, wanted] = self._columns(z, r, step, wanted)
         pr = self.row_blocks()[-1]
-        J[pr, :self.n_nuis + self.n_skin] = np.eye(self.n_nuis + self.n_skin)
+        J[pr, :self.n_shared] = np.diag(self.prior_scale())
         self.set_skin(self.skin_values(z))
         return J
 

@@ -25,6 +25,8 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 
+from gymbar.analysis.crossval import heldout_ss
+
 __all__ = ["angle_noise_map", "angle_jacobian", "draw_noise", "fitted", "heldout_gain", "smooth_power"]
 
 
@@ -101,6 +103,8 @@ def draw_noise(problem, noise_model, rng, size: int, maps=None, angle_jacs=None,
         out.append(e)
     if priors:
         out.append(rng.standard_normal((problem.n_nuis + problem.n_skin, size)))
+        # a cause's prior is a bound at zero, not a measurement: no error to draw
+        out.append(np.zeros((problem.n_cause, size)))
     return np.vstack(out)
 
 
@@ -117,48 +121,12 @@ def fitted(J: np.ndarray, e: np.ndarray, n_data: int) -> np.ndarray:
 def heldout_gain(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, extra: np.ndarray,
                  e: np.ndarray) -> np.ndarray:
     """The linearised held-out gain of adding the columns ``extra`` to a model, for noise ``e``
-    (data rows x draws), under the diagnosis's leave-one-trial-out scheme: for each trial, the shared
-    columns (``shared``, with ``extra``) and the other trials' initial states (``states[k]`` are trial
-    ``k``'s columns) are fitted on the other trials (and the prior rows), then only the held-out
-    trial's initial state is refitted.  ``blocks``: the row slice of each trial, then of the priors.
-    Returns the gain ``1 - sqrt(sum SS_ext / sum SS_base)`` per draw.
-
-    Every fold's normal equations are the whole data's minus the held-out trial's (Gram matrices
-    ``J'J`` and ``J'e`` computed once), so a fold costs a small solve, not a least-squares problem."""
-    trial_blocks = blocks[:-1]
-    extra = np.asarray(extra)
-    all_cols = np.concatenate([shared, extra] + list(states))
-    Jc = J[:, all_cols]
-    index = {int(c): i for i, c in enumerate(all_cols)}
-    G = Jc.T @ Jc                                   # data and prior rows
-    Ge = np.zeros((len(all_cols), e.shape[1]))
-    per_G, per_Ge = [], []
-    for b in trial_blocks:
-        Jb = Jc[b]
-        per_G.append(Jb.T @ Jb)
-        per_Ge.append(Jb.T @ e[b])
-        Ge += per_Ge[-1]
-    prior = blocks[-1]
-    if e.shape[0] > prior.start:                    # the prior rows' noise (reported values' errors)
-        Ge += Jc[prior].T @ e[prior]
-    ss = {}
-    for label, sh in (("base", shared), ("ext", np.concatenate([shared, extra]))):
-        total = np.zeros(e.shape[1])
-        sh_idx = np.array([index[int(c)] for c in sh])
-        for k, held in enumerate(trial_blocks):
-            idx = np.concatenate([sh_idx] + [np.array([index[int(c)] for c in states[i]])
-                                             for i in range(len(states)) if i != k])
-            A = (G - per_G[k])[np.ix_(idx, idx)]
-            rhs = (Ge - per_Ge[k])[idx]
-            coef = np.linalg.solve(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)), rhs)
-            n_sh = len(sh_idx)
-            pred = e[held] - Jc[held][:, sh_idx] @ coef[:n_sh]
-            S = Jc[held][:, [index[int(c)] for c in states[k]]]
-            c2 = np.linalg.solve(S.T @ S, S.T @ pred)
-            r = pred - S @ c2
-            total += np.sum(r * r, axis=0)
-        ss[label] = total
-    return 1.0 - np.sqrt(ss["ext"] / ss["base"])
+    (rows x draws), under the diagnosis's leave-one-trial-out scheme (:func:`heldout_ss`): returns
+    ``1 - sqrt(sum SS_ext / sum SS_base)`` per draw.  The added columns' prior rows (if ``J`` has
+    them) stay in both: at zero they are zero."""
+    base = heldout_ss(J, blocks, shared, states, e).sum(axis=0)
+    ext = heldout_ss(J, blocks, np.concatenate([np.asarray(shared, int), np.asarray(extra, int)]), states, e).sum(axis=0)
+    return 1.0 - np.sqrt(ext / base)
 
 
 def smooth_power(r: np.ndarray, trials, rate: float, f_max: float = 2.5) -> np.ndarray:
