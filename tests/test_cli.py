@@ -112,3 +112,33 @@ def test_fit_swing_kip_and_sweep_refuse_foreign_files_and_inputs(tmp_path):
         assert p.returncode == 1 and ("inside" in p.stderr or "not written by" in p.stderr), (args, p.stderr)
         assert "Traceback" not in p.stderr
     assert trial.read_bytes() == before and foreign.read_text() == "{}\n"
+
+
+def test_several_sessions_go_to_out_dir_one_result_each_the_same_as_alone(tmp_path):
+    for name, seed in (("A", "4"), ("B", "5")):
+        assert run("lab", "--out", str(tmp_path / name), "--seed", seed, "--trials", "2", "--duration", "1.0",
+                   "--rate", "120").returncode == 0
+    out = tmp_path / "results"
+    p = run("diagnose", str(tmp_path / "A"), str(tmp_path / "B"), "--out-dir", str(out), "--scheduler", "serial",
+            "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert sorted(f.name for f in out.iterdir()) == ["A.json", "B.json"]
+    many = json.loads((out / "A.json").read_text())
+    assert many["written_by"] == "gymbar diagnose" and "A: " in p.stdout and "B: " in p.stdout
+    alone = run("diagnose", str(tmp_path / "A"), "--out", str(tmp_path / "a.json"), "--quiet")
+    assert alone.returncode == 0, alone.stderr
+    one = json.loads((tmp_path / "a.json").read_text())
+    assert many["causes"] == one["causes"] and many["unexplained"] == one["unexplained"]
+    for x, y in zip(many["candidates"], one["candidates"]):
+        assert abs(x["heldout_gain"] - y["heldout_gain"]) < 1e-9 and abs(x["null_quantile"] - y["null_quantile"]) < 1e-9
+    # started again, a finished session is not run again
+    stamp = (out / "A.json").stat().st_mtime_ns
+    again = run("diagnose", str(tmp_path / "A"), "--out-dir", str(out), "--scheduler", "serial", "--quiet")
+    assert again.returncode == 0 and (out / "A.json").stat().st_mtime_ns == stamp
+    # one bad session: nothing runs, the message names the file and the column
+    trial = tmp_path / "B" / "trials" / "swing_01.csv"
+    trial.write_text(trial.read_text().replace("hip_y", "hipy", 1))
+    bad = run("diagnose", str(tmp_path / "A"), str(tmp_path / "B"), "--out-dir", str(tmp_path / "r2"),
+              "--scheduler", "serial")
+    assert bad.returncode == 1 and "swing_01.csv" in bad.stderr and "hip_y" in bad.stderr
+    assert not (tmp_path / "r2").exists() or not any((tmp_path / "r2").iterdir())

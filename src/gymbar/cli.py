@@ -38,21 +38,37 @@ def cmd_validate(argv) -> int:
 
 
 def cmd_diagnose(argv) -> int:
+    from gymbar.batch import add_arguments, where
+
     ap = _parser("diagnose", "Fit the base model and the candidate extensions to a session, name the missing "
-                             "effect(s) and measure the gain on held-out trials; writes RESULT.json.",
-                 f"{PROG} diagnose data/sessions/swing_mystery --out mystery_result.json")
-    ap.add_argument("session", type=Path, help="session folder (model.json + trials/*.csv)")
-    ap.add_argument("--out", type=Path, required=True, help="where to write RESULT.json (outside the session)")
+                             "effect(s) and measure the gain on held-out trials; writes RESULT.json.  Several "
+                             "sessions at once (a season) go to --out-dir, one result each, on a Dask cluster.",
+                 f"{PROG} diagnose data/sessions/swing_mystery --out mystery_result.json\n"
+                 f"{PROG} diagnose data/sessions/swing_none data/sessions/swing_mystery --out-dir results/\n"
+                 f"{PROG} diagnose sessions/* --out-dir results/ --scheduler tcp://10.0.0.5:8786")
+    ap.add_argument("session", type=Path, nargs="+", help="session folder(s) (model.json + trials/*.csv)")
+    ap.add_argument("--out", type=Path, help="where to write RESULT.json (one session; outside the session)")
+    ap.add_argument("--out-dir", type=Path,
+                    help="folder for the results of several sessions, <session folder name>.json each; a "
+                         "session whose result is already there is not run again (an interrupted season "
+                         "resumes)")
     ap.add_argument("--force", action="store_true", help="replace a previous result of this command")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_arguments(ap)
     a = ap.parse_args(argv)
+    if (a.out is None) == (a.out_dir is None):
+        ap.error("give either --out RESULT.json (one session) or --out-dir DIR (any number)")
+    if a.out is not None and len(a.session) != 1:
+        ap.error(f"--out takes one session, got {len(a.session)}; use --out-dir DIR for several")
     from gymbar.files import OutputError, check_output, write_json_atomic
     from gymbar.session import SessionError, read_session
 
     stamp = f"{PROG} diagnose"
+    if a.out_dir is not None:
+        return _diagnose_many(a, stamp, where(a.scheduler, a.workers))
     try:
-        check_output(a.out, stamp, reads=[a.session], force=a.force)
-        session = read_session(a.session)
+        check_output(a.out, stamp, reads=a.session, force=a.force)
+        session = read_session(a.session[0])
     except OutputError as err:
         return _fail("diagnose", err)
     except SessionError as err:
@@ -64,6 +80,62 @@ def cmd_diagnose(argv) -> int:
     write_json_atomic(a.out, d.result, stamp=stamp)
     print(f"wrote {a.out}")
     return 0
+
+
+def _read_json(path: Path):
+    import json
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+
+
+def _diagnose_many(a, stamp: str, place: str) -> int:
+    """``gymbar diagnose S1 S2 ... --out-dir DIR``: every session validated first (nothing runs if
+    one is bad), then diagnosed by :func:`gymbar.batch.run_many`; a summary line per session."""
+    from gymbar.analysis.diagnosis import diagnose_folder
+    from gymbar.batch import is_error, run_many
+    from gymbar.files import OutputError, check_output
+    from gymbar.session import SessionError, read_session
+
+    names = [p.resolve().name for p in a.session]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        return _fail("diagnose", f"--out-dir names each result after its session folder, and {twice[:3]} occur "
+                                 "more than once; expected distinct folder names")
+    out_dir = a.out_dir
+    try:
+        check_output(out_dir, stamp, reads=a.session, directory=True)
+        for name in names:
+            target = out_dir / f"{name}.json"
+            # a file there must be this command's own result (kept, or replaced with --force) or the
+            # record of a failed run (run again); anything else is never overwritten
+            if target.exists() and not is_error(_read_json(target)):
+                check_output(target, stamp, reads=a.session, force=True)
+        for path in a.session:
+            read_session(path)
+    except OutputError as err:
+        return _fail("diagnose", err)
+    except SessionError as err:
+        return _fail("diagnose", f"the session is not valid:\n{err}")
+    if a.force:
+        for name in names:
+            (out_dir / f"{name}.json").unlink(missing_ok=True)
+    print(f"{PROG} diagnose: {len(a.session)} sessions {place}; results in {out_dir}", file=sys.stderr)
+    results = run_many(diagnose_folder, [str(p) for p in a.session], names, out_dir, scheduler=a.scheduler,
+                       n_workers=a.workers, progress=not a.quiet, retry_errors=True, desc="diagnose")
+    failed = 0
+    for name, r in results.items():
+        if is_error(r):
+            failed += 1
+            print(f"{name}: failed: {r['error'].strip().splitlines()[-1]}")
+        else:
+            verdict = ", ".join(r["causes"]) or ("fit failed" if r.get("fit_failed") else "nothing missing")
+            print(f"{name}: {verdict}; unexplained: {'yes' if r['unexplained'] else 'no'}; "
+                  f"held-out gain {100 * r['heldout_gain']:.1f} %; {r['seconds']:.0f} s")
+    print(f"wrote {len(results) - failed} results to {out_dir}" + (f"; {failed} failed" if failed else ""))
+    return 1 if failed else 0
 
 
 def cmd_lab(argv) -> int:

@@ -47,7 +47,7 @@ from gymbar.analysis import crossval, null
 from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials
 from gymbar.analysis.noise import estimate_noise
 
-__all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "fit_base", "report"]
+__all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base", "report"]
 
 #: a candidate is significant if its held-out gain exceeds its null's median plus NULL_SCALE times
 #: the distance from that median to the null's NULL_QUANTILE quantile.  The null is linearised
@@ -409,6 +409,18 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     seconds = time.perf_counter() - t_start
     result["seconds"] = seconds
     return Diagnosis(result, trials, noise, base, models, final, seconds, nulls, thresholds)
+
+
+def diagnose_folder(folder) -> dict:
+    """``RESULT.json``'s content for the session in ``folder`` (stamped ``written_by: gymbar
+    diagnose``): the worker function of ``gymbar diagnose S1 S2 ... --out-dir DIR``
+    (:func:`gymbar.batch.run_many`), quiet, with the default seed, so a session gives the same
+    result on a cluster as alone."""
+    from gymbar.files import STAMP_KEY
+    from gymbar.session import read_session
+
+    d = diagnose(read_session(folder), quiet=True)
+    return {STAMP_KEY: "gymbar diagnose", **d.result}
 
 
 def _candidate_record(cause, m: Model, g, q, gains0, noise) -> dict:

@@ -49,7 +49,7 @@ from gymbar.lab.effects import REFERENCE, Effect, build_truth, draw_effect
 from gymbar.lab.measure import LAB_SE, Measurement, draw_skin, measure, reported_model, skin_positions, uncertainty_block
 from gymbar.session import write_session
 
-__all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_signature",
+__all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_signature", "base_residual",
            "magnitude_for_signature", "session_signature", "calibrate", "make_session", "write_truth",
            "BOOK_DATASETS", "residual_signature"]
 
@@ -260,17 +260,23 @@ def residual_signature(spec: SessionSpec) -> float:
     import tempfile
     from dataclasses import replace
 
+    with tempfile.TemporaryDirectory() as tmp:
+        make_session(replace(spec, noise=0.0), Path(tmp) / "session")
+        return base_residual(Path(tmp) / "session", spec.noise, spec.rate, spec.cutoff)
+
+
+def base_residual(folder: Path, noise: float, rate: float, cutoff: float | None) -> float:
+    """RMS (m) of the base model's fit (:func:`gymbar.analysis.diagnosis.fit_base`) to the noise-free
+    session in ``folder``, weighted as a session of white noise ``noise`` (m) at ``rate`` (Hz),
+    low-pass filtered at ``cutoff`` (Hz, or None), would be."""
     from gymbar.analysis.diagnosis import fit_base
     from gymbar.analysis.fitting import Problem, prepare_trials
     from gymbar.analysis.noise import NoiseModel
     from gymbar.session import read_session
 
-    with tempfile.TemporaryDirectory() as tmp:
-        make_session(replace(spec, noise=0.0), Path(tmp) / "session")
-        session = read_session(Path(tmp) / "session")
+    session = read_session(folder)
     trials = prepare_trials(session)
-    rate = spec.rate
-    nm = NoiseModel(2.0 * spec.noise ** 2 / rate, rate, spec.cutoff, 4 if spec.cutoff else 0)
+    nm = NoiseModel(2.0 * noise ** 2 / rate, rate, cutoff, 4 if cutoff else 0)
     f, _ = fit_base(Problem(session.model, trials, (), nm))
     return float(f.rms * nm.white_sd)
 

@@ -223,6 +223,21 @@ BOOK_SESSIONS = {
 }
 
 
+def residual_signature(spec: TorqueSessionSpec) -> float:
+    """RMS (m) of what the diagnosis's base model cannot absorb of the session ``spec`` makes, noise
+    aside: the session made again without noise (the same draws otherwise) and fitted with every
+    nuisance (:func:`gymbar.lab.sessions.base_residual`).  Divided by ``spec.noise`` it is the
+    signature the diagnosis sweep's detection curve is drawn against."""
+    import tempfile
+    from dataclasses import replace
+
+    from gymbar.lab.sessions import base_residual
+
+    with tempfile.TemporaryDirectory() as tmp:
+        make_session(replace(spec, noise=0.0), Path(tmp) / "session")
+        return base_residual(Path(tmp) / "session", spec.noise, spec.rate, spec.cutoff)
+
+
 def make_data(root: Path) -> list[Path]:
     """(Re)write the swing chapter's sessions under ``root/sessions`` and their truth under
     ``root/truth``; returns the files written.  Deterministic."""
