@@ -140,7 +140,7 @@ trials:
 
 Only what changes the dynamics may be named: a skin marker's slide is a nuisance, not an effect.
 
-The whole diagnosis takes about a minute on two cores:
+The whole diagnosis takes about half a minute on two cores:
 ''')
 
 code(r'''
@@ -278,8 +278,9 @@ else:
 md(r'''
 ## The book's other sessions
 
-`swing_none` has nothing hidden; `swing_torque_spine` (chapter 6) has a spine that bends by up to
-0.29 rad, made with a torque-driven model. Their committed diagnoses (`make diagnoses`):
+`swing_none` has nothing hidden. `swing_torque_none` and `swing_torque_spine` are chapter 6's
+sessions, made with a torque-driven model of the measurement chapters' gymnast; the second has a
+passive spine that bends by up to 0.29 rad. Their committed diagnoses (`make diagnoses`):
 ''')
 
 code(r'''
@@ -294,8 +295,36 @@ for name in ["swing_none", "swing_mystery", "swing_torque_none", "swing_torque_s
                  "unexplained": res["unexplained"], "fit failed": res["fit_failed"],
                  "base RMS / noise": res["baseline"]["rms_m"] / res["noise"]["white_sd_m"],
                  "closest candidate": best["cause"] if best else "-",
-                 "its gain - threshold (%)": 100 * (best["heldout_gain"] - best["null_quantile"]) if best else np.nan})
+                 "its gain (%)": 100 * best["heldout_gain"] if best else np.nan,
+                 "its threshold (%)": 100 * best["null_quantile"] if best else np.nan})
 pd.DataFrame(rows).set_index("session").round(2)
+''')
+
+md(r'''
+A bend of 0.29 rad sounds large, so why does the diagnosis not name the spine in
+`swing_torque_spine`? Because what matters is not how far the bend moves the markers, but how much of
+that the base model **cannot absorb**: fitted with its nuisances (each trial's initial state, the
+base values within their uncertainty, the skin markers), a rigid torso reproduces most of a passive
+spine's effect. The lab measures this directly (`gymbar.lab.swing.residual_signature`): it makes
+the session again without noise and fits the base model to it. What is left, over the noise, is the
+*residual signature*, the same quantity the sweep's second detection curve (below) is drawn against:
+''')
+
+code(r'''
+from gymbar.lab.swing import BOOK_SESSIONS, residual_signature
+
+resid = {name: residual_signature(spec) / spec.noise for name, spec in BOOK_SESSIONS.items()}
+for name, v in resid.items():
+    print(f"{name}: residual signature {v:.2f} x the noise")
+''')
+
+md(r'''
+About a fifth of the noise: per sample, the spine leaves the base model a twentieth of the noise's
+power to explain. The sweep below measures how often the diagnosis detects an effect at such a level;
+the row of the `two_segment_torso` detection table for this residual signature is the answer to
+"could this session have been diagnosed?". On `swing_torque_spine` the candidates' gains are a few
+tenths of a percent, at the edge of their thresholds; whichever candidate crosses its threshold
+there, the verdict carries no information about the spine, and the chapter's last section says so.
 ''')
 
 md(r'''
@@ -344,6 +373,33 @@ for name, sw in [("calibration", cal), ("test", test)]:
           f"correct at signature >= 2x noise {fmt(s['accuracy_signature_ge_2'])}")
 ''')
 
+md(r'''
+How `NULL_SCALE` was chosen. For every candidate of every calibration session with nothing hidden,
+the margin $(g - m)/(q_{99} - m)$ of its held-out gain $g$ over the null's median $m$, in units of
+the distance to the null's 99 % quantile: a candidate is named when its margin exceeds
+`NULL_SCALE`. The largest margin of each `none` session decides whether it would have been a false
+alarm:
+''')
+
+code(r'''
+def margins(sweep, kind="none"):
+    out = []
+    for rec in sweep["cases"]:
+        if rec["kind"] != kind:
+            continue
+        m = [(c["heldout_gain"] - c["null_median"]) / (c["null_quantiles"]["0.99"] - c["null_median"])
+             for c in rec["candidates"]]
+        out.append({"seed": rec["seed"], "filtered": rec["cutoff_hz"] is not None, "largest margin": max(m),
+                    "candidate": rec["candidates"][int(np.argmax(m))]["cause"]})
+    return pd.DataFrame(out).set_index("seed")
+
+if cal is not None:
+    cm = margins(cal)
+    display(cm.round(2))
+    print(f"largest margin of a calibration 'none' session: {cm['largest margin'].max():.2f}; "
+          f"NULL_SCALE = {dg.NULL_SCALE:g}")
+''')
+
 code(r'''
 if test is not None:
     conf = pd.DataFrame(test["summary"]["confusion"]).T
@@ -355,30 +411,40 @@ if test is not None:
 code(r'''
 if test is not None:
     cases = pd.DataFrame(test["cases"])
-    fig, ax = plt.subplots(figsize=(8, 3.8))
-    edges = np.array([1, 1.5, 2, 3, 4, 6.5])
     single = cases[cases.kind == "single"]
-    for i, eff in enumerate(dg.CANDIDATES):
-        sub = single[single.hidden.apply(lambda h: h == [eff])]
-        x = sub.signature_over_noise.to_numpy()
-        hit = sub.causes.apply(lambda c: eff in c).to_numpy()
-        mids, frac = [], []
-        for lo, hi in zip(edges[:-1], edges[1:]):
-            m = (x >= lo) & (x < hi)
-            if m.any():
-                mids.append(0.5 * (lo + hi)); frac.append(hit[m].mean())
-        ax.plot(mids, frac, "o-", label=eff)
-    ax.set(xlabel="effect signature / marker noise", ylabel="fraction detected", ylim=(-0.05, 1.05),
-           title="Detection curve, test sweep (single-effect sessions)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
+    for ax, column, edges, xlabel in (
+            (axes[0], "signature_over_noise", np.array([1, 1.5, 2, 3, 4, 6.5]), "effect signature / marker noise"),
+            (axes[1], "residual_signature_over_noise", np.array([0, 0.1, 0.2, 0.4, 0.8, 2.0]),
+             "residual signature / marker noise (what the base model cannot absorb)")):
+        for eff in dg.CANDIDATES:
+            sub = single[single.hidden.apply(lambda h: h == [eff])]
+            x = sub[column].to_numpy(float)
+            hit = sub.causes.apply(lambda c: eff in c).to_numpy()
+            mids, frac = [], []
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                m = (x >= lo) & (x < hi)
+                if m.any():
+                    mids.append(0.5 * (lo + hi)); frac.append(hit[m].mean())
+            ax.plot(mids, frac, "o-", label=eff)
+        ax.set(xlabel=xlabel, ylabel="fraction detected", ylim=(-0.05, 1.05))
+        ax.grid(alpha=0.3)
+    axes[1].axvline(resid["swing_torque_spine"], color="k", ls=":", label="swing_torque_spine")
+    axes[1].legend(fontsize=8)
+    fig.suptitle("Detection curves, test sweep (single-effect sessions)")
+    fig.tight_layout()
     plt.show()
+    det = pd.DataFrame({eff: {b: f"{v['k']}/{v['n']}" for b, v in bins.items()}
+                        for eff, bins in test["summary"]["detection_residual"].items()})
+    det.index.name = "residual signature / noise"
+    display(det)
 ''')
 
 md(r'''
-The *signature* of an effect is the error an angle-driven base model makes on the lab's noise-free
-trials when it is given the true start: how far the effect moves the markers, in units of the noise.
-Below about twice the noise, an effect is at the edge of what five trials can show.
+The *signature* of an effect (left) is the error an angle-driven base model makes on the lab's
+noise-free trials when it is given the true start: how far the effect moves the markers, in units
+of the noise. The *residual signature* (right) is what is left of it after the base model's
+nuisances have absorbed what they can; it is what a diagnosis can see at all.
 
 Every case's record (the candidates' gains, their nulls' quantiles, the structure tests) is in the
 sweep file; the cases it got wrong:
@@ -431,8 +497,9 @@ md(r'''
 2. Make a session with a knee that bends (`gymbar lab --out /tmp/K --truth /tmp/K.json --effect
    knee_bend --seed 3`) and diagnose it. Which structure test fires, and what happens to the
    candidates?
-3. Set `dg.NULL_SCALE = 1.0` and re-run the calibration sweep's `none` sessions from their records:
-   how many false alarms would there have been?
+3. How low could `NULL_SCALE` go before the test sweep's `none` sessions give two false alarms
+   (use `margins(test)`)? How many single-effect sessions that the frozen value missed would that
+   lower value have caught?
 
 ```{admonition} Solutions
 :class: dropdown
@@ -442,9 +509,12 @@ md(r'''
 2. The legs' rigidity test: the hip–ankle distance varies beyond the noise. The verdict is
    `unexplained: true`; a candidate may still gain (the bend changes the dynamics), but the report
    warns that the extended model is not adequate.
-3. Each record stores `heldout_gain`, `null_median` and `null_quantiles["0.99"]`: a candidate
-   would have been named where `heldout_gain > null_quantiles["0.99"]`. Count the `none` records
-   with any such candidate (chapter's calibration file).
+3. Sort `margins(test)["largest margin"]` in descending order: below its second value, two `none`
+   sessions are named. For the single-effect misses, compute the margin of the *hidden* effect's own
+   candidate in each record (the same formula, on the candidate whose `cause` is the hidden one) and
+   count those between that value and the frozen `NULL_SCALE`. Lowering the scale trades false
+   alarms for detections; the calibration sweep, not the test sweep, is where that trade may be
+   made.
 ```
 ''')
 

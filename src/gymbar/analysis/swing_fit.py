@@ -175,14 +175,10 @@ def facing(frame) -> int:
     closes (the arms come down from overhead towards the front) and the hip pikes much further than
     either over-extends.  With the front counter-clockwise both ``phi_s`` and ``phi_h`` then swing
     further positive than negative; the sign of the summed asymmetry ``max + min`` of the two
-    angles decides."""
-    M = frame[list(MARKER_COLUMNS)].to_numpy(float)
-    B, S, H, K = M[:, 0:2], M[:, 2:4], M[:, 4:6], M[:, 6:8]
-    score = 0.0
-    for phi in (line_angle(*(H - S).T) - line_angle(*(S - B).T), line_angle(*(K - H).T) - line_angle(*(H - S).T)):
-        phi = phi - 2 * np.pi * np.round(np.median(phi) / (2 * np.pi))
-        score += np.max(phi) + np.min(phi)
-    return 1 if score >= 0 else -1
+    angles decides (:func:`gymbar.analysis.fitting.facing`, on this trial alone)."""
+    from gymbar.analysis.fitting import facing as facing_markers
+
+    return facing_markers(frame[list(MARKER_COLUMNS)].to_numpy(float))
 
 
 def kinematics(name: str, frame: pd.DataFrame, model: dict) -> Kinematics:
