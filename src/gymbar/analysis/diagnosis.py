@@ -13,8 +13,9 @@ The method (the book's diagnosis chapter explains each step and measures it):
    more.  The joint angles follow the skin markers' estimate (they are computed from the corrected
    markers).  A fit that ends far above
    the noise, or does not converge, is retried; if it still fails the result says so
-   (``unexplained``, ``fit_failed``) and names no cause.  So does a final fit that needs a base
-   value more than :data:`FAIL_SHIFT` standard errors from its reported value.
+   (``unexplained``, ``fit_failed``) and names no cause.  So does a fit with no cause named that
+   needs a base value more than :data:`FAIL_SHIFT` standard errors from its reported value (with a
+   cause named, such an extended model is called not adequate: ``unexplained``).
 3. **Each candidate** (:data:`gymbar.analysis.fitting.CANDIDATES`) is fitted on top, and
    cross-validated across trials (:mod:`gymbar.analysis.crossval`): its *held-out gain* over the
    base model is measured on trials its parameters were not fitted to.
@@ -24,8 +25,13 @@ The method (the book's diagnosis chapter explains each step and measures it):
    if its held-out gain exceeds the null's threshold: its median plus :data:`NULL_SCALE` times the
    distance to its :data:`NULL_QUANTILE` quantile (:data:`NULL_SCALE` is chosen on the calibration
    sweep, and frozen before the test sweep).  The significant
-   candidate with the largest gain is a cause; then the same test is repeated for a second cause
-   on top of the first, with the null recomputed around the extended fit.
+   candidate with the largest gain is a cause -- but a winner must also explain the residual's
+   structure (step 5's tests on its extended model), so the significant candidates that leave no
+   unexplained structure come first; then the same test is repeated for a second cause on top of
+   the first, with the null recomputed around the extended fit (a second cause must also have
+   been significant on its own, on the base model).  A candidate whose fitted
+   parameters are unphysical (a bar damping negative by more than two standard errors, or none
+   positive by more than two) is never significant.
 5. **Is anything left?**  The extended (or base) model's residual is tested for structure the null
    does not explain: the power of its slow part (below 2.5 Hz) overall, and the rigidity of each
    segment the markers span (hip-ankle, shoulder-hip, bar-shoulder distances against the model's),
@@ -70,9 +76,10 @@ SECOND_SHARE = 0.2
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
 FAIL_RATIO = 5.0
-#: ... and so has a final fit that reaches the data only by moving a base value more than this many
-#: standard errors from its reported value (the reported values are measurements of this subject: a
-#: fit that needs one 10 SE away has fitted some other body, e.g. with two marker labels swapped)
+#: ... and so has a fit with no cause named that reaches the data only by moving a base value more
+#: than this many standard errors from its reported value (the reported values are measurements of
+#: this subject: a fit that needs one 10 SE away has fitted some other body, e.g. with two marker
+#: labels swapped); with a cause named, the extended model is then "not adequate" (unexplained)
 FAIL_SHIFT = 10.0
 
 
@@ -349,43 +356,67 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 g = crossval.gain(cv, current.cv)
                 q = _threshold(gains0, NULL_QUANTILE, NULL_SCALE)
                 models[key] = Model(p, f, cv)
-                round_res[cause] = (g, q, gains0)
+                phys = _physical(models[key], cause)
+                round_res[cause] = (g, q, gains0, phys)
                 _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
-                     f"quantile {100 * q:+6.2f} % -> {'significant' if g > q else 'not significant'}", quiet)
-                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise))
+                     f"quantile {100 * q:+6.2f} % -> {'significant' if g > q and phys else 'not significant'}"
+                     + ("" if phys else " (unphysical: a damping that is negative, or not above zero)"), quiet)
+                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys))
                 if round_ == 0:
                     nulls[cause], thresholds[cause] = gains0, q
             if round_ == 0:
-                significant = {c: v for c, v in round_res.items() if v[0] > v[1]}
+                significant = {c: v for c, v in round_res.items() if v[0] > v[1] and v[3]}
+                alone = set(significant)
             else:
                 # a second cause: beyond the null's SECOND_QUANTILE, and a material share of the first's gain
                 first_gain = crossval.gain(current.cv, base_cv)
+                # ... and significant on its own, on the base model (round one): a genuine second
+                # effect shows by itself; a candidate that gains only on top of the first is
+                # mending the first's law, not naming another effect
                 significant = {c: v for c, v in round_res.items()
-                               if v[0] > _threshold(v[2], SECOND_QUANTILE, SECOND_SCALE) and v[0] >= SECOND_SHARE * first_gain}
+                               if v[3] and v[0] > _threshold(v[2], SECOND_QUANTILE, SECOND_SCALE)
+                               and v[0] >= SECOND_SHARE * first_gain and c in alone}
             if not significant:
                 break
-            best = max(significant, key=lambda c: significant[c][0])
+            # a winner must explain the residual's structure, not just shrink its RMS: of the
+            # significant candidates, those whose extended model leaves no structure the null does
+            # not explain come first; the largest held-out gain among them is named
+            left = {}
+            for cause in significant:
+                m = models[causes + (cause,)]
+                e_c = null.draw_noise(m.problem, noise, rng, draws, maps,
+                                      [null.angle_jacobian(m.problem, m.fit.z, k) for k in range(len(trials))])
+                left[cause] = (_structure(m.problem, m.fit, e_c, rate), e_c)
+            explains = [c for c in significant if not any(v["flag"] for v in left[c][0].values())]
+            for rec in rounds[round_]:
+                if rec["cause"] in left:
+                    rec["explains_structure"] = rec["cause"] in explains
+                    rec["structure"] = left[rec["cause"]][0]
+            best = max(explains or significant, key=lambda c: significant[c][0])
+            _say(f"    named {best}" + (" (its extended model explains the residual's structure)" if explains else
+                                       " (no significant candidate explains the residual's structure)"), quiet)
             causes = causes + (best,)
             current = models[causes]
             # the null of the next round lives around the extended fit
-            ajac = [null.angle_jacobian(current.problem, current.fit.z, k) for k in range(len(trials))]
-            e = null.draw_noise(current.problem, noise, rng, draws, maps, ajac)
+            e = left[best][1]
 
     # -- a fit that needs another body is no fit of this subject ------------------------------------
     shifts = {k: v["shift_se"] for k, v in _parameters(current).items()}
     implausible = {k: v for k, v in shifts.items() if abs(v) > FAIL_SHIFT}
     tried = causes
-    if implausible and not failed:
+    if implausible and not failed and not causes:
+        # "nothing missing" would rest on a fit of some other body
         _say(f"  the fit needs base values far from their reported ones ({_shifts_text(implausible)}): "
-             "no cause is named", quiet)
-        failed, causes, current = True, (), base
+             "the fit failed", quiet)
+        failed = True
 
     # -- is anything left? -------------------------------------------------------------------------
     final = current
     e_final = null.draw_noise(final.problem, noise, rng, draws, maps,
                               [null.angle_jacobian(final.problem, final.fit.z, k) for k in range(len(trials))])
     structure = _structure(final.problem, final.fit, e_final, rate)
-    unexplained = bool(failed or any(v["flag"] for v in structure.values()))
+    # a named cause whose extended model still needs another body: named, but not adequate
+    unexplained = bool(failed or implausible or any(v["flag"] for v in structure.values()))
     sd = noise.white_sd
     result = {
         "causes": list(causes),
@@ -423,10 +454,29 @@ def diagnose_folder(folder) -> dict:
     return {STAMP_KEY: "gymbar diagnose", **d.result}
 
 
-def _candidate_record(cause, m: Model, g, q, gains0, noise) -> dict:
+def _physical(m: Model, cause: str) -> bool:
+    """Whether the candidate's fitted parameters that physics keeps non-negative
+    (:attr:`gymbar.analysis.fitting.CandidateSpec.signs`) are none negative by more than two of
+    their standard errors (from the fit's Jacobian), and one positive by more than two.  A bar
+    that feeds energy into the swing is no bar damping, however much it gains; nor is a gain
+    whose damping is indistinguishable from zero."""
+    spec = CANDIDATES[cause]
+    if not any(spec.signs):
+        return True
+    cols = _cause_columns(m.problem, cause)
+    J = m.fit.jacobian
+    cov = np.linalg.pinv(J.T @ J)
+    se = np.sqrt(np.maximum(np.diag(cov)[cols], 0.0))
+    z = m.fit.z[cols]
+    signed = [(zj, sj) for zj, sj, sign in zip(z, se, spec.signs) if sign > 0]
+    return bool(all(zj >= -2.0 * sj for zj, sj in signed) and any(zj > 2.0 * sj for zj, sj in signed))
+
+
+def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool = True) -> dict:
     return {"cause": cause, "rms_m": m.fit.rms * noise.white_sd, "score": 100.0 * g,
             "heldout_gain": g, "heldout_rms_m": m.cv.heldout_rms * noise.white_sd,
-            "null_quantile": q, "null_median": float(np.median(gains0)), "significant": bool(g > q),
+            "null_quantile": q, "null_median": float(np.median(gains0)), "significant": bool(g > q and physical),
+            "physical": bool(physical),
             "null_quantiles": {str(p): float(np.quantile(gains0, p)) for p in (0.9, 0.95, 0.99, 0.995, 0.999)},
             "null_sd": float(np.std(gains0)),
             "parameters": _cause_values(m)}
@@ -456,7 +506,11 @@ def _shifts_text(shifts: dict) -> str:
 
 def _warnings(causes, unexplained, failed, structure, implausible=None) -> list:
     w = []
-    if failed and implausible:
+    if implausible and causes:
+        w.append(f"the extended model ({' + '.join(causes)}) reaches the data only with base values far beyond "
+                 f"their stated uncertainty ({_shifts_text(implausible)}; more than {FAIL_SHIFT:g} SE): it is "
+                 "not adequate")
+    elif failed and implausible:
         w.append(f"the fit reaches the data only with base values far beyond their stated uncertainty "
                  f"({_shifts_text(implausible)}; more than {FAIL_SHIFT:g} SE): it has fitted some other body. "
                  "No cause is named; check the session (marker labels, units, the reported values)")
@@ -487,7 +541,8 @@ def report(d: Diagnosis, timing: bool = False) -> str:
              f"{100 * NULL_QUANTILE:.0f} % quantile):"]
     for c in r["candidates"]:
         lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  held-out gain {c['score']:+6.2f} %  "
-                     f"null {100 * c['null_quantile']:+6.2f} %  {'significant' if c['significant'] else '-'}")
+                     f"null {100 * c['null_quantile']:+6.2f} %  {'significant' if c['significant'] else '-'}"
+                     + {True: ", explains the structure", False: ", leaves structure"}.get(c.get("explains_structure"), ""))
     if r["fit_failed"]:
         lines.append("verdict: the fit failed (see the warning); no cause is named")
     elif r["causes"]:

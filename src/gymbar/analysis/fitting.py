@@ -106,18 +106,20 @@ SPINE_OFFSET = -0.02
 @dataclass(frozen=True)
 class CandidateSpec:
     """A candidate cause: the model law it switches on and its shared parameters (names, scales for
-    the fit, units).  Parameters start at zero (the base model)."""
+    the fit, units, which must be non-negative).  Parameters start at zero (the base model)."""
 
     cause: str
     law: str
     names: tuple
     scale: tuple
     units: tuple
+    #: +1 for a parameter that physics keeps non-negative (a damping coefficient), 0 otherwise
+    signs: tuple = ()
 
 
 CANDIDATES = {
     "bar_damping": CandidateSpec("bar_damping", "anisotropic", ("damping_x", "damping_y"), (100.0, 100.0),
-                                 ("N s/m", "N s/m")),
+                                 ("N s/m", "N s/m"), signs=(1, 1)),
     "nonlinear_shoulder": CandidateSpec("nonlinear_shoulder", "poly", ("stiffening_quadratic", "stiffening_cubic"),
                                         (0.1, 0.1), ("-", "-")),
     "active_shoulder": CandidateSpec("active_shoulder", "shift",
