@@ -36,7 +36,9 @@ The method (the book's diagnosis chapter explains each step and measures it):
    does not explain: the power of its slow part (below 2.5 Hz) overall, and the rigidity of each
    segment the markers span (hip-ankle, shoulder-hip, bar-shoulder distances against the model's),
    each against its own null.  If structure remains, ``unexplained`` is true, and any named cause
-   carries the warning that the extended model is still not adequate.
+   carries the warning that the extended model is still not adequate -- unless the named causes
+   removed all but :data:`REMAIN_SHARE` of the base model's excess in that test (their law is then
+   inexact, and the report says so, but nothing outside the vocabulary is indicated).
 
 Nothing here reads anything but the session (``model.json`` and ``trials/*.csv``).  Units: SI; the
 statistics are in units of the noise's white level unless stated.
@@ -67,6 +69,11 @@ NULL_SCALE = 1.0
 STRUCTURE_QUANTILE = 0.999
 #: ... and only if the slow residual's RMS exceeds the null's median by this much (noise units)
 STRUCTURE_FLOOR = 0.15
+#: a flagged structure test of the extended model is not "unexplained" if the named causes removed
+#: all but this share of the base model's excess in it (the excess slow RMS over the null's median):
+#: on the calibration sweep the correctly named causes left at most 0.51 of it, the effects outside
+#: the vocabulary 0.94 or more (chapter 7)
+REMAIN_SHARE = 0.7
 #: a second cause must exceed this quantile of its null (it is the best of three, after a first) ...
 SECOND_QUANTILE = 0.999
 SECOND_SCALE = 1.0
@@ -305,6 +312,18 @@ def _rigidity(problem: Problem, r: np.ndarray, a: int, b: int) -> np.ndarray:
     return total / count
 
 
+def _mended(structure: dict, base_structure, named: bool) -> None:
+    """Mark each test of ``structure`` (the final model's) ``mended`` if it is flagged but the named
+    causes removed more than ``1 - REMAIN_SHARE`` of the base model's excess in it (and record the
+    ``remaining_share``): the remainder is then the candidates' law being inexact, not an effect
+    outside the vocabulary.  A test is never mended when no cause is named."""
+    for name, v in structure.items():
+        b = (base_structure or {}).get(name, {}).get("excess_rms")
+        share = float(v["excess_rms"] / b) if named and b is not None and b > 0 else None
+        v["remaining_share"] = share
+        v["mended"] = bool(v["flag"] and share is not None and share <= REMAIN_SHARE)
+
+
 def _exceed(obs: float, nul: np.ndarray) -> dict:
     q = float(np.quantile(nul, STRUCTURE_QUANTILE))
     med = float(np.median(nul))
@@ -415,8 +434,10 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     e_final = null.draw_noise(final.problem, noise, rng, draws, maps,
                               [null.angle_jacobian(final.problem, final.fit.z, k) for k in range(len(trials))])
     structure = _structure(final.problem, final.fit, e_final, rate)
+    # structure the named causes mostly removed is their law's inexactness, not another effect
+    _mended(structure, base_structure, bool(causes))
     # a named cause whose extended model still needs another body: named, but not adequate
-    unexplained = bool(failed or implausible or any(v["flag"] for v in structure.values()))
+    unexplained = bool(failed or implausible or any(v["flag"] and not v["mended"] for v in structure.values()))
     sd = noise.white_sd
     result = {
         "causes": list(causes),
@@ -525,8 +546,13 @@ def _warnings(causes, unexplained, failed, structure, implausible=None) -> list:
              "arms": "the bar-shoulder distance varies beyond what the shoulder spring allows",
              "slow": "slow, structured misfit remains beyond what the noise explains"}
     for name, text in where.items():
-        if structure.get(name, {}).get("flag"):
-            w.append(f"{text} (slow residual {structure[name]['excess_rms']:.2f} noise units above the null's median)")
+        v = structure.get(name, {})
+        if v.get("flag") and v.get("mended"):
+            w.append(f"{text} (slow residual {v['excess_rms']:.2f} noise units above the null's median), but the "
+                     f"named cause removed {100 * (1 - v['remaining_share']):.0f} % of the base model's excess there: "
+                     "its law is not exact")
+        elif v.get("flag"):
+            w.append(f"{text} (slow residual {v['excess_rms']:.2f} noise units above the null's median)")
     return w
 
 
