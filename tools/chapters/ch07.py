@@ -212,10 +212,21 @@ table.round(2)
 ''')
 
 md(r'''
-The significant candidate with the largest gain is named. A second round then tries the other
-candidates on top of it, with the null recomputed around the extended fit; a second cause must
-exceed the null's 99.9 % threshold and gain at least a fifth of what the first gained (two effects
-can be present, but the best of three after a first is a multiple comparison).
+Which significant candidate is named? Shrinking the RMS is not enough: a shoulder that stiffens and
+a shoulder that is pulled in at the bottom both shorten the arm line where the load peaks, and
+either can win on gain. The named cause must also **explain the residual's structure**: each
+significant candidate's extended model goes through the structure tests of step 4 (below), and
+the candidates whose model leaves no structure the null does not explain come first; among them,
+the largest held-out gain wins (if none explains the structure, the largest gain wins and the
+verdict will say `unexplained`). Physics has a vote too: a bar damping whose fitted coefficients
+are negative by two standard errors, or none positive by two, is never significant, whatever it
+gains.
+
+A second round then tries the other candidates on top of the first cause, with the null recomputed
+around the extended fit. A second cause must exceed the null's 99.9 % threshold, gain at least a
+fifth of what the first gained, and have been significant **on its own** in the first round (two
+effects can be present, but the best of three after a first is a multiple comparison, and a
+candidate that gains only on top of the first is mending the first one's law).
 
 ## Step 4: is anything left?
 
@@ -228,6 +239,13 @@ segment the markers span (hip–ankle, shoulder–hip, bar–shoulder), each aga
 verdict **unexplained**: "something is missing that none of the candidates describes". A bent
 knee shows as legs that are not rigid; the diagnosis then says so instead of naming the candidate
 that mimics it best.
+
+One refinement keeps "unexplained" for what it means. A named cause's law is never exactly the
+truth's (a spine joint a centimetre elsewhere, a pulse of another shape), so its extended model
+often leaves *some* structure. If the named causes removed all but `REMAIN_SHARE` (0.7) of the
+base model's excess in a test, the remainder is reported as the named law's inexactness, not as an
+effect outside the vocabulary; a test no candidate touches (a bending knee's hip–ankle distance)
+keeps its flag. `REMAIN_SHARE` was chosen on the calibration sweep, below.
 ''')
 
 code(r'''
@@ -400,6 +418,35 @@ if cal is not None:
           f"NULL_SCALE = {dg.NULL_SCALE:g}")
 ''')
 
+md(r'''
+How `REMAIN_SHARE` was chosen. A named cause whose law is not exactly the truth's leaves some
+structure behind; an effect outside the vocabulary leaves structure that no candidate removes. For
+every flagged structure test of a calibration session in which a cause was named, the share of
+the base model's excess that the extended model still shows:
+''')
+
+code(r'''
+def remaining(sweep):
+    rows = []
+    for rec in sweep["cases"]:
+        if not rec["causes"] or not rec.get("base_structure"):
+            continue
+        group = ("outside the vocabulary" if rec["kind"] == "outside" else
+                 "in the vocabulary, named right" if rec["correct"] else "in the vocabulary, named wrong")
+        for test_name, v in rec["structure"].items():
+            b = rec["base_structure"][test_name]["excess_rms"]
+            if v["flag"] and b > 0:
+                rows.append({"seed": rec["seed"], "group": group, "test": test_name,
+                             "remaining share": v["excess_rms"] / b})
+    return pd.DataFrame(rows)
+
+if cal is not None:
+    rem = remaining(cal)
+    display(rem.groupby("group")["remaining share"].describe()[["count", "min", "max"]].round(2))
+    print(f"REMAIN_SHARE = {dg.REMAIN_SHARE}: a flagged test whose remaining share is at most this is the named "
+          "law's inexactness (reported), not 'unexplained'")
+''')
+
 code(r'''
 if test is not None:
     conf = pd.DataFrame(test["summary"]["confusion"]).T
@@ -488,6 +535,14 @@ md(r'''
   structure tests may then call the session unexplained even though the cause was named.
 - The spine is seen through the shoulder–hip marker distance and the legs' orientation; a small bend
   that keeps the chord length is below what five trials resolve.
+- Below the detection limit a verdict can still be **wrong rather than empty**: on
+  `swing_torque_spine` (residual signature about 0.2 x the noise) a stiffening shoulder gains a
+  few tenths of a percent, just beyond its null, and is named although the truth is a spine. The
+  null makes such a name rare when *nothing* is missing; it cannot say *which* effect a barely
+  visible remainder belongs to. A gain of a few tenths of a percent deserves that caution.
+- Two effects at once are its weakest case: the second cause must pass a stricter test, and a
+  first cause that partly mimics the second (a stiffening shoulder and a pull at the bottom) can
+  hide it.
 - The sweep measures the rule on the lab, not on the world (see above).
 
 ## Exercises
