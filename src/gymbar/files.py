@@ -713,19 +713,28 @@ def strictly_increasing(column: str, name: str = "time") -> Rule:
     return rule
 
 
+def _median_step(table: "Table", column: str):
+    """``(steps, ok, median)`` of ``column``'s increasing steps (``ok`` marks them), or None if the
+    column has none."""
+    st = table.steps(column)
+    if st is None:
+        return None
+    steps, valid = st
+    ok = valid & (steps > 0)
+    if not ok.any():
+        return None
+    return steps, ok, float(np.median(steps[ok]))
+
+
 def uniform_step(column: str, rtol: float, atol: float = 0.0) -> Rule:
     """Uniform sampling: no increasing step of ``column`` deviates from the median of those steps
     by more than ``rtol * median + atol`` (the first such step is reported, with their count;
     non-increasing steps are :func:`strictly_increasing`'s)."""
     def rule(table: Table):
-        st = table.steps(column)
+        st = _median_step(table, column)
         if st is None:
             return
-        steps, valid = st
-        ok = valid & (steps > 0)
-        if not ok.any():
-            return
-        median = float(np.median(steps[ok]))
+        steps, ok, median = st
         off = np.flatnonzero(ok & (np.abs(steps - median) > rtol * median + atol))
         if off.size:
             k, u = off[0], table.unit(column)
@@ -739,14 +748,10 @@ def uniform_step(column: str, rtol: float, atol: float = 0.0) -> Rule:
 def min_rate(column: str, hz: float, why: str = "") -> Rule:
     """A sampling rate (1 / the median increasing step of ``column``) of at least ``hz``."""
     def rule(table: Table):
-        st = table.steps(column)
+        st = _median_step(table, column)
         if st is None:
             return
-        steps, valid = st
-        ok = valid & (steps > 0)
-        if not ok.any():
-            return
-        median = float(np.median(steps[ok]))
+        median = st[2]
         if 1.0 / median < hz:
             yield (f"{table.src}: column '{column}': sampling rate {1.0 / median:.4g} Hz (median step "
                    f"{median:.6g}{table.unit(column)}) is below the minimum; expected >= {hz:g} Hz{why}")
