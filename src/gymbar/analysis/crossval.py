@@ -73,7 +73,8 @@ def heldout_ss(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, e:
         coef = np.linalg.solve(A + 1e-12 * np.trace(A) / len(A) * np.eye(len(A)), rhs)
         pred = e2[held] - Jc[held][:, sh_idx] @ coef[:len(sh_idx)]
         S = Jc[held][:, [index[int(c)] for c in states[k]]]
-        c2 = np.linalg.solve(S.T @ S, S.T @ pred)
+        # least squares: a trial whose own state leaves a direction unseen (a singular S'S) takes no step in it
+        c2 = np.linalg.lstsq(S, pred, rcond=None)[0]
         r = pred - S @ c2
         out[k] = np.sum(r * r, axis=0)
     return out
