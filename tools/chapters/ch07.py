@@ -421,8 +421,9 @@ if cal is not None:
 md(r'''
 How `REMAIN_SHARE` was chosen. A named cause whose law is not exactly the truth's leaves some
 structure behind; an effect outside the vocabulary leaves structure that no candidate removes. For
-every flagged structure test of a calibration session in which a cause was named, the share of
-the base model's excess that the extended model still shows:
+every calibration session in which a cause was named, the share of the base model's excess that
+the extended model still shows, in its worst flagged test (a session is "unexplained" if any
+flagged test keeps more than `REMAIN_SHARE`):
 ''')
 
 code(r'''
@@ -438,7 +439,7 @@ def remaining(sweep):
             if v["flag"] and b > 0:
                 rows.append({"seed": rec["seed"], "group": group, "test": test_name,
                              "remaining share": v["excess_rms"] / b})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows).groupby(["group", "seed"])["remaining share"].max().reset_index()
 
 if cal is not None:
     rem = remaining(cal)
