@@ -226,17 +226,7 @@ def magnitude_for_signature(effect: Effect, ratio: float, noise: float, seed: in
         rng = np.random.default_rng(seed + 7919)
         return simulate_trial(spec, rng)[1]["signature_rms_m"]
 
-    m0, s0 = 0.0, 0.0
-    m1 = REFERENCE[effect.name]
-    s1 = signature(m1)
-    for _ in range(3):
-        if abs(s1 - target) < 0.05 * target:
-            break
-        m2 = m1 + (target - s1) * (m1 - m0) / (s1 - s0) if s1 != s0 else m1
-        m2 = float(np.clip(m2, 0.2 * m1, 5.0 * m1))
-        m0, s0, m1 = m1, s1, m2
-        s1 = signature(m1)
-    return effect.scaled(m1)
+    return effect.scaled(_secant(signature, REFERENCE[effect.name], target, 3))
 
 
 def session_signature(spec: SessionSpec) -> float:
@@ -281,6 +271,22 @@ def base_residual(folder: Path, noise: float, rate: float, cutoff: float | None)
     return float(f.rms * nm.white_sd)
 
 
+def _secant(signature, m1: float, target: float, steps: int) -> float:
+    """The magnitude at which ``signature`` (a function of the magnitude, from zero at zero) meets
+    ``target`` within 5 %: at most ``steps`` secant steps from ``m1`` (and the origin), each kept
+    within 0.2-5 times the previous magnitude."""
+    m0, s0 = 0.0, 0.0
+    s1 = signature(m1)
+    for _ in range(steps):
+        if abs(s1 - target) < 0.05 * target:
+            break
+        m2 = m1 + (target - s1) * (m1 - m0) / (s1 - s0) if s1 != s0 else m1
+        m2 = float(np.clip(m2, 0.2 * m1, 5.0 * m1))
+        m0, s0, m1 = m1, s1, m2
+        s1 = signature(m1)
+    return m1
+
+
 def calibrate(spec: SessionSpec, ratios) -> SessionSpec:
     """``spec`` with each effect's magnitude set so that the effect alone gives the session's own
     trials a mean signature of ``ratios[i]`` x the noise: secant steps on the signature as a
@@ -294,17 +300,8 @@ def calibrate(spec: SessionSpec, ratios) -> SessionSpec:
         def signature(m, eff=eff):
             return session_signature(replace(spec, effects=(eff.scaled(m),)))
 
-        m0, s0 = 0.0, 0.0
-        m1 = eff.magnitude if eff.magnitude > 0 else REFERENCE[eff.name]
-        s1 = signature(m1)
-        for _ in range(4):
-            if abs(s1 - target) < 0.05 * target:
-                break
-            m2 = m1 + (target - s1) * (m1 - m0) / (s1 - s0) if s1 != s0 else m1
-            m2 = float(np.clip(m2, 0.2 * m1, 5.0 * m1))
-            m0, s0, m1 = m1, s1, m2
-            s1 = signature(m1)
-        effects.append(eff.scaled(m1))
+        start = eff.magnitude if eff.magnitude > 0 else REFERENCE[eff.name]
+        effects.append(eff.scaled(_secant(signature, start, target, 4)))
     return replace(spec, effects=tuple(effects))
 
 
