@@ -351,8 +351,12 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 
     # the null's noise: marker noise and its path through the joint angles, around the base fit
     maps = [null.angle_noise_map(tr) for tr in base_p.trials]
-    ajac = [null.angle_jacobian(base_p, base_f.z, k) for k in range(len(trials))]
-    e = null.draw_noise(base_p, noise, rng, draws, maps, ajac)
+    def noise_around(m_problem, m_fit):
+        """``draws`` of the session's noise through the model around a fit (the null's residuals)."""
+        return null.draw_noise(m_problem, noise, rng, draws, maps,
+                               [null.angle_jacobian(m_problem, m_fit.z, k) for k in range(len(trials))])
+
+    e = noise_around(base_p, base_f)
 
     rounds, models = [[] for _ in range(max_causes)], {(): base}
     nulls, thresholds = {}, {}
@@ -403,8 +407,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
             left = {}
             for cause in significant:
                 m = models[causes + (cause,)]
-                e_c = null.draw_noise(m.problem, noise, rng, draws, maps,
-                                      [null.angle_jacobian(m.problem, m.fit.z, k) for k in range(len(trials))])
+                e_c = noise_around(m.problem, m.fit)
                 left[cause] = (_structure(m.problem, m.fit, e_c, rate), e_c)
             explains = [c for c in significant if not any(v["flag"] for v in left[c][0].values())]
             for rec in rounds[round_]:
@@ -422,7 +425,6 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     # -- a fit that needs another body is no fit of this subject ------------------------------------
     shifts = {k: v["shift_se"] for k, v in _parameters(current).items()}
     implausible = {k: v for k, v in shifts.items() if abs(v) > FAIL_SHIFT}
-    tried = causes
     if implausible and not failed and not causes:
         # "nothing missing" would rest on a fit of some other body
         _say(f"  the fit needs base values far from their reported ones ({_shifts_text(implausible)}): "
@@ -431,8 +433,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 
     # -- is anything left? -------------------------------------------------------------------------
     final = current
-    e_final = null.draw_noise(final.problem, noise, rng, draws, maps,
-                              [null.angle_jacobian(final.problem, final.fit.z, k) for k in range(len(trials))])
+    e_final = noise_around(final.problem, final.fit)
     structure = _structure(final.problem, final.fit, e_final, rate)
     # structure the named causes mostly removed is their law's inexactness, not another effect
     _mended(structure, base_structure, bool(causes))
@@ -445,7 +446,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "extended": {"rms_m": final.fit.rms * sd},
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
-        "second_round": {"given": list(tried[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
+        "second_round": {"given": list(causes[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
         "unexplained": unexplained,
         "fit_failed": bool(failed),
         "structure": structure,
