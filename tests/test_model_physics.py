@@ -14,7 +14,7 @@ import sympy as sm
 from gymbar.core.codegen import compiled_model
 from gymbar.core.model import ModelOptions, build_model
 from gymbar.core.parameters import example_model, model_parameters, parameter_vector, split_torso_offline
-from gymbar.core.simulate import initial_state, simulate
+from gymbar.core.simulate import initial_state, simulate, simulate_arrays
 from gymbar.core.channels import Channels
 
 MODEL = example_model()
@@ -271,3 +271,34 @@ def test_mirrored_swing_is_the_mirror_image():
     for marker in ("bar", "shoulder", "hip", "ankle"):
         np.testing.assert_allclose(b[f"{marker}_x"], -a[f"{marker}_x"], atol=1e-8)
         np.testing.assert_allclose(b[f"{marker}_y"], a[f"{marker}_y"], atol=1e-8)
+
+
+def test_frozen_steps_reproduce_the_adaptive_run_and_are_smooth_in_the_parameters():
+    """The fit's integrator mode (gymbar.core.simulate.simulate_arrays, ``steps``): taking the steps an
+    adaptive run took gives that run's states exactly; and with the steps frozen, the states are a
+    smooth function of a parameter (a forward difference converges at first order: halving its step
+    halves its error against the central difference)."""
+    m = compiled_model(ModelOptions())
+    params = model_parameters(MODEL)
+    p = parameter_vector(m.param_names, params)
+    ch = angle_channels().select(m.channels)
+    x0 = initial_state(m, theta_a=2.8, u_theta_a=-0.5)
+    t = SWING_T
+    X, Y, status, steps = simulate_arrays(m, p, x0, t, ch, 1e-7, 1e-9, 20_000, dense=True, record=True)
+    assert status == 0 and 20 < len(steps) < 2000 and abs(steps.sum() - (t[-1] - t[0])) < 1e-12
+    X2, _, status2 = simulate_arrays(m, p, x0, t, ch, 1e-7, 1e-9, 20_000, dense=True, steps=steps)
+    assert status2 == 0 and np.array_equal(X, X2)
+    # a parameter moved: the adaptive run changes its steps, the frozen run only its states
+    j = list(m.param_names).index("k_bar")   # the bar stiffness (N/m)
+
+    def markers(dp, frozen):
+        q = p.copy()
+        q[j] *= 1.0 + dp
+        return simulate_arrays(m, q, x0, t, ch, 1e-7, 1e-9, 20_000, dense=True,
+                               steps=steps if frozen else None)[1][:, :8]
+
+    base = markers(0.0, True)
+    central = (markers(1e-4, True) - markers(-1e-4, True)) / 2e-4
+    errs = [np.max(np.abs((markers(h, True) - base) / h - central)) for h in (4e-5, 2e-5, 1e-5)]
+    assert np.max(np.abs(central)) > 1e-3                 # the parameter moves the markers
+    assert 1.6 < errs[0] / errs[1] < 2.4 and 1.6 < errs[1] / errs[2] < 2.4, errs

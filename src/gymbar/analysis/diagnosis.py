@@ -83,6 +83,12 @@ SECOND_SHARE = 0.2
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
 FAIL_RATIO = 5.0
+# every fit whose held-out gain is reported runs to convergence: a step that lowers the cost by less
+# than FIT_TOL (relative) ends it.  A held-out gain is a function of the fitted point; an
+# unconverged fit's point depends on the optimiser's path, hence on the CPU's rounding (chapter 7
+# measured 0.6 percentage points between two machines with a 10-iteration candidate fit)
+FIT_TOL = 1e-9
+FIT_MAX_ITER = 40
 #: ... and so has a fit with no cause named that reaches the data only by moving a base value more
 #: than this many standard errors from its reported value (the reported values are measurements of
 #: this subject: a fit that needs one 10 SE away has fitted some other body, e.g. with two marker
@@ -224,7 +230,7 @@ def _fit_model(problem: Problem, z0: np.ndarray, quiet: bool, label: str):
     skin_states = np.concatenate([np.arange(problem.n_nuis, problem.n_nuis + problem.n_skin),
                                   problem.state_columns()])
     f = fit(problem, z0, free=skin_states, max_iter=8, final_jacobian=False)
-    f = fit(problem, f.z, max_iter=25, refresh=2)
+    f = fit(problem, f.z, max_iter=FIT_MAX_ITER, refresh=2, tol=FIT_TOL)
     _say(f"  {label}: RMS {f.rms:.3f} noise units after {f.iterations} iterations"
          f"{'' if f.converged else ' (not converged)'}", quiet)
     return f
@@ -374,7 +380,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 cols = _cause_columns(p, cause)
                 J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, cols, p.jacobian(z0, columns=cols))
                 gains0 = _null_gains(p, J0, cols, _embed_rows(current.problem, e, p))
-                f = fit(p, z0, max_iter=10, jacobian=J0, refresh=4)
+                f = fit(p, z0, max_iter=FIT_MAX_ITER, jacobian=J0, refresh=4, tol=FIT_TOL)
                 cv = crossval.cross_validate(p, f)
                 g = crossval.gain(cv, current.cv)
                 q = _threshold(gains0, NULL_QUANTILE, NULL_SCALE)

@@ -52,6 +52,11 @@ __all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSp
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
 RTOL, ATOL = 1e-7, 1e-9   # integration tolerances of the fits
+# forward-difference step of the Jacobian, in scaled parameter units.  1e-3 left a truncation error
+# that moves with the point: two fits converged to the same minimum within 1e-5 of their cost gave
+# held-out gains 0.14 percentage points apart; at 1e-4 they agree to 0.013 (the integrator's error,
+# rtol 1e-7, is still 1e3 times below the step's effect)
+JACOBIAN_STEP = 1e-4
 MAX_STEPS = 20_000        # a swing takes a few hundred steps: beyond this the simulation has failed
 #: s of each trial before the simulation starts: however the angles are smoothed, their derivatives
 #: at a trial's first frames rest on a handful of noisy samples, and a wrong joint acceleration there
@@ -329,6 +334,7 @@ class Problem:
         self.n = self.n_shared + 8 * len(self.trials)
         self.skin = np.zeros(self.n_skin)
         self._skin_key = None
+        self.frozen = {}          # trial index -> the integrator's step sizes (s), see freeze()
         self.sos = None
         if noise is not None and noise.cutoff is not None:
             self.sos = butter(noise.order, noise.cutoff / (0.5 * noise.rate), output="sos")
@@ -434,12 +440,32 @@ class Problem:
 
     def simulate(self, trial: Trial, z, k: int):
         """(state X, outputs Y, status) of trial ``k`` for parameters ``z`` (the prescribed angles
-        follow the skin parameters in ``z``)."""
+        follow the skin parameters in ``z``), with the trial's frozen step sizes if it has them."""
         self.set_skin(self.skin_values(z))
         x0 = self.split(z)[3][k]
         X, Y, status = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
-                                       self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True)
+                                       self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True,
+                                       steps=self.frozen.get(k))
         return X, Y, status
+
+    def freeze(self, z, trials=None) -> None:
+        """Freeze the integrator's step sizes of ``trials`` (indices; default all) at those an
+        adaptive integration takes at ``z``: until the next freeze, the residual is a smooth function
+        of the parameters (:func:`gymbar.core.simulate.simulate_arrays`, ``steps``).  The fit freezes
+        at every fresh Jacobian, so its difference quotients, its steps and its convergence test all
+        see one smooth function, and where it ends no longer depends on the CPU's rounding.  At the
+        freezing point the residual equals the adaptive one exactly (the same steps are taken)."""
+        self.set_skin(self.skin_values(z))
+        for k in (range(len(self.trials)) if trials is None else trials):
+            trial = self.trials[k]
+            x0 = self.split(z)[3][k]
+            _, _, status, taken = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
+                                                  self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True,
+                                                  record=True)
+            if status == 0:
+                self.frozen[k] = taken
+            else:
+                self.frozen.pop(k, None)
 
     def markers(self, trial: Trial, Y, z) -> np.ndarray:
         """Simulated skin markers (m, one row per simulated frame), through the session's filter if it
@@ -498,7 +524,7 @@ class Problem:
     def state_columns(self) -> np.ndarray:
         return np.arange(self.n_shared, self.n)
 
-    def jacobian(self, z, r=None, step: float = 1e-3, columns=None) -> np.ndarray:
+    def jacobian(self, z, r=None, step: float = JACOBIAN_STEP, columns=None) -> np.ndarray:
         """Forward-difference Jacobian (rows of :meth:`residual`, columns of ``z``; only ``columns``
         if given, the others zero), exploiting the structure: a trial's initial state touches only
         its rows; the shared parameters (nuisance base values, skin markers -- which move the markers
@@ -579,12 +605,16 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
         jacobian=None, refresh: int = 1, final_jacobian: bool = True) -> Fit:
     """Levenberg-Marquardt on :meth:`Problem.residual` over the parameters ``free`` (indices; default
     all), from ``z0``.  Converged when a step lowers the cost by less than ``tol`` relative, or no
-    step lowers it.  The Jacobian is computed afresh every ``refresh`` iterations and updated by
+    step lowers it.  The integrator's step sizes are frozen (:meth:`Problem.freeze`) at the start and
+    at every fresh Jacobian, so that between two freezes the residual is a smooth function.  The Jacobian is computed afresh every ``refresh`` iterations and updated by
     Broyden's rank-one formula in between; ``jacobian`` is a first one to start from (e.g. a nearby
     fit's, with new columns added); ``final_jacobian``: the returned fit carries a fresh Jacobian at
     its end point (what the cross-validation and the null need)."""
     z = problem.z0() if z0 is None else np.array(z0, float)
     free = np.arange(problem.n) if free is None else np.asarray(free)
+    touched = (None if np.any(free < problem.n_shared)
+               else sorted({int(j - problem.n_shared) // 8 for j in free}))
+    problem.freeze(z, touched)
     r = problem.residual(z)
     cost = float(r @ r)
     lam = lam0
@@ -596,6 +626,10 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
     since = 0
     for it in range(1, max_iter + 1):
         if J is None or since >= refresh:
+            if it > 1:                         # one smooth residual until the next fresh Jacobian
+                problem.freeze(z, touched)
+                r = problem.residual(z)
+                cost = float(r @ r)
             J = problem.jacobian(z, r, columns=free)
             fresh, since = True, 0
         A = J[:, free]

@@ -251,6 +251,21 @@ def integrate_dense(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
     :func:`integrate` when the outputs are dense (a fit's frames), at the interpolant's accuracy
     (of the order of the tolerances).  A step never crosses the last output time.
     status 0: success; 1: too many steps; 2: step size underflow; 3: non-finite state."""
+    X, status, n_rhs, _ = integrate_steps(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps, np.empty(0))
+    return X, status, n_rhs
+
+
+@njit(cache=True)
+def integrate_steps(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps, h_given):
+    """:func:`integrate_dense` that also returns the accepted step sizes, ``(X, status, n_rhs, hs)``;
+    with ``h_given`` non-empty it takes exactly those steps instead, without error control (their
+    last one is stretched or shortened to land on the last output time).
+
+    Why: adaptive step selection makes the simulated trajectory a slightly rough function of the
+    parameters (a step accepted or rejected, sizes that follow the error estimate), at the level of
+    the tolerances.  A fit's finite-difference Jacobian and its convergence test see that roughness,
+    and where a fit ends then depends on the CPU's rounding.  With the steps frozen (taken from an
+    adaptive run at a nearby point), the trajectory is a smooth function of the parameters."""
     n = 2 * NQ
     n_out = t_out.shape[0]
     X = np.full((n_out, n), np.nan)
@@ -262,24 +277,34 @@ def integrate_dense(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
     ynew = np.empty(n)
     t = t_out[0]
     t_end = t_out[-1]
+    frozen = h_given.shape[0] > 0
+    hs = np.empty(max(16, h_given.shape[0] if frozen else 256))
+    n_h = 0
     rhs(t, y, pp_x, pp_c, p, K[0], s)
     n_rhs = 1
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sc = atol + abs(y[i]) * rtol
-        d0 += (y[i] / sc) ** 2
-        d1 += (K[0, i] / sc) ** 2
-    d0 = math.sqrt(d0 / n)
-    d1 = math.sqrt(d1 / n)
-    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    if frozen:
+        h = h_given[0]
+    else:
+        d0 = 0.0
+        d1 = 0.0
+        for i in range(n):
+            sc = atol + abs(y[i]) * rtol
+            d0 += (y[i] / sc) ** 2
+            d1 += (K[0, i] / sc) ** 2
+        d0 = math.sqrt(d0 / n)
+        d1 = math.sqrt(d1 / n)
+        h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h = min(h, t_end - t)
     k_out = 1
     steps = 0
     Q = np.empty((n, 4))
     while k_out < n_out:
         last = False
-        if t + h >= t_end - 1e-12 * max(1.0, abs(t_end)):
+        if frozen:
+            if n_h == h_given.shape[0] - 1 or t + h >= t_end - 1e-12 * max(1.0, abs(t_end)):
+                h = t_end - t
+                last = True
+        elif t + h >= t_end - 1e-12 * max(1.0, abs(t_end)):
             h = t_end - t
             last = True
         for st in range(1, 7):
@@ -304,11 +329,13 @@ def integrate_dense(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
                 finite = False
         err = math.sqrt(err / n)
         if not finite:
+            if frozen:
+                return X, 3, n_rhs, hs[:n_h]
             err = 1e10
         steps += 1
         if steps > max_steps:
-            return X, 1, n_rhs
-        if err <= 1.0:
+            return X, 1, n_rhs, hs[:n_h]
+        if frozen or err <= 1.0:
             t_new = t_end if last else t + h
             # outputs inside (t, t_new]: the continuous extension
             if k_out < n_out and t_out[k_out] <= t_new + 1e-12 * max(1.0, abs(t_new)):
@@ -332,16 +359,26 @@ def integrate_dense(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
                                 pw *= th
                             X[k_out, i] = y[i] + h * v
                     k_out += 1
+            if n_h == hs.shape[0]:
+                grown = np.empty(2 * n_h)
+                grown[:n_h] = hs
+                hs = grown
+            hs[n_h] = h
+            n_h += 1
             t = t_new
             for i in range(n):
                 y[i] = ynew[i]
                 K[0, i] = K[6, i]
+            if frozen:
+                if n_h < h_given.shape[0]:
+                    h = h_given[n_h]
+                continue
             fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
             h = h * fac
         else:
             if not finite and h < 1e-12:
-                return X, 3, n_rhs
+                return X, 3, n_rhs, hs[:n_h]
             h = h * max(0.2, 0.9 * err ** -0.2)
         if h < 1e-14 * max(1.0, abs(t)):
-            return X, 2, n_rhs
-    return X, 0, n_rhs
+            return X, 2, n_rhs, hs[:n_h]
+    return X, 0, n_rhs, hs[:n_h]

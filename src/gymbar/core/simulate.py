@@ -94,12 +94,21 @@ def simulate(model, params: dict, x0, t, inputs: Channels | None = None, rtol: f
 
 
 def simulate_arrays(model: CompiledModel, p: np.ndarray, x0: np.ndarray, t: np.ndarray, ch: Channels,
-                    rtol: float = 1e-7, atol: float = 1e-9, max_steps: int = 200_000, dense: bool = False):
+                    rtol: float = 1e-7, atol: float = 1e-9, max_steps: int = 200_000, dense: bool = False,
+                    steps: np.ndarray | None = None, record: bool = False):
     """Lean path for fitting: returns ``(X, Y, status)`` as arrays (state and outputs at ``t``),
     with ``p`` a parameter vector in ``model.param_names`` order and ``ch`` already in
     ``model.channels`` order.  ``Y[:, :8]`` are the marker coordinates.  No DataFrame, no checks.
     ``dense``: the integrator takes its own steps and interpolates the outputs (its 4th-order dense
-    output) instead of landing a step on every output time: far fewer steps for dense outputs."""
+    output) instead of landing a step on every output time: far fewer steps for dense outputs.
+    With ``dense``, ``steps`` (s) are step sizes to take instead, without error control (the
+    integrator's ``integrate_steps``: a smooth function of ``p`` and ``x0``), and ``record`` returns
+    ``(X, Y, status, steps_taken)``."""
+    if dense and (steps is not None or record):
+        h = np.empty(0) if steps is None else np.asarray(steps, float)
+        X, status, _, taken = model.module.integrate_steps(t, x0, ch.x, ch.c, p, rtol, atol, max_steps, h)
+        Y = model.module.evaluate(t, X, ch.x, ch.c, p) if status == 0 else None
+        return (X, Y, status, taken) if record else (X, Y, status)
     integrate = model.module.integrate_dense if dense else model.module.integrate
     X, status, _ = integrate(t, x0, ch.x, ch.c, p, rtol, atol, max_steps)
     if status != 0:
