@@ -140,7 +140,7 @@ trials:
 
 Only what changes the dynamics may be named: a skin marker's slide is a nuisance, not an effect.
 
-The whole diagnosis takes about half a minute on two cores:
+The whole diagnosis takes about a minute on two cores:
 ''')
 
 code(r'''
@@ -277,8 +277,12 @@ plt.show()
 
 md(r'''
 The numbers above were computed just now. `make diagnoses` commits the same diagnosis of each book
-session (`data/diagnosis/`); a re-run must agree with it within the fit's tolerance, and name the
-same causes:
+session (`data/diagnosis/`); a re-run must name the same causes and agree with it within 0.01
+percentage points of held-out gain, on any machine. That is possible because every fit runs to
+convergence with the integrator's step sizes frozen between Jacobians (`fitting.fit`,
+`Problem.freeze`): the residual the optimiser sees is then a smooth function of the parameters,
+and where the fit ends does not depend on the CPU's rounding. (With a 10-iteration candidate fit
+and adaptive steps, two CPUs gave gains 0.6 percentage points apart; now they agree to about 1e-7.)
 ''')
 
 code(r'''
@@ -287,8 +291,8 @@ if ref_file.exists():
     ref = json.loads(ref_file.read_text())
     assert ref["causes"] == r["causes"] and ref["unexplained"] == r["unexplained"], (ref["causes"], r["causes"])
     worst = max(abs(a["heldout_gain"] - b["heldout_gain"]) for a, b in zip(ref["candidates"], r["candidates"]))
-    assert worst < 2e-3, worst
-    print(f"committed result {ref_file.name}: same verdict; held-out gains agree within 0.2 percentage points")
+    assert worst < 1e-4, worst
+    print(f"committed result {ref_file.name}: same verdict; held-out gains agree within 0.01 percentage points")
 else:
     print("no committed result for this session (a reader's own): nothing to compare")
 ''')
