@@ -58,6 +58,7 @@ from gymbar.session import read_session
 from gymbar.analysis import diagnosis as dg
 from gymbar.analysis import fitting, plots
 from gymbar.core.markers import MARKER_COLUMNS
+from gymbar.precision import decimals_for, sd
 
 plt.rcParams.update({"figure.dpi": 110})
 S = read_session(session)
@@ -154,14 +155,22 @@ print(f"base model: RMS {1e3 * r['baseline']['rms_m']:.2f} mm = {base.fit.rms:.2
 md(r'''
 What the fit did with the nuisances. A base value that moved by two standard errors or more is worth
 a second look in the lab (the report lists them); the skin markers are estimated to about a
-millimetre:
+millimetre. Values are shown one digit finer than their standard error's rounding: the digits
+beyond carry only the CPU's rounding.
 ''')
 
 code(r'''
-params = pd.DataFrame(r["parameters"]).T[["reported", "fitted", "standard_error", "shift_se"]]
-params["shift_se"] = params["shift_se"].astype(float).round(1)
+def quoted(x, se):
+    """x to one digit finer than its standard error's rounding (gymbar.precision.decimals_for)"""
+    return f"{x:.{max(decimals_for(se) + 1, 0)}f}"
+
+params = pd.DataFrame({name: {"reported": quoted(v["reported"], v["standard_error"]),
+                              "fitted": quoted(v["fitted"], v["standard_error"]),
+                              "standard error": sd(v["standard_error"]),
+                              "shift (SE)": f"{v['shift_se']:+.1f}"}
+                       for name, v in r["parameters"].items()}).T
 skin = pd.Series(r["skin_markers_m"], name="fitted (mm or mm/rad)") * 1e3
-display(params.astype({"reported": float, "fitted": float}).round(4))
+display(params)
 display(skin.round(1).to_frame())
 ''')
 

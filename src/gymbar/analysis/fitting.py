@@ -448,24 +448,29 @@ class Problem:
                                        steps=self.frozen.get(k))
         return X, Y, status
 
-    def freeze(self, z, trials=None) -> None:
+    def freeze(self, z, trials=None) -> dict:
         """Freeze the integrator's step sizes of ``trials`` (indices; default all) at those an
         adaptive integration takes at ``z``: until the next freeze, the residual is a smooth function
         of the parameters (:func:`gymbar.core.simulate.simulate_arrays`, ``steps``).  The fit freezes
         at every fresh Jacobian, so its difference quotients, its steps and its convergence test all
         see one smooth function, and where it ends no longer depends on the CPU's rounding.  At the
-        freezing point the residual equals the adaptive one exactly (the same steps are taken)."""
+        freezing point the residual equals the adaptive one exactly (the same steps are taken).
+        Returns the frozen trials' residual rows at ``z`` (trial index -> rows, for :meth:`residual`)."""
         self.set_skin(self.skin_values(z))
+        rows = {}
         for k in (range(len(self.trials)) if trials is None else trials):
             trial = self.trials[k]
             x0 = self.split(z)[3][k]
-            _, _, status, taken = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
+            _, Y, status, taken = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
                                                   self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True,
                                                   record=True)
-            if status == 0:
+            if status == 0 and np.all(np.isfinite(Y[:, :8])):
                 self.frozen[k] = taken
+                rows[k] = self.trial_residual(trial, z, k, Y=Y)
             else:
                 self.frozen.pop(k, None)
+                rows[k] = np.full(len(trial.rows) * 8, FAIL_RESIDUAL)
+        return rows
 
     def markers(self, trial: Trial, Y, z) -> np.ndarray:
         """Simulated skin markers (m, one row per simulated frame), through the session's filter if it
@@ -502,10 +507,12 @@ class Problem:
         """d(prior row)/dz of each shared parameter: 1, or 1/CAUSE_PRIOR for a cause's."""
         return np.concatenate([np.ones(self.n_nuis + self.n_skin), np.full(self.n_cause, 1.0 / CAUSE_PRIOR)])
 
-    def residual(self, z, cache=None) -> np.ndarray:
+    def residual(self, z, cache=None, known=None) -> np.ndarray:
+        """Residual rows at ``z``: every trial's data rows, then the priors'; ``known``: trial index ->
+        rows already computed at ``z`` (e.g. by :meth:`freeze`)."""
         rows = []
         for k, tr in enumerate(self.trials):
-            rows.append(self.trial_residual(tr, z, k))
+            rows.append(known[k] if known is not None and k in known else self.trial_residual(tr, z, k))
             if cache is not None:
                 cache[k] = rows[-1]
         return np.concatenate(rows + [self.prior_rows(z)])
@@ -614,8 +621,7 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
     free = np.arange(problem.n) if free is None else np.asarray(free)
     touched = (None if np.any(free < problem.n_shared)
                else sorted({int(j - problem.n_shared) // 8 for j in free}))
-    problem.freeze(z, touched)
-    r = problem.residual(z)
+    r = problem.residual(z, known=problem.freeze(z, touched))
     cost = float(r @ r)
     lam = lam0
     radius = 2.0              # trust region: no scaled parameter moves more than this in one step
@@ -627,8 +633,7 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
     for it in range(1, max_iter + 1):
         if J is None or since >= refresh:
             if it > 1:                         # one smooth residual until the next fresh Jacobian
-                problem.freeze(z, touched)
-                r = problem.residual(z)
+                r = problem.residual(z, known=problem.freeze(z, touched))
                 cost = float(r @ r)
             J = problem.jacobian(z, r, columns=free)
             fresh, since = True, 0

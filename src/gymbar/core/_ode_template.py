@@ -120,6 +120,22 @@ _E = np.array([-71.0 / 57600.0, 0.0, 71.0 / 16695.0, -71.0 / 1920.0, 17253.0 / 3
 
 
 @njit(cache=True)
+def _initial_step(y, f0, rtol, atol):
+    """First step size (s) from the state ``y`` and its derivative ``f0`` (Hairer & Wanner's
+    heuristic, as scipy's select_initial_step)."""
+    n = y.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n):
+        sc = atol + abs(y[i]) * rtol
+        d0 += (y[i] / sc) ** 2
+        d1 += (f0[i] / sc) ** 2
+    d0 = math.sqrt(d0 / n)
+    d1 = math.sqrt(d1 / n)
+    return 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+
+
+@njit(cache=True)
 def integrate(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
     """Adaptive Dormand-Prince 5(4) from t_out[0]; returns (X at every t_out, status, n_rhs).
 
@@ -138,16 +154,7 @@ def integrate(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
     t = t_out[0]
     rhs(t, y, pp_x, pp_c, p, K[0], s)
     n_rhs = 1
-    # initial step (Hairer & Wanner's heuristic, as scipy's select_initial_step)
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n):
-        sc = atol + abs(y[i]) * rtol
-        d0 += (y[i] / sc) ** 2
-        d1 += (K[0, i] / sc) ** 2
-    d0 = math.sqrt(d0 / n)
-    d1 = math.sqrt(d1 / n)
-    h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h = _initial_step(y, K[0], rtol, atol)
     if n_out > 1:
         h = min(h, t_out[-1] - t)
     k_out = 1
@@ -282,18 +289,7 @@ def integrate_steps(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps, h_given):
     n_h = 0
     rhs(t, y, pp_x, pp_c, p, K[0], s)
     n_rhs = 1
-    if frozen:
-        h = h_given[0]
-    else:
-        d0 = 0.0
-        d1 = 0.0
-        for i in range(n):
-            sc = atol + abs(y[i]) * rtol
-            d0 += (y[i] / sc) ** 2
-            d1 += (K[0, i] / sc) ** 2
-        d0 = math.sqrt(d0 / n)
-        d1 = math.sqrt(d1 / n)
-        h = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h = h_given[0] if frozen else _initial_step(y, K[0], rtol, atol)
     h = min(h, t_end - t)
     k_out = 1
     steps = 0
