@@ -613,7 +613,8 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
     """Levenberg-Marquardt on :meth:`Problem.residual` over the parameters ``free`` (indices; default
     all), from ``z0``.  Converged when a step lowers the cost by less than ``tol`` relative, or no
     step lowers it.  The integrator's step sizes are frozen (:meth:`Problem.freeze`) at the start and
-    at every fresh Jacobian, so that between two freezes the residual is a smooth function.  The Jacobian is computed afresh every ``refresh`` iterations and updated by
+    at every fresh Jacobian, so that between two freezes the residual is a smooth function.  The
+    Jacobian is computed afresh every ``refresh`` iterations and updated by
     Broyden's rank-one formula in between; ``jacobian`` is a first one to start from (e.g. a nearby
     fit's, with new columns added); ``final_jacobian``: the returned fit carries a fresh Jacobian at
     its end point (what the cross-validation and the null need)."""
