@@ -41,8 +41,21 @@ def test_regenerated_data_agree_with_the_committed_data(tmp_path):
     regenerated, committed = manifest(tmp_path), manifest(DATA)
     assert set(regenerated) == set(committed)
     # numbers within 1e-8 relative or one unit of their last written digit: the last digits of a
-    # simulation depend on the CPU that ran it
-    assert compare_trees(tmp_path, DATA, sorted(committed)) == []
+    # simulation depend on the CPU that ran it.  The truth files' derived numbers have less: a
+    # residual signature is the RMS of a fit of the base model (converged to a relative cost change
+    # of 1e-9), and the kip's peak bar force the maximum of a stiff simulation's contact force (rtol
+    # 1e-8).  Measured with another CPU's rounding (make test-cross-cpu): 6e-8 relative for a
+    # signature, 9e-8 for a peak force; they are compared at 1e-6.  A real change of the lab moves
+    # them by far more, and the manifest test above checks every committed byte.
+    derived = {f"truth/{name}.json": (1e-6, 1e-12) for name in ("kip", *BOOK_DATASETS)}
+    assert compare_trees(tmp_path, DATA, sorted(committed), tolerances=derived) == []
+    # ... and a change of 1e-5 relative in one derived number is still caught, naming file and key
+    kip = tmp_path / "truth" / "kip.json"
+    changed = json.loads(kip.read_text())
+    changed["trials"]["threelink/gymnast_b"][1]["peak_bar_force_N"] *= 1.0 + 1e-5
+    kip.write_text(json.dumps(changed, indent=1))
+    found = compare_trees(tmp_path, DATA, ["truth/kip.json"], tolerances=derived)
+    assert len(found) == 1 and "peak_bar_force_N" in found[0], found
 
 
 @pytest.mark.parametrize("name", list(BOOK_DATASETS))
