@@ -438,15 +438,15 @@ class Problem:
         names = list(self.cm.channels)
         return Channels.from_ppolys(names, [PPoly.from_spline(splines[n]) for n in names])
 
-    def simulate(self, trial: Trial, z, k: int):
+    def simulate(self, trial: Trial, z, k: int, record: bool = False):
         """(state X, outputs Y, status) of trial ``k`` for parameters ``z`` (the prescribed angles
-        follow the skin parameters in ``z``), with the trial's frozen step sizes if it has them."""
+        follow the skin parameters in ``z``), with the trial's frozen step sizes if it has them;
+        ``record``: adaptive steps instead, and their sizes returned as a fourth item."""
         self.set_skin(self.skin_values(z))
         x0 = self.split(z)[3][k]
-        X, Y, status = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
-                                       self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True,
-                                       steps=self.frozen.get(k))
-        return X, Y, status
+        return simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
+                               self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True,
+                               steps=None if record else self.frozen.get(k), record=record)
 
     def freeze(self, z, trials=None) -> dict:
         """Freeze the integrator's step sizes of ``trials`` (indices; default all) at those an
@@ -456,14 +456,10 @@ class Problem:
         see one smooth function, and where it ends no longer depends on the CPU's rounding.  At the
         freezing point the residual equals the adaptive one exactly (the same steps are taken).
         Returns the frozen trials' residual rows at ``z`` (trial index -> rows, for :meth:`residual`)."""
-        self.set_skin(self.skin_values(z))
         rows = {}
         for k in (range(len(self.trials)) if trials is None else trials):
             trial = self.trials[k]
-            x0 = self.split(z)[3][k]
-            _, Y, status, taken = simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
-                                                  self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True,
-                                                  record=True)
+            _, Y, status, taken = self.simulate(trial, z, k, record=True)
             if status == 0 and np.all(np.isfinite(Y[:, :8])):
                 self.frozen[k] = taken
                 rows[k] = self.trial_residual(trial, z, k, Y=Y)
