@@ -252,20 +252,13 @@ _P = np.array([
 
 
 @njit(cache=True)
-def integrate_dense(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps):
-    """Adaptive Dormand-Prince 5(4) from t_out[0] with its own step sizes, the states at t_out from
-    its 4th-order dense output; returns (X at every t_out, status, n_rhs).  Far fewer steps than
-    :func:`integrate` when the outputs are dense (a fit's frames), at the interpolant's accuracy
-    (of the order of the tolerances).  A step never crosses the last output time.
-    status 0: success; 1: too many steps; 2: step size underflow; 3: non-finite state."""
-    X, status, n_rhs, _ = integrate_steps(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps, np.empty(0))
-    return X, status, n_rhs
-
-
-@njit(cache=True)
 def integrate_steps(t_out, x0, pp_x, pp_c, p, rtol, atol, max_steps, h_given):
-    """:func:`integrate_dense` that also returns the accepted step sizes, ``(X, status, n_rhs, hs)``;
-    with ``h_given`` non-empty it takes exactly those steps instead, without error control (their
+    """Adaptive Dormand-Prince 5(4) from t_out[0] with its own step sizes, the states at t_out from
+    its 4th-order dense output; returns (X at every t_out, status, n_rhs, the accepted step sizes).
+    Far fewer steps than :func:`integrate` when the outputs are dense (a fit's frames), at the
+    interpolant's accuracy (of the order of the tolerances).  A step never crosses the last output
+    time.  status 0: success; 1: too many steps; 2: step size underflow; 3: non-finite state.
+    With ``h_given`` non-empty it takes exactly those steps instead, without error control (their
     last one is stretched or shortened to land on the last output time).
 
     Why: adaptive step selection makes the simulated trajectory a slightly rough function of the

@@ -103,14 +103,12 @@ def simulate_arrays(model: CompiledModel, p: np.ndarray, x0: np.ndarray, t: np.n
     output) instead of landing a step on every output time: far fewer steps for dense outputs.
     With ``dense``, ``steps`` (s) are step sizes to take instead, without error control (the
     integrator's ``integrate_steps``: a smooth function of ``p`` and ``x0``), and ``record`` returns
-    ``(X, Y, status, steps_taken)``."""
-    if dense and (steps is not None or record):
+    ``(X, Y, status, steps_taken)`` (``None`` without ``dense``)."""
+    if dense:
         h = np.empty(0) if steps is None else np.asarray(steps, float)
         X, status, _, taken = model.module.integrate_steps(t, x0, ch.x, ch.c, p, rtol, atol, max_steps, h)
-        Y = model.module.evaluate(t, X, ch.x, ch.c, p) if status == 0 else None
-        return (X, Y, status, taken) if record else (X, Y, status)
-    integrate = model.module.integrate_dense if dense else model.module.integrate
-    X, status, _ = integrate(t, x0, ch.x, ch.c, p, rtol, atol, max_steps)
-    if status != 0:
-        return X, None, status
-    return X, model.module.evaluate(t, X, ch.x, ch.c, p), 0
+    else:
+        X, status, _ = model.module.integrate(t, x0, ch.x, ch.c, p, rtol, atol, max_steps)
+        taken = None
+    Y = model.module.evaluate(t, X, ch.x, ch.c, p) if status == 0 else None
+    return (X, Y, status, taken) if record else (X, Y, status)
