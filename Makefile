@@ -27,8 +27,9 @@ SANITIZE     := tools/nbval_sanitize.cfg
 
 help:
 	@echo "Targets (each one creates $(VENV) from environment.txt first if needed):"
-	@echo "  make book      execute every notebook of book/_toc.yml in place (papermill), then build the"
-	@echo "                 HTML with jupyter-book -W; result: book/_build/html/index.html"
+	@echo "  make book      execute the notebooks of book/_toc.yml in place (papermill) whose notebook, library"
+	@echo "                 modules or data changed since their last run (FORCE=1: all of them), then build"
+	@echo "                 the HTML with jupyter-book -W; result: book/_build/html/index.html"
 	@echo "  make test      layers and lint, unit tests (pytest tests), nbval: every toc notebook must reproduce its outputs"
 	@echo "  make test-cross-cpu  the same with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic)"
 	@echo "  make chapter NB=book/01_model.ipynb P=\"model_file /path/to/model.json\" [OUT=_run]"
@@ -85,7 +86,7 @@ book: html
 	@echo "HTML: $(CURDIR)/book/_build/html/index.html"
 
 notebooks: $(STAMP)
-	$(PY) tools/run_notebooks.py -j $(NB_JOBS)
+	$(PY) tools/run_notebooks.py -j $(NB_JOBS) $(if $(FORCE),--force)
 
 html: notebooks
 	$(JUPYTER_BOOK) build book -W -n --keep-going
