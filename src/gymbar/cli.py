@@ -272,6 +272,84 @@ def cmd_kip(argv) -> int:
     return 0
 
 
+def cmd_import(argv) -> int:
+    ap = _parser("import", "Make a session (docs/session-format.md) from motion-capture recordings (C3D or TRC): "
+                           "the mapped markers averaged (left + right), gaps filled, the vertical swing plane fitted "
+                           "and projected on, the origin put at the unloaded bar centre, one trial per swing "
+                           "(handstand to handstand).  Prints what it did; refuses with one message naming the file "
+                           "and the marker, key or frames when a recording cannot be used.",
+                 f"{PROG} import giants.c3d --markers docs/marker_map.example.json --unloaded bar_static.c3d "
+                 "--model model.json --out sessions/anna\n"
+                 f"{PROG} import trial_*.trc --markers map.json --origin 1850,-620,2550 --up +z --trials whole "
+                 "--bar-mass 5 --out sessions/anna")
+    ap.add_argument("recording", type=Path, nargs="+", help="C3D (.c3d) or TRC (.trc) recording(s)")
+    ap.add_argument("--markers", type=Path, required=True,
+                    help="marker map (JSON): for bar, shoulder, hip, ankle the label(s) to average")
+    ap.add_argument("--unloaded", type=Path, help="static recording of the bar without the gymnast (its bar markers "
+                                                  "give the origin)")
+    ap.add_argument("--origin", help="the unloaded bar centre X,Y,Z in the recordings' coordinates and unit "
+                                     "(instead of --unloaded)")
+    ap.add_argument("--up", help="the recordings' vertical axis (+x, -x, +y, -y, +z, -z) when the header does not say")
+    ap.add_argument("--trials", default="all", help="'all' swings (default), the first N, or 'whole' (each "
+                                                    "recording is one trial)")
+    ap.add_argument("--model", type=Path, help="model.json to copy into the session; without it the model is "
+                                               "assembled from the measurement chapters' results (--results)")
+    ap.add_argument("--results", type=Path, default=Path("data"),
+                    help="folder of the measurement chapters' results (inertia/segments.json, bar/bar.json, "
+                         "shoulder/shoulder.json; default data/)")
+    ap.add_argument("--bar-mass", type=float, help="the bar's effective mass, kg (needed without --model)")
+    ap.add_argument("--max-gap", type=float, default=None, help="longest gap filled, s (default 0.1)")
+    ap.add_argument("--max-out-of-plane", type=float, default=None,
+                    help="largest out-of-plane RMS accepted, m (default 0.02)")
+    ap.add_argument("--out", type=Path, required=True, help="the session folder to write")
+    ap.add_argument("--force", action="store_true", help="replace an existing session folder")
+    a = ap.parse_args(argv)
+    from gymbar.experiments import mocap
+    from gymbar.files import DataError
+    from gymbar.session import read_model, write_session
+
+    if (a.unloaded is None) == (a.origin is None):
+        return _fail("import", "give the unloaded bar centre either as a static recording (--unloaded FILE) or as "
+                               "--origin X,Y,Z; exactly one of them")
+    try:
+        recordings = [mocap.read_recording(p) for p in a.recording]
+        mmap = mocap.read_marker_map(a.markers)
+        unloaded = mocap.read_recording(a.unloaded) if a.unloaded else None
+        origin = None
+        if a.origin is not None:
+            try:
+                xyz = [float(v) for v in a.origin.split(",")]
+            except ValueError:
+                xyz = []
+            if len(xyz) != 3:
+                raise mocap.MocapError(f"--origin {a.origin!r}: expected X,Y,Z (three numbers, comma-separated)")
+            scale = mocap.recording_unit(a.recording[0])
+            origin = [v * scale for v in xyz]
+        kwargs = {}
+        if a.max_gap is not None:
+            kwargs["max_gap"] = a.max_gap
+        if a.max_out_of_plane is not None:
+            kwargs["max_out_of_plane"] = a.max_out_of_plane
+        trials, rep = mocap.import_recordings(recordings, mmap, unloaded=unloaded, origin=origin, up=a.up,
+                                              trials=a.trials, **kwargs)
+        if a.model is not None:
+            model = read_model(a.model)
+        else:
+            if a.bar_mass is None:
+                raise mocap.MocapError("without --model the model is assembled from the measurement chapters' "
+                                       "results, which do not measure the bar's effective mass: give --bar-mass KG")
+            model = mocap.assemble_model(a.results, a.bar_mass)
+        for line in rep.lines():
+            print(line)
+        write_session(a.out, model, trials, overwrite=a.force)
+    except FileExistsError as err:
+        return _fail("import", f"{err} (use --force to replace a session folder)")
+    except DataError as err:
+        return _fail("import", err)
+    print(f"wrote {a.out} ({len(trials)} trials)")
+    return 0
+
+
 def cmd_sweep(argv) -> int:
     from gymbar.lab.sweep import main as sweep_main
 
@@ -284,6 +362,7 @@ COMMANDS = {
     "lab": (cmd_lab, "make virtual-lab sessions (or the book's data sets)"),
     "fit-swing": (cmd_fit_swing, "torque-driven Nelder-Mead fit of every trial of a session (chapter 6)"),
     "kip": (cmd_kip, "identify the bar from kips (chapter 8)"),
+    "import": (cmd_import, "a session from motion-capture recordings (C3D, TRC): import REC... --markers MAP --out S"),
     "sweep": (cmd_sweep, "the blind sweep of the diagnosis over virtual-lab sessions"),
 }
 
