@@ -21,6 +21,9 @@ parts:
   - caption: Methods
     chapters:
       - file: 09_methods
+  - caption: Your own data
+    chapters:
+      - file: 10_own_data
   - caption: Appendix
     chapters:
       - file: session_format

@@ -46,8 +46,9 @@ from gymbar.core.markers import MARKERS, TRIAL_COLUMNS
 from gymbar.files import DataError
 
 __all__ = ["MocapError", "Recording", "MarkerMap", "Plane", "ImportReport", "read_recording", "read_c3d",
-           "read_trc", "write_c3d", "write_trc", "read_marker_map", "swing_plane", "split_swings",
-           "import_recordings", "assemble_model", "recording_unit", "UNITS", "MAX_GAP_S", "MAX_OUT_OF_PLANE_M"]
+           "read_trc", "write_c3d", "write_trc", "read_marker_map", "recording_unit", "gap_runs", "fill_gaps",
+           "swing_plane", "split_swings", "import_recordings", "assemble_model", "UNITS", "MAX_GAP_S",
+           "MAX_OUT_OF_PLANE_M"]
 
 #: the length units a recording's header may name, in metres
 UNITS = {"mm": 1e-3, "cm": 1e-2, "dm": 0.1, "m": 1.0, "millimeters": 1e-3, "millimetres": 1e-3,
@@ -333,15 +334,18 @@ def read_marker_map(path) -> MarkerMap:
 
 
 # ------------------------------------------------------------------------------------------------ cleaning
-def _runs(mask: np.ndarray) -> list:
-    """(start, stop) of each run of True in ``mask``."""
+def gap_runs(mask: np.ndarray) -> list:
+    """(start, stop) frame indices (stop exclusive) of each run of True in ``mask``: a marker's gaps
+    from ``np.isnan(marker[:, 0])``."""
     d = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def _fill(rec: Recording, labels: list, max_gap: float) -> tuple[Recording, dict]:
-    """The mapped markers with interior gaps filled (cubic spline), the frames at the ends where one
-    of them is unseen dropped; returns the new recording and what was done."""
+def fill_gaps(rec: Recording, labels: list, max_gap: float) -> tuple[Recording, dict]:
+    """Markers ``labels`` of ``rec`` with their interior gaps filled (a cubic smoothing spline through
+    the seen samples near each gap; a gap longer than ``max_gap`` s is refused), the frames at either
+    end where one of them is unseen dropped.  Returns the new recording (those markers only) and
+    what was done (``trimmed_frames``, ``filled_frames`` per label)."""
     from scipy.interpolate import CubicSpline, make_smoothing_spline
 
     idx = [rec.labels.index(lab) for lab in labels]
@@ -355,13 +359,13 @@ def _fill(rec: Recording, labels: list, max_gap: float) -> tuple[Recording, dict
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     for j, lab in enumerate(labels):
         gone = ~np.all(np.isfinite(xyz[:, j, :]), axis=1)
-        for a, b in _runs(gone):
+        for a, b in gap_runs(gone):
             length = (b - a) * dt
             if length > max_gap + 1e-9:
                 raise MocapError(f"{rec.source}: marker {lab}: gap of {b - a} frames ({length:.3f} s) at frames "
                                  f"{first + a + 1}-{first + b} (1-based), longer than the {max_gap:.3f} s "
                                  "a spline may fill (--max-gap)")
-        for a, b in _runs(gone):
+        for a, b in gap_runs(gone):
             # a cubic smoothing spline (its smoothing chosen by generalised cross-validation) through
             # the seen samples within FILL_WINDOW gap lengths either side: an interpolating spline
             # through noisy samples carries their noise's slope across the gap
@@ -522,7 +526,7 @@ def import_recordings(recordings: list, marker_map: MarkerMap, *, unloaded: Reco
     cleaned = []
     for rec in recordings:
         marker_map.check(rec)
-        rec2, info = _fill(rec, labels, max_gap)
+        rec2, info = fill_gaps(rec, labels, max_gap)
         rec2, resampled = _uniform(rec2)
         cleaned.append((rec2, info, resampled))
 
