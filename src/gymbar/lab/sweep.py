@@ -239,6 +239,7 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
         "second_round": result.get("second_round"), "structure": result.get("structure"),
         "base_structure": result.get("base_structure"),
         "fit_failed": result.get("fit_failed"), "residual_rms_over_noise": result.get("residual_rms_over_noise"),
+        "parameters": result.get("parameters"),
         "seconds_session": t1 - t0, "seconds_diagnosis": t2 - t1,
         "case": c,
     }
