@@ -191,6 +191,7 @@ class Trial:
     x0: np.ndarray                   # initial-state guess
     phi_s: BSpline = None            # smoothed joint angles, rad (from the skin-corrected markers)
     phi_h: BSpline = None
+    phi_at: tuple = None             # (splines' key, {phi_s, phi_h at ``ts``, rad}): see Problem.markers
     rows: np.ndarray = None          # frames that enter the residual
     knots: np.ndarray = None         # knots of the angle splines
     smoothing: dict = None           # angle -> (penalty, hat matrix samples -> spline coefficients)
@@ -334,6 +335,7 @@ class Problem:
         self.n = self.n_shared + 8 * len(self.trials)
         self.skin = np.zeros(self.n_skin)
         self._skin_key = None
+        self._channels = {}       # (trial, causes' parameters) -> prescribed channels, see channels()
         self.frozen = {}          # trial index -> the integrator's step sizes (s), see freeze()
         self.sos = None
         if noise is not None and noise.cutoff is not None:
@@ -373,6 +375,7 @@ class Problem:
             return
         self._skin_key = skin.copy()
         self.skin = skin
+        self._channels = {}        # the prescribed channels follow the angles: computed afresh
         for tr in self.trials:
             lines = marker_lines(tr.markers)
             Mc = tr.markers - skin_displacement(tr.markers, lines, skin)
@@ -409,6 +412,13 @@ class Problem:
         shift), least-squares fitted on the angle splines' own knots, so that every channel is a
         spline on the same breakpoints and a candidate at zero is the base model to rounding."""
         _, _, cause, _ = self.split(z)
+        # the channels depend on the skin parameters (through the angles, see set_skin) and on the
+        # causes' parameters only: a Jacobian column of an initial state or a base value reuses them
+        # (keyed on the angle splines' coefficients: null.angle_jacobian perturbs them directly)
+        key = (id(trial), trial.phi_s.c.tobytes(), trial.phi_h.c.tobytes(), np.asarray(cause, float).tobytes())
+        hit = self._channels.get(key)
+        if hit is not None:
+            return hit
         splines = {"phi_s": trial.phi_s, "phi_h": trial.phi_h}
         if "two_segment_torso" in self.causes or "active_shoulder" in self.causes:
             t = trial.ts
@@ -436,7 +446,11 @@ class Problem:
                     coef = splines[name].c + coef
                 splines[name] = BSpline(trial.knots, coef, 5)
         names = list(self.cm.channels)
-        return Channels.from_ppolys(names, [PPoly.from_spline(splines[n]) for n in names])
+        out = Channels.from_ppolys(names, [PPoly.from_spline(splines[n]) for n in names])
+        if len(self._channels) > 8 * len(self.trials):
+            self._channels.clear()
+        self._channels[key] = out
+        return out
 
     def simulate(self, trial: Trial, z, k: int, record: bool = False):
         """(state X, outputs Y, status) of trial ``k`` for parameters ``z`` (the prescribed angles
@@ -460,7 +474,7 @@ class Problem:
         for k in (range(len(self.trials)) if trials is None else trials):
             trial = self.trials[k]
             _, Y, status, taken = self.simulate(trial, z, k, record=True)
-            if status == 0 and np.all(np.isfinite(Y[:, :8])):
+            if _succeeded(Y, status):
                 self.frozen[k] = taken
                 rows[k] = self.trial_residual(trial, z, k, Y=Y)
             else:
@@ -471,8 +485,11 @@ class Problem:
     def markers(self, trial: Trial, Y, z) -> np.ndarray:
         """Simulated skin markers (m, one row per simulated frame), through the session's filter if it
         has one."""
-        sim = Y[:, :8] + skin_displacement(Y[:, :8], {"phi_s": trial.phi_s(trial.ts), "phi_h": trial.phi_h(trial.ts)},
-                                           self.skin_values(z))
+        self.set_skin(self.skin_values(z))
+        key = (trial.phi_s.c.tobytes(), trial.phi_h.c.tobytes())
+        if trial.phi_at is None or trial.phi_at[0] != key:
+            trial.phi_at = (key, {"phi_s": trial.phi_s(trial.ts), "phi_h": trial.phi_h(trial.ts)})
+        sim = Y[:, :8] + skin_displacement(Y[:, :8], trial.phi_at[1], self.skin_values(z))
         return self.filtered(sim)
 
     def filtered(self, sim):
@@ -484,7 +501,7 @@ class Problem:
         """Data residual rows of trial ``k`` (simulated - measured, noise units)."""
         if Y is None:
             _, Y, status = self.simulate(trial, z, k)
-            if status != 0 or Y is None or not np.all(np.isfinite(Y[:, :8])):
+            if not _succeeded(Y, status):
                 return np.full(len(trial.rows) * 8, FAIL_RESIDUAL)
         return ((self.markers(trial, Y, z) - trial.markers[trial.first:])[trial.rows - trial.first]
                 * self.weight).ravel()
@@ -538,12 +555,13 @@ class Problem:
             r = self.residual(z)
         wanted = list(range(self.n)) if columns is None else sorted(int(c) for c in columns)
         n_workers = workers()
-        if n_workers > 1 and len(wanted) >= 8:
+        # shared columns cost a simulation per trial, state columns one
+        cost = [len(self.trials) if j < self.n_shared else 1 for j in wanted]
+        if n_workers > 1 and sum(cost) >= PARALLEL_MIN_SIMULATIONS:
             import multiprocessing as mp
 
             global _JOB
-            # shared columns cost a simulation per trial, state columns one: deal them out evenly
-            cost = [len(self.trials) if j < self.n_shared else 1 for j in wanted]
+            # deal the columns out evenly by cost
             order = np.argsort(cost)[::-1]
             parts, load = [[] for _ in range(n_workers)], [0] * n_workers
             for i in order:
@@ -578,7 +596,18 @@ class Problem:
         return out
 
 
+def _succeeded(Y, status) -> bool:
+    """A simulation that ran to its end (``status`` 0) with finite markers."""
+    return status == 0 and Y is not None and bool(np.all(np.isfinite(Y[:, :8])))
+
+
 _JOB = None
+#: a Jacobian is shared out over worker processes only if it needs at least this many trial
+#: simulations.  Measured on the 2-core machine (swing_none): a fork pool of 2 processes costs
+#: 84 ms, one trial's simulation and residual 4.5 ms, so two processes pay only beyond about
+#: 2 x 84 / 4.5 = 38 simulations (one trial's initial state alone, 8, is faster here).  Either way
+#: every column is the same computation: the Jacobian does not depend on where it was made.
+PARALLEL_MIN_SIMULATIONS = 40
 
 
 def _jacobian_worker(cols):
