@@ -383,8 +383,15 @@ planar and symmetric, its noise is Gaussian, and its effects, however varied, we
 same people who wrote the candidates. A real session can fail in ways no sweep here measures.
 
 `NULL_SCALE` was chosen on the **calibration** sweep (seeds 10000 and up), then frozen; the
-**test** sweep (seeds 50000 and up, 104 sessions) was run once with it. Both are made by
-`make sweep` (about an hour on two cores); this chapter reads their committed results.
+**test** sweep (seeds 50000 and up, 104 sessions) was run with it. Both are made by `make sweep`
+(about two hours on two cores); this chapter reads their committed results. The committed files
+come from the code of commit `2fb97ce`, where every fit runs to convergence on frozen integrator
+steps (so that no verdict depends on the CPU). An earlier run of the same sessions, with the same
+thresholds but fits stopped after a set number of iterations, was right on 86 of the 104 test
+sessions; the converged fits are right on 84. Of the seven verdicts that changed, two two-effect
+sessions lost their second cause, one single pull gained a spine, one spine lost a stiffening
+shoulder it had been wrongly given, and three kept their names but changed their `unexplained`
+flag or the second name. No threshold was tuned on the test sweep.
 ''')
 
 code(r'''
@@ -518,6 +525,19 @@ if test is not None:
 ''')
 
 md(r'''
+The effects outside the vocabulary, with what the base model could not absorb of each (the
+residual signature) and the structure tests that fired:
+''')
+
+code(r'''
+if test is not None:
+    out = cases[cases.kind == "outside"].copy()
+    out["flagged tests"] = out.structure.apply(lambda st: ", ".join(k for k, v in (st or {}).items() if v["flag"]) or "-")
+    display(out[["seed", "effect", "signature_over_noise", "residual_signature_over_noise", "causes", "unexplained",
+                 "flagged tests"]].round(2))
+''')
+
+md(r'''
 ## Truth appendix (the analysis above never read this)
 
 The lab keeps what it hid in `data/truth/`. Only now, after the verdict, does the chapter open it,
@@ -541,6 +561,10 @@ md(r'''
 - It can only **name** what it has a candidate for. Outside the vocabulary, the best it can do is
   "unexplained", and only when the missing effect leaves structure the null does not explain: a
   small elbow give that looks like a shoulder pull is named as one (the sweep's `outside` rows).
+  A knee that bends is caught by the legs' rigidity test; hands that slip along the bar are not
+  caught at all: the base model's nuisances absorb nearly all of a slip (in the table above, a
+  residual signature below a fifth of the noise even where the signature is five times it), so
+  no test on these four markers can see it.
 - The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
   starts just before the handstand) it is too narrow; `NULL_SCALE` widens it by a factor chosen on
   the calibration sweep, which is an empirical patch, not a derivation.

@@ -72,7 +72,8 @@ STRUCTURE_FLOOR = 0.15
 #: a flagged structure test of the extended model is not "unexplained" if the named causes removed
 #: all but this share of the base model's excess in it (the excess slow RMS over the null's median):
 #: on the calibration sweep the correctly named causes left at most half of it in their worst
-#: flagged test (0.50), the effects outside the vocabulary more than all of it (1.08 and up; chapter 7)
+#: flagged test (0.50; 0.41 in the re-run with converged fits), the effects outside the vocabulary
+#: more than all of it (1.08 and up; 1.05 in the re-run; chapter 7)
 REMAIN_SHARE = 0.7
 #: a second cause must exceed this quantile of its null (it is the best of three, after a first) ...
 SECOND_QUANTILE = 0.999
