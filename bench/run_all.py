@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-BENCHMARKS = ["bench_swing.py", "bench_diagnosis.py", "bench_null.py", "bench_integration.py", "bench_swing_fit.py"]
+BENCHMARKS = ["bench_swing.py", "bench_diagnosis.py", "bench_null.py", "bench_integration.py", "bench_swing_fit.py",
+              "bench_sweep.py"]
 
 
 def main() -> int:
