@@ -236,3 +236,25 @@ def test_a_failing_item_is_recorded_and_the_others_finish(tmp_path):
         batch.run_many(job, [0, 1], ["a", "a"], tmp_path, scheduler="serial")
     with pytest.raises(ValueError, match="file names"):
         batch.run_many(job, [0], ["../x"], tmp_path, scheduler="serial")
+
+
+def _workers_into(q):
+    from gymbar.analysis.fitting import workers
+    q.put(workers())
+
+
+def test_a_daemonic_worker_computes_its_jacobians_itself(monkeypatch):
+    """A Dask worker (a daemonic process) may not start processes: the fits it runs (the lab's
+    residual signature, a diagnosis) must not ask for Jacobian workers there."""
+    import multiprocessing as mp
+
+    from gymbar.analysis.fitting import workers
+
+    monkeypatch.setenv("GYMBAR_WORKERS", "2")
+    assert workers() == 2
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_workers_into, args=(q,), daemon=True)
+    p.start()
+    p.join(30)
+    assert q.get(timeout=5) == 1

@@ -616,9 +616,13 @@ def _jacobian_worker(cols):
 
 
 def workers() -> int:
-    """Processes for a Jacobian: ``$GYMBAR_WORKERS``, else up to 2 (the machine's cores)."""
+    """Processes for a Jacobian: ``$GYMBAR_WORKERS``, else up to 2 (the machine's cores); 1 in a
+    daemonic process (a Dask worker, a pool's worker), which may not start processes of its own."""
+    import multiprocessing
     import os
 
+    if multiprocessing.current_process().daemon:
+        return 1
     value = os.environ.get("GYMBAR_WORKERS")
     return max(1, int(value)) if value else max(1, min(2, os.cpu_count() or 1))
 
