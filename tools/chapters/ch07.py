@@ -3,14 +3,14 @@
 The notebook is written from this file so that its cells can be reviewed as code; the executed
 outputs are made by tools/run_notebooks.py like every other chapter's.
 """
+import sys
 from pathlib import Path
 
-import nbformat
-from nbformat.v4 import new_code_cell, new_markdown_cell, new_notebook
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from source import Chapter  # noqa: E402
 
-cells = []
-md = lambda s: cells.append(new_markdown_cell(s.strip("\n")))
-code = lambda s, tags=(): cells.append(new_code_cell(s.strip("\n"), metadata={"tags": list(tags)}))
+chapter = Chapter()
+md, code = chapter.md, chapter.code
 
 md(r'''
 # What the simulation gets wrong, and why
@@ -611,9 +611,4 @@ md(r'''
 ```
 ''')
 
-nb = new_notebook(cells=cells, metadata={
-    "kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
-    "language_info": {"name": "python"}})
-out = Path(__file__).resolve().parents[2] / "book" / "07_diagnosis.ipynb"
-nbformat.write(nb, out)
-print(f"wrote {out}")
+chapter.write("07_diagnosis.ipynb")
