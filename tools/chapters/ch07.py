@@ -1,16 +1,9 @@
-"""Source of book/07_diagnosis.ipynb (run: python tools/chapters/ch07.py; then make notebooks).
-
-The notebook is written from this file so that its cells can be reviewed as code; the executed
-outputs are made by tools/run_notebooks.py like every other chapter's.
-"""
+"""Source of book/07_diagnosis.ipynb (run: python tools/chapters/ch07.py, then make notebooks; see source.py)."""
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from source import Chapter  # noqa: E402
-
-chapter = Chapter()
-md, code = chapter.md, chapter.code
+from source import code, md, write  # noqa: E402
 
 md(r'''
 # What the simulation gets wrong, and why
@@ -611,4 +604,4 @@ md(r'''
 ```
 ''')
 
-chapter.write("07_diagnosis.ipynb")
+write("07_diagnosis.ipynb")

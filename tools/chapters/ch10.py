@@ -1,16 +1,9 @@
-"""Source of book/10_own_data.ipynb (run: python tools/chapters/ch10.py; then make notebooks).
-
-The notebook is written from this file so that its cells can be reviewed as code; the executed
-outputs are made by tools/run_notebooks.py like every other chapter's.
-"""
+"""Source of book/10_own_data.ipynb (run: python tools/chapters/ch10.py, then make notebooks; see source.py)."""
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from source import Chapter  # noqa: E402
-
-chapter = Chapter()
-md, code = chapter.md, chapter.code
+from source import code, md, write  # noqa: E402
 
 md(r'''
 # Bringing your own data
@@ -241,4 +234,4 @@ too long to fill, no complete swing.
 ```
 ''')
 
-chapter.write("10_own_data.ipynb")
+write("10_own_data.ipynb")

@@ -1,5 +1,9 @@
 """What every chapter source (``tools/chapters/chNN.py``) shares: markdown and code cells collected
-in order, then written as ``book/<name>.ipynb`` (unexecuted; ``tools/run_notebooks.py`` executes it)."""
+in order, then written as ``book/<name>.ipynb``.
+
+A chapter is written from such a file so that its cells can be reviewed as code; the executed
+outputs are made by ``tools/run_notebooks.py`` like every other chapter's.  A source uses the
+module-level ``md``, ``code`` and ``write`` (one chapter per process)."""
 from pathlib import Path
 
 import nbformat
@@ -28,3 +32,7 @@ class Chapter:
         nbformat.write(nb, out)
         print(f"wrote {out}")
         return out
+
+
+_default = Chapter()
+md, code, write = _default.md, _default.code, _default.write
