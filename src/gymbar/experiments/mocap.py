@@ -35,6 +35,7 @@ unloaded bar centre, ``x`` horizontal in the swing plane, ``y`` up).  The writer
 """
 from __future__ import annotations
 
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -182,7 +183,7 @@ def read_trc(path) -> Recording:
     body = "\n".join(lines[start:])
     ncol = 2 + 3 * len(labels)
     try:
-        df = pd.read_csv(pd.io.common.StringIO(body), sep="\t", header=None, names=range(ncol),
+        df = pd.read_csv(io.StringIO(body), sep="\t", header=None, names=range(ncol),
                          usecols=range(ncol), dtype=float)
     except (ValueError, pd.errors.ParserError) as exc:
         raise MocapError(f"{src}: line {start + 1} on: not {ncol} numeric tab-separated columns ({exc})") from None
