@@ -531,10 +531,10 @@ def import_recordings(recordings: list, marker_map: MarkerMap, *, unloaded: Reco
         rec2, resampled = _uniform(rec2)
         cleaned.append((rec2, info, resampled))
 
-    def point(rec, name):
-        return np.mean([rec.marker(lab) for lab in marker_map.points[name]], axis=0)
-
-    cloud = np.concatenate([np.concatenate([point(r, p) for p in MARKERS]) for r, _, _ in cleaned])
+    # each contract point: the mean of its markers (3-D, m), per recording
+    points = [{p: np.mean([r.marker(lab) for lab in marker_map.points[p]], axis=0) for p in MARKERS}
+              for r, _, _ in cleaned]
+    cloud = np.concatenate([np.concatenate(list(pts.values())) for pts in points])
     plane = swing_plane(cloud, given)
     if plane.out_of_plane_rms > max_out_of_plane:
         raise MocapError(", ".join(r.source for r, _, _ in cleaned)
@@ -555,8 +555,8 @@ def import_recordings(recordings: list, marker_map: MarkerMap, *, unloaded: Reco
             raise MocapError(f"--origin {origin!r}: expected three numbers X,Y,Z")
     report = ImportReport(plane.out_of_plane_rms, [float(v) for v in o], given)
     out, n_trial = {}, 0
-    for rec, info, resampled in cleaned:
-        P = {p: plane.project(point(rec, p), o) for p in MARKERS}
+    for (rec, info, resampled), pts in zip(cleaned, points):
+        P = {p: plane.project(pts[p], o) for p in MARKERS}
         if mode == "whole":
             spans = [(0, len(rec.t))]
         else:
