@@ -36,7 +36,7 @@ help:
 	@echo "                 run one notebook with papermill parameters; the executed copy goes to OUT/"
 	@echo "  make bench     benchmarks (bench/run_all.py)"
 	@echo "  make sweep     the blind sweep of the diagnosis (gymbar sweep)"
-	@echo "  make fits      the swing chapter's Nelder-Mead fits (gymbar fit-swing, ~10 min)"
+	@echo "  make fits      the swing chapter's fits (gymbar fit-swing, ~20 min)"
 	@echo "  make kip       the kip chapter's identifications (gymbar kip, ~3 min)"
 	@echo "  make results   the measurement chapters' result files data/{inertia,bar,shoulder,torque}/*.json"
 	@echo "  make venv      only create/update $(VENV)"
@@ -119,7 +119,6 @@ SWING_SESSIONS := swing_torque_none swing_torque_spine
 fits: $(STAMP)
 	$(PY) -m gymbar fit-swing $(foreach s,$(SWING_SESSIONS),data/sessions/$(s)) \
 	  --out $(foreach s,$(SWING_SESSIONS),data/swing/fit_$(s).json) --force
-	$(PY) -m gymbar lab --check-fits data
 
 # the measurement chapters' committed results (chapter 6 assembles its model from them): run each
 # chapter with result_file set; the executed copies go to _run/, the book's notebooks are left alone

@@ -135,7 +135,8 @@ def test_facing_is_found_from_the_hip_and_mirrored_back():
 # ------------------------------------------------------------------------------ the fit
 def test_fit_recovers_activations_and_initial_state_of_a_torque_driven_lab_swing(truth_model):
     """A swing of the torque-driven lab (no effect, 0.5 mm noise), fitted with the lab's own model
-    from the kinematic start: the fit must reach the noise, and recover the activations where the
+    from the kinematic start by the paper's method alone (simplex and polish, no global stage): the
+    fit must reach the noise, and recover the activations where the
     generators can act and the initial positions and angles.
 
     Tolerances (stated here, not tuned to a print): marker RMS within 1.5 x the noise; for each
@@ -148,7 +149,7 @@ def test_fit_recovers_activations_and_initial_state_of_a_torque_driven_lab_swing
     trial, truth, _, _ = ls.simulate_trial(spec, model, np.random.default_rng(11))
     kin = sf.kinematics("t", trial, model)
     assert not kin.mirrored or truth["measurement"]["mirror"]
-    r = sf.fit_swing(truth_model, kin, restarts=3, maxfev=2500)
+    r = sf.fit_swing(truth_model, kin, restarts=3, maxfev=2500, global_budget=0)
     assert r.rms < 1.5 * noise
     P_true = np.array(truth["profiles_from_window"])
     A_true = generators.activation_values(P_true, kin.t)

@@ -151,9 +151,6 @@ def cmd_lab(argv) -> int:
     ap.add_argument("--book", metavar="DATA_DIR", type=Path,
                     help="remake the book's data sets (%s and the experiments) under DATA_DIR and its "
                          "MANIFEST.sha256" % ", ".join(BOOK_DATASETS))
-    ap.add_argument("--check-fits", metavar="DATA_DIR", type=Path,
-                    help="refit the swing chapter's sessions with the lab gymnast's true torque generators "
-                         "(writes DATA_DIR/swing/fit_*_lab_generators.json; part of `make fits`)")
     ap.add_argument("--out", type=Path, help="session folder to write")
     ap.add_argument("--truth", type=Path, help="where to write the truth JSON (keep it apart from the data)")
     ap.add_argument("--seed", type=int, default=0)
@@ -181,12 +178,6 @@ def cmd_lab(argv) -> int:
         files = make_book_data(a.book)
         print(f"wrote {len(files)} files under {a.book} and {a.book / 'MANIFEST.sha256'}")
         return 0
-    if a.check_fits:
-        from gymbar.lab.swing import check_fits
-
-        for p in check_fits(a.check_fits):
-            print(f"wrote {p}")
-        return 0
     if a.out is None:
         ap.error("give --out SESSION (or --book DATA_DIR)")
     if a.law is not None and a.effect != "none" and a.law not in EFFECTS[a.effect]:
@@ -211,10 +202,10 @@ def cmd_lab(argv) -> int:
 
 
 def cmd_fit_swing(argv) -> int:
-    from gymbar.analysis.swing_fit import CHAPTER_FILES, RESTARTS
+    from gymbar.analysis.swing_fit import CHAPTER_FILES, GLOBAL_BUDGET, RESTARTS
 
-    ap = _parser("fit-swing", "Fit the torque-driven swing model to every trial of a session (Nelder-Mead over "
-                              "activations and initial state, then a least-squares polish).",
+    ap = _parser("fit-swing", "Fit the torque-driven swing model to every trial of a session (CMA-ES, then "
+                              "Nelder-Mead, over activations and initial state, then a least-squares polish).",
                  f"{PROG} fit-swing data/sessions/swing_torque_none --out fit_none.json")
     ap.add_argument("session", nargs="+", type=Path, help="session folder(s) (contract format)")
     ap.add_argument("--out", nargs="+", type=Path, required=True, help="result JSON file(s), one per session")
@@ -222,7 +213,13 @@ def cmd_fit_swing(argv) -> int:
     for key, default in CHAPTER_FILES.items():
         ap.add_argument("--" + key.replace("_file", ""), default=default, help=f"default {default}")
     ap.add_argument("--restarts", type=int, default=RESTARTS)
-    ap.add_argument("--maxfev", type=int, default=3000)
+    ap.add_argument("--maxfev", type=int, default=3000, help="simulations per Nelder-Mead run")
+    ap.add_argument("--global-budget", type=int, default=GLOBAL_BUDGET,
+                    help=f"simulations of the CMA-ES global stage (default {GLOBAL_BUDGET}; 0: the paper's "
+                         "simplex alone)")
+    ap.add_argument("--no-refit", action="store_true",
+                    help="skip the session refit with the measured shoulder and torque surfaces free within "
+                         "their uncertainty (gymbar.analysis.swing_fit.fit_shared)")
     a = ap.parse_args(argv)
     if len(a.out) != len(a.session):
         ap.error("give one --out file per session")
@@ -240,7 +237,8 @@ def cmd_fit_swing(argv) -> int:
     for session, out in zip(a.session, a.out):
         try:
             result = fit_session(session, files, restarts=a.restarts, maxfev=a.maxfev,
-                                 progress=lambda m: print(m, flush=True))
+                                 progress=lambda m: print(m, flush=True), global_budget=a.global_budget,
+                                 refit=not a.no_refit)
         except DataError as err:
             return _fail("fit-swing", err)
         write_json_atomic(out, result, stamp=stamp)

@@ -53,7 +53,7 @@ __all__ = [
     "profile_bounds", "fit_session", "fit_session_with", "CHAPTER_FILES",
     "assemble_model", "SwingModel", "Kinematics", "kinematics", "facing", "required_torques",
     "required_activations", "fit_profiles", "start_from_kinematics", "SwingFitResult", "fit_swing",
-    "simulate_fit", "generator_torques", "tmax_envelopes", "result_to_dict", "result_from_dict",
+    "simulate_fit", "marker_jacobian", "SharedPrior", "shared_prior", "value_jacobian", "with_values", "fit_shared", "SHARED_NFEV", "generator_torques", "tmax_envelopes", "result_to_dict", "result_from_dict",
 ]
 
 #: bounds of each profile parameter; onset is relative to the first frame, in units of the
@@ -63,6 +63,14 @@ PROFILE_BOUNDS = {"a0": (0.0, 1.0), "a1": (0.0, 1.0), "onset": (-0.2, 1.0), "ram
 #: muscle drive: x_b, y_b, theta_a, e, phi_s, phi_h and their rates
 STATE_SCALE = np.array([0.002, 0.002, 0.01, 0.001, 0.01, 0.01, 0.02, 0.02, 0.05, 0.01, 0.1, 0.1])
 RESTARTS = 2
+#: the global stage before the simplex: CMA-ES (Hansen's ``cma``) over the same 28 transformed
+#: variables, from the kinematic start; its budget (simulations), population, step size (in the
+#: units of the simplex's initial steps, :func:`fit_swing`) and seed.  ``global_budget=0`` in
+#: :func:`fit_swing` gives the paper's method alone (simplex, then the polish).
+GLOBAL_BUDGET = 6000
+GLOBAL_POPSIZE = 16
+GLOBAL_SIGMA = 0.5
+GLOBAL_SEED = 1
 POLISH_NFEV = 40          # least-squares iterations of the polish (each a 28-simulation Jacobian)
 POLISH_RTOL = 1e-8        # tighter integration for finite differences
 START_WINDOW = 0.08      # s, frames used for the first state's position and rate
@@ -309,6 +317,7 @@ class SwingFitResult:
     start_rms: float
     history: list = field(default_factory=list)   # (simulations so far, RMS) after each stage
     nelder_mead: tuple = (0, float("nan"))         # (simulations, RMS) when Nelder-Mead stopped
+    stages: list = field(default_factory=list)    # (stage name, simulations so far, best RMS so far)
 
 
 def bounded(z, lo, hi):
@@ -347,15 +356,30 @@ def start_from_kinematics(sm: SwingModel, kin: Kinematics):
 
 
 def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev: int = 3000,
-              start=None, progress=None, polish: bool = True) -> SwingFitResult:
+              start=None, progress=None, polish: bool = True, global_budget: int = GLOBAL_BUDGET,
+              seed: int = GLOBAL_SEED) -> SwingFitResult:
     """Fit the activation profiles and the initial state to one trial's markers by Nelder-Mead
     (scipy's adaptive variant, suited to this many dimensions), with bounds by the sine
     transformation.
 
-    The initial state is fitted first on its own (12 dimensions, with the start's activations),
-    then everything, restarting ``restarts`` times from the best point with a fresh simplex;
-    ``maxfev`` simulations per run.  A least-squares polish ends it (``polish``).  (Fitting a
-    growing window of the swing first, a continuation, was tried and ended in worse valleys.)"""
+    The stages:
+
+    1. **global** (``global_budget`` simulations, 0 to skip): CMA-ES (:func:`_global_stage`) over
+       all 28 transformed variables from the start.  A simplex is local: from the kinematic start it
+       can settle in a valley whose floor lies above the noise (the chapter shows one);
+       the evolution strategy samples a population around a mean that it moves and reshapes, and
+       crosses ridges the simplex cannot;
+    2. **simplex** (the source paper's method), from the kinematic start *and* from the CMA-ES
+       point: the initial state alone first (12 dimensions, with the activations held), then
+       everything, restarting up to ``restarts`` times from the best point with a fresh simplex
+       (until a restart gains under 0.1 % of RMS); ``maxfev`` simulations per run;
+    3. **polish** (``polish``) of each branch: trust-region least squares (:func:`_polish`).
+
+    The better branch is the result: neither start is always the better one (both are recorded in
+    ``stages``, each stage's RMS after the simulations so far, so that the paper's method is
+    compared with the global stage on every trial; ``nelder_mead`` is the paper's branch before
+    its polish).  (Fitting a growing window of the
+    swing first, a continuation, was tried and ended in worse valleys.)"""
     t = kin.t
     T = float(t[-1] - t[0])
     lo, hi = profile_bounds(T, float(t[0]))
@@ -409,35 +433,75 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
     z = encode(P0, x0)
     start_rms = float(np.sqrt(full(z)))
     history = [(count[0], start_rms)]
-    # the initial state first, with the start's activations: the state is what the kinematic
-    # estimate gets most wrong (rates at the first frame), and 12 dimensions converge fast
-    f, z = run(full, z, slice(16, None))
-    history.append((count[0], float(np.sqrt(f))))
-    if progress:
-        progress(f"{kin.name}: initial state alone: RMS {1e3 * history[-1][1]:.2f} mm after {count[0]} simulations")
-    best = (history[-1][1] ** 2, z)
-    for k in range(restarts + 1):
-        f, z = run(full, best[1])
-        if f < best[0]:
-            best = (f, z)
-        history.append((count[0], float(np.sqrt(best[0]))))
+    stages = [("start", count[0], start_rms)]
+
+    def say(label, f):
+        history.append((count[0], float(np.sqrt(f))))
+        stages.append((label, count[0], history[-1][1]))
         if progress:
-            progress(f"{kin.name}: whole swing, run {k + 1}: RMS {1e3 * np.sqrt(best[0]):.2f} mm after {count[0]} simulations")
-        if k > 0 and history[-2][1] - history[-1][1] < 1e-3 * history[-1][1]:
-            break
-    P, x = decode(best[1])
-    nm = (count[0], float(np.sqrt(best[0])))
-    if polish:
-        P, x, f = _polish(sm, kin, P, x, lo, hi, count)
-        if f < best[0]:
-            best = (f, None)
-        else:
-            P, x = decode(best[1])
-        history.append((count[0], float(np.sqrt(best[0]))))
-        if progress:
-            progress(f"{kin.name}: least-squares polish: RMS {1e3 * np.sqrt(best[0]):.2f} mm after {count[0]} simulations")
-    return SwingFitResult(kin.name, P, x, float(np.sqrt(best[0])), count[0], time.perf_counter() - clock,
-                          P0, x0, start_rms, history, nm)
+            progress(f"{kin.name}: {label}: RMS {1e3 * history[-1][1]:.2f} mm after {count[0]} simulations")
+
+    def simplex(z, label):
+        # the initial state first, with the activations held: the state is what the kinematic
+        # estimate gets most wrong (rates at the first frame), and 12 dimensions converge fast
+        f, z = run(full, z, slice(16, None))
+        best = (f, z)
+        for k in range(restarts + 1):
+            f, z = run(full, best[1])
+            if f < best[0]:
+                gain = best[0] - f
+                best = (f, z)
+                if k > 0 and gain < 2e-3 * f:      # RMS gained < 0.1 %
+                    break
+            elif k > 0:
+                break
+        say(label, best[0])
+        return best
+
+    branches = [("simplex from the kinematic start", z)]
+    if global_budget > 0:
+        f, zg = _global_stage(full, z, global_budget, seed)
+        say("global stage (CMA-ES)", f)
+        branches.append(("simplex from the CMA-ES point", zg))
+    ends = []
+    for label, zb in branches:
+        f, zb = simplex(zb, label)
+        P, x = decode(zb)
+        if label.endswith("kinematic start"):
+            nm = (count[0], float(np.sqrt(f)))
+        if polish:
+            Pp, xp, fp = _polish(sm, kin, P, x, lo, hi, count)
+            if fp < f:
+                P, x, f = Pp, xp, fp
+            say(f"{label}, polished (least squares)", f)
+        ends.append((f, P, x))
+    f, P, x = min(ends, key=lambda e: e[0])
+    return SwingFitResult(kin.name, P, x, float(np.sqrt(f)), count[0], time.perf_counter() - clock,
+                          P0, x0, start_rms, history, nm, stages)
+
+
+def _global_stage(cost, z0, budget: int, seed: int, stds=None):
+    """CMA-ES (``cma.CMAEvolutionStrategy``) on ``cost`` from ``z0`` (the 28 transformed variables
+    of :func:`fit_swing`): step size :data:`GLOBAL_SIGMA` times the simplex's initial steps (0.4 for
+    the profiles' transformed variables, 2 for the scaled state offsets), population
+    :data:`GLOBAL_POPSIZE`, at most ``budget`` evaluations, seeded.  ``stds`` replaces those
+    per-variable scales (another problem's).  Returns ``(best cost, best z)``."""
+    import cma
+
+    if stds is None:
+        stds = np.concatenate([np.full(16, 0.4), np.full(12, 2.0)])
+    es = cma.CMAEvolutionStrategy(np.asarray(z0, float), GLOBAL_SIGMA,
+                                  {"CMA_stds": stds.tolist(), "popsize": GLOBAL_POPSIZE, "maxfevals": budget,
+                                   "seed": int(seed), "verbose": -9, "tolfun": 1e-12, "tolx": 1e-6})
+    best = (float(cost(z0)), np.asarray(z0, float).copy())
+    while not es.stop():
+        X = es.ask()
+        f = [float(cost(x)) for x in X]
+        es.tell(X, f)
+        k = int(np.argmin(f))
+        if f[k] < best[0]:
+            best = (f[k], np.array(X[k], float))
+    return best
 
 
 def _polish(sm: SwingModel, kin: Kinematics, P, x, lo, hi, count, max_nfev: int = POLISH_NFEV):
@@ -468,6 +532,256 @@ def _polish(sm: SwingModel, kin: Kinematics, P, x, lo, hi, count, max_nfev: int 
     return p[:16].reshape(4, 4), p[16:], f
 
 
+def marker_jacobian(sm: SwingModel, kin: Kinematics, profiles, state, step: float = 1e-3) -> np.ndarray:
+    """Jacobian ``(8 n, 28)`` (m per unit) of the simulated markers (flattened row-major, the
+    :data:`gymbar.core.markers.MARKER_COLUMNS` of every frame) in the fitted parameters: the 16
+    profile parameters, then the 12 numbers of the initial state.  One-sided finite differences,
+    each parameter stepped by ``step`` times its scale (a quarter of its bounds' width; the state's
+    :data:`STATE_SCALE`) towards the inside of its bounds, with the polish's tighter integration.
+    A profile parameter that the fit left at a bound is an active constraint: its column is zero
+    (held), the linear null's approximation of a parameter that cannot move out.  The
+    linearisation behind :func:`gymbar.analysis.evaluation.submodel_null`."""
+    t = kin.t
+    T = float(t[-1] - t[0])
+    lo, hi = profile_bounds(T, float(t[0]))
+    p0 = np.concatenate([np.ravel(profiles), np.asarray(state, float)])
+    scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
+
+    def sim(p):
+        ch = activation_channels(p[:16].reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
+        X, status, _ = sm.cm.module.integrate(t, np.ascontiguousarray(p[16:]), ch.x, ch.c, sm.p,
+                                              POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
+        if status != 0:
+            raise RuntimeError(f"{kin.name}: the fitted swing does not integrate (status {status})")
+        return sm.cm.module.evaluate(t, X, ch.x, ch.c, sm.p)[:, :8].ravel()
+
+    y0 = sim(p0)
+    J = np.zeros((y0.size, p0.size))
+    for i in range(p0.size):
+        h = step * scale[i]
+        if i < 16:
+            room_up, room_down = hi[i] - p0[i], p0[i] - lo[i]
+            if min(room_up, room_down) < 1e-6 * scale[i]:
+                continue
+            h = h if room_up >= room_down else -h
+        p = p0.copy()
+        p[i] += h
+        J[:, i] = (sim(p) - y0) / h
+    return J
+
+
+# ------------------------------------------------------------------------------------------------
+# the measured values within their uncertainty
+# ------------------------------------------------------------------------------------------------
+SHARED_NFEV = 60       # function evaluations of the session refit (:func:`fit_shared`)
+
+
+@dataclass
+class SharedPrior:
+    """Measured values with their covariance: ``names`` (the model's parameter names), ``values``
+    (as measured), ``L`` with ``L L' = cov`` (a value is ``values + L u``, ``u`` in standard
+    errors), ``source``: which file said so."""
+
+    names: list
+    values: np.ndarray
+    L: np.ndarray
+    source: dict
+
+
+def shared_prior(torque_file=None, shoulder_file=None, torque_results: dict | None = None) -> SharedPrior:
+    """:class:`SharedPrior` of the torque surfaces (``actions.<action>.cov`` of ``torque.json``) and
+    the shoulder's stiffness and damping (``standard_error``, ``correlation`` of ``shoulder.json``).
+    A covariance that is not positive definite to rounding is clipped at zero eigenvalues."""
+    names, values, blocks, source = [], [], [], {}
+    if torque_results is None and torque_file is not None:
+        torque_results = _read_json(torque_file)
+    if torque_results is not None:
+        for channel, (_, _, action) in GENERATORS.items():
+            entry = torque_results.get("actions", {}).get(action, {})
+            cov = entry.get("cov")
+            if cov is None:
+                raise DataError(f"{torque_file or 'torque results'}: key 'actions.{action}.cov': missing; expected "
+                                f"the 9 x 9 covariance of {list(generators.PARAM_NAMES)}")
+            cov = np.asarray(cov, float)
+            if cov.shape != (9, 9) or not np.all(np.isfinite(cov)):
+                raise DataError(f"{torque_file or 'torque results'}: key 'actions.{action}.cov': expected a "
+                                f"finite 9 x 9 matrix, got shape {cov.shape}")
+            names += [f"{channel[2:]}_{n}" for n in generators.PARAM_NAMES]
+            values += [float(entry["params"][n]) for n in generators.PARAM_NAMES]
+            blocks.append(cov)
+        source["torque"] = str(torque_file or "given")
+    if shoulder_file is not None:
+        sh = _read_json(shoulder_file)
+        try:
+            se = sh["standard_error"]
+            sk, sc, rho = float(se["stiffness"]), float(se["damping"]), float(sh.get("correlation", 0.0))
+            k, c = float(sh["shoulder"]["stiffness"]), float(sh["shoulder"]["damping"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise DataError(f"{shoulder_file}: keys 'shoulder.stiffness', 'shoulder.damping', "
+                            f"'standard_error.stiffness', 'standard_error.damping': expected numbers ({err})")
+        names += ["k_s", "b_s"]
+        values += [k, c]
+        blocks.append(np.array([[sk * sk, rho * sk * sc], [rho * sk * sc, sc * sc]]))
+        source["shoulder"] = str(shoulder_file)
+    q = len(names)
+    cov = np.zeros((q, q))
+    i = 0
+    for b in blocks:
+        cov[i:i + len(b), i:i + len(b)] = b
+        i += len(b)
+    w, V = np.linalg.eigh(cov)
+    L = V * np.sqrt(np.clip(w, 0.0, None))
+    return SharedPrior(names, np.array(values), L, source)
+
+
+def value_jacobian(sm: SwingModel, kin: Kinematics, profiles, state, prior: SharedPrior,
+                   step: float = 0.02) -> np.ndarray:
+    """Jacobian ``(8 n, q)`` (m per standard error) of a fitted trial's simulated markers (flattened
+    row-major) in the measured values of ``prior``, along the columns of ``prior.L`` (independent
+    directions of one standard error each; a direction of zero variance is a zero column).  Central
+    differences of ``step`` standard errors, with the polish's tighter integration.  What a
+    measured value's error does to the swing, for the null of
+    :func:`gymbar.analysis.evaluation.submodel_null` (``errors``)."""
+    t = kin.t
+    idx = [sm.cm.param_names.index(n) for n in prior.names]
+    ch = activation_channels(np.asarray(profiles, float).reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
+    x0 = np.ascontiguousarray(np.asarray(state, float))
+
+    def sim(pvec):
+        X, status, _ = sm.cm.module.integrate(t, x0, ch.x, ch.c, pvec, POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
+        if status != 0:
+            raise RuntimeError(f"{kin.name}: the fitted swing does not integrate with a measured value "
+                               f"moved by {step} standard errors (status {status})")
+        return sm.cm.module.evaluate(t, X, ch.x, ch.c, pvec)[:, :8].ravel()
+
+    G = np.zeros((kin.markers.size, len(prior.names)))
+    for j in range(len(prior.names)):
+        col = prior.L[:, j]
+        if not np.any(col):
+            continue
+        plus, minus = sm.p.copy(), sm.p.copy()
+        plus[idx] = np.asarray(sm.p)[idx] + step * col
+        minus[idx] = np.asarray(sm.p)[idx] - step * col
+        G[:, j] = (sim(plus) - sim(minus)) / (2.0 * step)
+    return G
+
+
+def with_values(sm: SwingModel, names, values) -> SwingModel:
+    """A copy of ``sm`` with the parameters ``names`` set to ``values``."""
+    params = dict(sm.params)
+    params.update({n: float(v) for n, v in zip(names, values)})
+    return SwingModel(sm.model, params, dict(sm.sources))
+
+
+def fit_shared(sm: SwingModel, kins: list, fits: list, prior: SharedPrior, noise_sd: float,
+               max_nfev: int = SHARED_NFEV, progress=None):
+    """One least-squares refit of a whole session: every trial's activations and initial state
+    (from ``fits``, a list of ``(profiles, state)``) *and* the measured values of ``prior``, which
+    are the same gymnast in every trial, pulled towards their measurement by their covariance.
+
+    The objective is ``sum_k |markers_k - simulated_k|^2 / noise_sd^2 + |u|^2`` with the values
+    ``prior.values + prior.L u``: marker noise and measurement error, each in its own units.
+    Trust-region least squares with a Jacobian by one-sided finite differences, assembled by
+    blocks (a trial's own parameters touch only its rows).
+
+    Returns ``(model, fits, info)``: the model with the refitted values, the refitted ``(profiles,
+    state)`` per trial, and ``info`` (``u``: the whitened shifts; ``values`` and ``shift_se``, each
+    value's shift in its own standard errors, by name; ``rms_m`` per trial; ``G``: the stacked
+    Jacobian of the markers in ``u`` at the solution, m, for
+    :func:`gymbar.analysis.evaluation.submodel_null` (``shared``); the simulations used)."""
+    q = len(prior.names)
+    idx = [sm.cm.param_names.index(n) for n in prior.names]
+    per = []
+    for kin, (P, x) in zip(kins, fits):
+        T = float(kin.t[-1] - kin.t[0])
+        lo, hi = profile_bounds(T, float(kin.t[0]))
+        p0 = np.concatenate([np.ravel(P), np.asarray(x, float)])
+        scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
+        lower = np.concatenate([lo, np.full(12, -np.inf)])
+        upper = np.concatenate([hi, np.full(12, np.inf)])
+        p0 = np.clip(p0, lower, upper)
+        per.append((kin, p0, scale, (lower - p0) / scale, (upper - p0) / scale))
+    count = [0]
+
+    def params(u):
+        p = sm.p.copy()
+        p[idx] = prior.values + prior.L @ u
+        return p
+
+    def sim(k, y, pvec):
+        kin, p0, scale, _, _ = per[k]
+        p = p0 + y * scale
+        count[0] += 1
+        ch = activation_channels(p[:16].reshape(4, 4), kin.t[0] - 0.05, kin.t[-1] + 0.05)
+        X, status, _ = sm.cm.module.integrate(kin.t, np.ascontiguousarray(p[16:]), ch.x, ch.c, pvec,
+                                              POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
+        if status != 0:
+            return np.full(kin.markers.size, 1.0 / noise_sd)
+        Y = sm.cm.module.evaluate(kin.t, X, ch.x, ch.c, pvec)
+        return (Y[:, :8] - kin.markers).ravel() / noise_sd
+
+    sizes = [k[0].markers.size for k in per]
+    rows = np.cumsum([0] + sizes)
+
+    def split(z):
+        return z[:q], [z[q + 28 * k:q + 28 * (k + 1)] for k in range(len(per))]
+
+    def fun(z):
+        u, ys = split(z)
+        pv = params(u)
+        return np.concatenate([sim(k, y, pv) for k, y in enumerate(ys)] + [u])
+
+    def jac(z, f0=None):
+        u, ys = split(z)
+        pv = params(u)
+        r0 = [sim(k, y, pv) for k, y in enumerate(ys)] if f0 is None else [f0[rows[k]:rows[k + 1]] for k in range(len(per))]
+        J = np.zeros((rows[-1] + q, q + 28 * len(per)))
+        h = 1e-4
+        for j in range(q):
+            if not np.any(prior.L[:, j]):
+                continue
+            du = np.zeros(q)
+            du[j] = h
+            pj = params(u + du)
+            for k, y in enumerate(ys):
+                J[rows[k]:rows[k + 1], j] = (sim(k, y, pj) - r0[k]) / h
+        J[rows[-1]:, :q] = np.eye(q)
+        for k, y in enumerate(ys):
+            _, _, _, ylo, yhi = per[k]
+            for i in range(28):
+                step = 1e-4 if y[i] + 1e-4 <= yhi[i] else -1e-4
+                yy = y.copy()
+                yy[i] += step
+                J[rows[k]:rows[k + 1], q + 28 * k + i] = (sim(k, yy, pv) - r0[k]) / step
+        return J
+
+    lower = np.concatenate([np.full(q, -np.inf)] + [k[3] for k in per])
+    upper = np.concatenate([np.full(q, np.inf)] + [k[4] for k in per])
+    z0 = np.zeros(q + 28 * len(per))
+    res = least_squares(fun, z0, jac=lambda z: jac(z), bounds=(lower, upper), method="trf", x_scale=1.0,
+                        max_nfev=max_nfev, xtol=1e-10, ftol=1e-10)
+    u, ys = split(res.x)
+    values = prior.values + prior.L @ u
+    new = with_values(sm, prior.names, values)
+    out_fits, rms = [], []
+    f = res.fun
+    for k, y in enumerate(ys):
+        kin, p0, scale, _, _ = per[k]
+        p = p0 + y * scale
+        out_fits.append((p[:16].reshape(4, 4), p[16:]))
+        rms.append(float(np.sqrt(np.mean(f[rows[k]:rows[k + 1]] ** 2)) * noise_sd))
+        if progress:
+            progress(f"{kin.name}: session refit: RMS {1e3 * rms[-1]:.2f} mm")
+    G = jac(res.x, f)[:rows[-1], :q] * noise_sd
+    sd = np.sqrt(np.sum(prior.L ** 2, axis=1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where(sd > 0, (values - prior.values) / sd, 0.0)
+    info = {"u": u, "values": dict(zip(prior.names, values.tolist())), "shift_se": dict(zip(prior.names, shift.tolist())),
+            "rms_m": rms, "G": G, "n_sim": count[0], "nfev": int(res.nfev), "status": int(res.status),
+            "cost_start": float(0.5 * np.sum(fun(z0) ** 2)), "cost": float(res.cost)}
+    return new, out_fits, info
+
+
 def simulate_fit(sm: SwingModel, kin: Kinematics, profiles, state) -> pd.DataFrame:
     """The fitted swing at the trial's frames: state, markers, outputs (contact force ...) and the
     activations, as a DataFrame (times from the first frame)."""
@@ -483,14 +797,16 @@ def result_to_dict(r: SwingFitResult) -> dict:
             "rms_m": round(r.rms, 7), "n_sim": r.n_sim, "seconds": round(r.seconds, 1),
             "start_profiles": np.round(r.start_profiles, 6).tolist(), "start_state": np.round(r.start_state, 8).tolist(),
             "start_rms_m": round(r.start_rms, 7), "history": [[int(a), round(b, 7)] for a, b in r.history],
-            "nelder_mead": {"n_sim": int(r.nelder_mead[0]), "rms_m": round(float(r.nelder_mead[1]), 7)}}
+            "nelder_mead": {"n_sim": int(r.nelder_mead[0]), "rms_m": round(float(r.nelder_mead[1]), 7)},
+            "stages": [{"stage": a, "n_sim": int(b), "rms_m": round(float(c), 7)} for a, b, c in r.stages]}
 
 
 def result_from_dict(d: dict) -> SwingFitResult:
     return SwingFitResult(d["name"], np.array(d["profiles"]), np.array(d["state"]), d["rms_m"], d["n_sim"],
                           d["seconds"], np.array(d["start_profiles"]), np.array(d["start_state"]),
                           d["start_rms_m"], [tuple(h) for h in d["history"]],
-                          (d["nelder_mead"]["n_sim"], d["nelder_mead"]["rms_m"]))
+                          (d["nelder_mead"]["n_sim"], d["nelder_mead"]["rms_m"]),
+                          [(g["stage"], g["n_sim"], g["rms_m"]) for g in d.get("stages", [])])
 
 
 # ------------------------------------------------------------------------------------------------
@@ -501,31 +817,67 @@ CHAPTER_FILES = {"segments_file": "data/inertia/segments.json", "bar_file": "dat
 
 
 def fit_session(session, files: dict | None = None, trials=None, restarts: int = RESTARTS, maxfev: int = 3000,
-                progress=None) -> dict:
+                progress=None, global_budget: int = GLOBAL_BUDGET, refit: bool = True) -> dict:
     """Fit every trial (or ``trials``) of a session with the model assembled from ``files``
-    (:data:`CHAPTER_FILES` keys); returns a JSON-ready dict: the files, the assembled parameters
-    and one :func:`result_to_dict` per trial, with ``mirrored`` and the total simulations and time."""
+    (:data:`CHAPTER_FILES` keys), then (``refit``) refit the whole session with the measured values
+    of chapters 4 and 5 free within their uncertainty (:func:`fit_shared`).  Returns a JSON-ready
+    dict: the files, the assembled parameters, one :func:`result_to_dict` per trial (with
+    ``mirrored``), the session's noise (:func:`gymbar.analysis.noise.estimate_noise`), the refit
+    (``session_refit``) and the total simulations and time."""
     from gymbar.session import read_session
 
     s = read_session(session)
     files = dict(CHAPTER_FILES if files is None else files)
     sm = assemble_model(s.model, **files)
-    return fit_session_with(s, sm, files, trials, restarts, maxfev, progress)
+    prior = shared_prior(files.get("torque_file"), files.get("shoulder_file")) if refit else None
+    return fit_session_with(s, sm, files, trials, restarts, maxfev, progress, global_budget, prior)
 
 
 def fit_session_with(s, sm: "SwingModel", files: dict, trials=None, restarts: int = RESTARTS, maxfev: int = 3000,
-                     progress=None) -> dict:
-    """:func:`fit_session` for a read session ``s`` and an assembled model ``sm``."""
+                     progress=None, global_budget: int = GLOBAL_BUDGET, prior: "SharedPrior | None" = None) -> dict:
+    """:func:`fit_session` for a read session ``s`` and an assembled model ``sm``; the session
+    refit runs when ``prior`` is given."""
+    from gymbar.analysis.noise import estimate_noise
+
     session = s.path
-    out = {"about": "Torque-driven swing fits (gymbar.analysis.swing_fit.fit_session, Nelder-Mead)",
+    method = ("CMA-ES, then Nelder-Mead, then least squares" if global_budget > 0
+              else "Nelder-Mead, then least squares")
+    out = {"about": f"Torque-driven swing fits (gymbar.analysis.swing_fit.fit_session: {method})",
            "session": str(session), "files": {k: str(v) for k, v in files.items()},
-           "settings": {"restarts": restarts, "maxfev": maxfev, "rtol": RTOL, "atol": ATOL},
+           "settings": {"restarts": restarts, "maxfev": maxfev, "rtol": RTOL, "atol": ATOL,
+                        "global_budget": global_budget, "global_popsize": GLOBAL_POPSIZE,
+                        "global_sigma": GLOBAL_SIGMA, "global_seed": GLOBAL_SEED,
+                        "shared_nfev": SHARED_NFEV if prior is not None else 0},
            "parameters": {k: sm.params[k] for k in sm.cm.param_names}, "trials": {}}
     names = list(s.trials) if trials is None else list(trials)
+    kins, results = [], []
     for name in names:
         kin = kinematics(name, s.trials[name], sm.model)
-        r = fit_swing(sm, kin, restarts=restarts, maxfev=maxfev, progress=progress)
+        r = fit_swing(sm, kin, restarts=restarts, maxfev=maxfev, progress=progress, global_budget=global_budget)
         out["trials"][name] = {**result_to_dict(r), "mirrored": kin.mirrored}
-    out["n_sim"] = int(sum(v["n_sim"] for v in out["trials"].values()))
-    out["seconds"] = round(sum(v["seconds"] for v in out["trials"].values()), 1)
+        kins.append(kin)
+        results.append(r)
+    noise = estimate_noise(kins)
+    out["noise"] = noise.to_json()
+    n_sim, seconds = sum(r.n_sim for r in results), sum(r.seconds for r in results)
+    if prior is not None:
+        clock = time.perf_counter()
+        _, fits, info = fit_shared(sm, kins, [(r.profiles, r.state) for r in results], prior, noise.white_sd,
+                                   progress=progress)
+        took = time.perf_counter() - clock
+        out["session_refit"] = {
+            "about": "every trial's activations and initial state refitted together with the measured values of "
+                     "chapters 4 and 5 (shoulder spring and damper, torque surfaces), pulled towards their "
+                     "measurement by their covariance (gymbar.analysis.swing_fit.fit_shared)",
+            "sources": prior.source, "measured": dict(zip(prior.names, prior.values.tolist())),
+            "values": info["values"], "shift_se": {k: round(v, 4) for k, v in info["shift_se"].items()},
+            "trials": {name: {"profiles": np.round(P, 6).tolist(), "state": np.round(x, 8).tolist(),
+                              "rms_m": round(rms, 7)}
+                       for name, (P, x), rms in zip(names, fits, info["rms_m"])},
+            "cost_start": round(info["cost_start"], 3), "cost": round(info["cost"], 3),
+            "nfev": info["nfev"], "status": info["status"], "n_sim": info["n_sim"], "seconds": round(took, 1)}
+        n_sim += info["n_sim"]
+        seconds += took
+    out["n_sim"] = int(n_sim)
+    out["seconds"] = round(seconds, 1)
     return out

@@ -29,13 +29,11 @@ Units: SI (m, s, kg, N, rad).
 """
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from gymbar.files import write_json_atomic
 from gymbar.session import write_session
 from gymbar.core.markers import MARKER_COLUMNS
 from gymbar.lab.measure import Measurement, measure
@@ -249,24 +247,3 @@ def make_data(root: Path) -> list[Path]:
         files += sorted(p for p in out.rglob("*") if p.is_file())
         files.append(root / "truth" / f"{name}.json")
     return files
-
-
-def check_fits(root: Path, names=None) -> list[Path]:
-    """The lab's check of the swing chapter: fit its sessions with the lab gymnast's *true* torque
-    generators (and the measurement chapters' other values), so that the chapter's truth appendix
-    can show what the evaluation says when the torque submodel is right.  Writes
-    ``root/swing/fit_<name>_lab_generators.json``.  Reads the lab's truth: not an analysis."""
-    from gymbar.session import read_session
-    from gymbar.analysis.swing_fit import CHAPTER_FILES, assemble_model, fit_session_with
-
-    root = Path(root)
-    out = []
-    for name in names or BOOK_SESSIONS:
-        s = read_session(root / "sessions" / name)
-        files = {k: root.parent / v for k, v in CHAPTER_FILES.items() if k != "torque_file"}
-        sm = assemble_model(s.model, **files, torque_results=generators())
-        result = fit_session_with(s, sm, {**files, "torque_file": "lab truth (gymbar.lab.swing.generators)"},
-                                  progress=lambda m: print(m, flush=True))
-        path = root / "swing" / f"fit_{name}_lab_generators.json"
-        out.append(write_json_atomic(path, json.loads(json.dumps(result, default=str)), stamp="gymbar lab"))
-    return out
