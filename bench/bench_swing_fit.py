@@ -1,8 +1,10 @@
-"""Benchmark: the swing chapter's Nelder-Mead fit of one torque-driven trial.
+"""Benchmark: the swing chapter's fit of one torque-driven trial.
 
 Fits the first trial of ``data/sessions/swing_torque_none`` with the model assembled from the
-measurement chapters' results (``gymbar.analysis.swing_fit.fit_swing``, default settings) and reports the
-simulations, the wall time, the time per simulation and the RMS reached.  Run:
+measurement chapters' results (``gymbar.analysis.swing_fit.fit_swing``, default settings: the CMA-ES
+global stage, the simplex from the kinematic start and from the CMA-ES point, each polished) and
+reports the simulations, the wall time, the time per simulation, the RMS reached and the RMS of the
+paper's branch alone (simplex from the kinematic start, polished).  Run:
 ``.venv/bin/python bench/bench_swing_fit.py`` (or ``make bench``).
 """
 from __future__ import annotations
@@ -32,6 +34,8 @@ def main() -> dict:
     r = swing_fit.fit_swing(model, kin, start=(P0, x0))
     return {"swing_fit_simulations": r.n_sim, "swing_fit_s": round(r.seconds, 1),
             "swing_fit_ms_per_simulation": round(1e3 * per_sim, 2), "swing_fit_rms_mm": round(1e3 * r.rms, 2),
+            "swing_fit_simplex_branch_rms_mm": round(1e3 * next(
+                rms for label, _, rms in r.stages if label == "simplex from the kinematic start, polished (least squares)"), 2),
             "swing_fit_frames": int(kin.n)}
 
 
