@@ -253,3 +253,23 @@ def test_help_shows_an_example(capsys):
         cli.main(["import", "--help"])
     out = capsys.readouterr().out
     assert "example:" in out and "gymbar import" in out and "--markers" in out
+
+
+def test_gap_filling_does_not_depend_on_the_last_bits():
+    """A gap filled from noisy samples (GCV on mocap.GCV_GRID) moves by less than a nanometre when
+    the samples change in their last bits, as another CPU's rounding changes them.  (scipy's own
+    continuous GCV search, lam=None, moves this fill by 1.8 nm and the book's chapter 10 fills by
+    up to 7.6 mm.)  And the fill lies within the noise of the noise-free curve."""
+    from gymbar.experiments.mocap import _smoothing_fill
+
+    rng = np.random.default_rng(8)
+    t = np.arange(60) / 240.0
+    y = np.column_stack([0.3 * np.sin(4 * t), 0.1 * np.cos(7 * t), 0.02 * t]) + rng.normal(0, 0.002, (60, 3))
+    seen = np.r_[0:25, 35:60]
+    base = _smoothing_fill(t[seen], y[seen], t[25:35])
+    for _ in range(20):
+        wiggle = y[seen] * (1.0 + rng.choice([-1.0, 1.0], y[seen].shape) * 2.0 ** -52)
+        assert np.max(np.abs(_smoothing_fill(t[seen], wiggle, t[25:35]) - base)) < 1e-9
+    # the fill lies near the truth (the noise-free curve), within the noise
+    truth = np.column_stack([0.3 * np.sin(4 * t), 0.1 * np.cos(7 * t), 0.02 * t])[25:35]
+    assert np.sqrt(np.mean((base - truth) ** 2)) < 0.002

@@ -13,7 +13,8 @@ key or frames concerned, when its input is not what it needs:
    ``ankle`` is the mean of one or more marker labels (left and right, or the two ends of the bar).
 3. **Fill the gaps**: a gap of at most ``max_gap`` seconds inside the recording is filled by a cubic
    smoothing spline (``scipy.interpolate.make_smoothing_spline``, its smoothing chosen by
-   generalised cross-validation) through the marker's seen samples near it; a longer gap is refused
+   generalised cross-validation on a fixed grid, :data:`GCV_GRID`) through the marker's seen
+   samples near it; a longer gap is refused
    with its marker, frames and length.  Frames at either end where a mapped marker is unseen are dropped (nothing to interpolate
    from).
 4. **Resample** to uniform time (cubic spline; as many frames over the same span) if the file's
@@ -62,6 +63,13 @@ MAX_OUT_OF_PLANE_M = 0.02
 #: a gap is filled from the seen samples within this many gap lengths (at least FILL_MIN frames) of it
 FILL_WINDOW = 3
 FILL_MIN = 10
+#: the smoothing parameters the gap filler chooses among by generalised cross-validation: ``lam``
+#: of ``scipy.interpolate.make_smoothing_spline`` (penalty ``lam * integral f''^2``), as multiples of
+#: the cube of the samples' time span (from interpolation to a straight line), on a fixed grid of
+#: quarter decades.  A grid, not a continuous search: scipy's own choice (``lam=None``) runs a
+#: bounded scalar search on a linear scale over (0, n) whose end point depends on the last bits of
+#: the arithmetic, and it moved filled markers by up to 7.6 mm between two CPUs' rounding.
+GCV_GRID = 10.0 ** np.arange(-12.0, 2.01, 0.25)
 #: times closer to uniform than this (relative to the step) are uniform
 UNIFORM_TOL = 1e-3
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -347,7 +355,7 @@ def fill_gaps(rec: Recording, labels: list, max_gap: float) -> tuple[Recording, 
     the seen samples near each gap; a gap longer than ``max_gap`` s is refused), the frames at either
     end where one of them is unseen dropped.  Returns the new recording (those markers only) and
     what was done (``trimmed_frames``, ``filled_frames`` per label)."""
-    from scipy.interpolate import CubicSpline, make_smoothing_spline
+    from scipy.interpolate import CubicSpline
 
     idx = [rec.labels.index(lab) for lab in labels]
     xyz = rec.xyz[:, idx, :].copy()
@@ -374,15 +382,45 @@ def fill_gaps(rec: Recording, labels: list, max_gap: float) -> tuple[Recording, 
             lo, hi = max(0, a - w), min(len(t), b + w)
             near = np.arange(lo, hi)
             near = near[~gone[near]]
-            for c in range(3):
-                if len(near) >= 5:
-                    xyz[a:b, j, c] = make_smoothing_spline(t[near], xyz[near, j, c])(t[a:b])
-                else:
+            if len(near) >= 5:
+                xyz[a:b, j, :] = _smoothing_fill(t[near], xyz[near, j, :], t[a:b])
+            else:
+                for c in range(3):
                     xyz[a:b, j, c] = CubicSpline(t[near], xyz[near, j, c])(t[a:b])
         if gone.any():
             filled[lab] = int(gone.sum())
     return Recording(rec.source, list(labels), t, xyz, rec.up), {"trimmed_frames": int(len(rec.t) - len(t)),
                                                                   "filled_frames": filled}
+
+
+def _smoothing_fill(t, y, t_new) -> np.ndarray:
+    """Values at ``t_new`` of a cubic smoothing spline through samples ``y`` (n, k) at ``t`` (s), each
+    column's smoothing chosen by generalised cross-validation on :data:`GCV_GRID`:
+    ``GCV = n RSS / (n - tr H)^2`` with ``H`` the smoother's hat matrix (the spline is linear in the
+    data, so ``H`` is the spline of the identity, the same for every column).  A tie is broken
+    towards the smoother end of the grid."""
+    from scipy.interpolate import make_smoothing_spline
+
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    n = len(t)
+    span = float(t[-1] - t[0])
+    eye = np.eye(n)
+    best = [(np.inf, None)] * y.shape[1]
+    for lam in GCV_GRID[::-1] * span ** 3:
+        H = make_smoothing_spline(t, eye, lam=lam)(t)          # column j: the smooth of unit sample j
+        dof = n - float(np.trace(H))
+        if dof <= 1e-9:
+            continue
+        rss = np.sum((y - H @ y) ** 2, axis=0)
+        for c in range(y.shape[1]):
+            g = n * rss[c] / dof ** 2
+            if g < best[c][0]:
+                best[c] = (g, lam)
+    out = np.empty((len(t_new), y.shape[1]))
+    for c, (_, lam) in enumerate(best):
+        out[:, c] = make_smoothing_spline(t, y[:, c], lam=lam)(t_new)
+    return out
 
 
 def _uniform(rec: Recording) -> tuple[Recording, bool]:
