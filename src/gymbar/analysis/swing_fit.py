@@ -348,6 +348,20 @@ def _simulate(sm: SwingModel, profiles, x0, t):
     return X, sm.cm.module.evaluate(t, X, ch.x, ch.c, sm.p)
 
 
+def _markers_tight(sm: SwingModel, p, t, pvec=None):
+    """Simulated markers ``(n, 8)`` (m) at times ``t`` of the 28 fitted numbers ``p`` (16 profile
+    parameters, then the 12 of the initial state), with the polish's tighter integration
+    (:data:`POLISH_RTOL`) and the model's parameter vector ``pvec`` (default ``sm.p``).  Returns
+    ``(markers, 0)``, or ``(None, status)`` if the integration fails."""
+    pvec = sm.p if pvec is None else pvec
+    ch = activation_channels(np.asarray(p[:16], float).reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
+    X, status, _ = sm.cm.module.integrate(t, np.ascontiguousarray(p[16:], dtype=float), ch.x, ch.c, pvec,
+                                          POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
+    if status != 0:
+        return None, status
+    return sm.cm.module.evaluate(t, X, ch.x, ch.c, pvec)[:, :8], 0
+
+
 def start_from_kinematics(sm: SwingModel, kin: Kinematics):
     """The fit's start: profiles fitted to the inverse-dynamics activations and the kinematic state
     at the first frame.  Returns ``(profiles, state, required_activations)``."""
@@ -517,13 +531,8 @@ def _polish(sm: SwingModel, kin: Kinematics, P, x, lo, hi, count, max_nfev: int 
 
     def fun(y):
         count[0] += 1
-        p = p0 + y * scale
-        ch = activation_channels(p[:16].reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
-        X, status, _ = sm.cm.module.integrate(t, p[16:], ch.x, ch.c, sm.p, POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
-        if status != 0:
-            return np.full(Mk.size, 1.0)
-        Y = sm.cm.module.evaluate(t, X, ch.x, ch.c, sm.p)
-        return (Y[:, :8] - Mk).ravel()
+        Y, _ = _markers_tight(sm, p0 + y * scale, t)
+        return np.full(Mk.size, 1.0) if Y is None else (Y - Mk).ravel()
 
     res = least_squares(fun, np.zeros_like(p0), bounds=((lower - p0) / scale, (upper - p0) / scale),
                         method="trf", diff_step=1e-4, x_scale=1.0, max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
@@ -548,12 +557,10 @@ def marker_jacobian(sm: SwingModel, kin: Kinematics, profiles, state, step: floa
     scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
 
     def sim(p):
-        ch = activation_channels(p[:16].reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
-        X, status, _ = sm.cm.module.integrate(t, np.ascontiguousarray(p[16:]), ch.x, ch.c, sm.p,
-                                              POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
-        if status != 0:
+        Y, status = _markers_tight(sm, p, t)
+        if Y is None:
             raise RuntimeError(f"{kin.name}: the fitted swing does not integrate (status {status})")
-        return sm.cm.module.evaluate(t, X, ch.x, ch.c, sm.p)[:, :8].ravel()
+        return Y.ravel()
 
     y0 = sim(p0)
     J = np.zeros((y0.size, p0.size))
@@ -641,18 +648,16 @@ def value_jacobian(sm: SwingModel, kin: Kinematics, profiles, state, prior: Shar
     directions of one standard error each; a direction of zero variance is a zero column).  Central
     differences of ``step`` standard errors, with the polish's tighter integration.  What a
     measured value's error does to the swing, for the null of
-    :func:`gymbar.analysis.evaluation.submodel_null` (``errors``)."""
-    t = kin.t
+    :func:`gymbar.analysis.evaluation.submodel_null` (``shared``)."""
     idx = [sm.cm.param_names.index(n) for n in prior.names]
-    ch = activation_channels(np.asarray(profiles, float).reshape(4, 4), t[0] - 0.05, t[-1] + 0.05)
-    x0 = np.ascontiguousarray(np.asarray(state, float))
+    p = np.concatenate([np.ravel(profiles), np.asarray(state, float)])
 
     def sim(pvec):
-        X, status, _ = sm.cm.module.integrate(t, x0, ch.x, ch.c, pvec, POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
-        if status != 0:
+        Y, status = _markers_tight(sm, p, kin.t, pvec)
+        if Y is None:
             raise RuntimeError(f"{kin.name}: the fitted swing does not integrate with a measured value "
                                f"moved by {step} standard errors (status {status})")
-        return sm.cm.module.evaluate(t, X, ch.x, ch.c, pvec)[:, :8].ravel()
+        return Y.ravel()
 
     G = np.zeros((kin.markers.size, len(prior.names)))
     for j in range(len(prior.names)):
@@ -710,15 +715,11 @@ def fit_shared(sm: SwingModel, kins: list, fits: list, prior: SharedPrior, noise
 
     def sim(k, y, pvec):
         kin, p0, scale, _, _ = per[k]
-        p = p0 + y * scale
         count[0] += 1
-        ch = activation_channels(p[:16].reshape(4, 4), kin.t[0] - 0.05, kin.t[-1] + 0.05)
-        X, status, _ = sm.cm.module.integrate(kin.t, np.ascontiguousarray(p[16:]), ch.x, ch.c, pvec,
-                                              POLISH_RTOL, POLISH_RTOL * 1e-2, 400_000)
-        if status != 0:
+        Y, _ = _markers_tight(sm, p0 + y * scale, kin.t, pvec)
+        if Y is None:
             return np.full(kin.markers.size, 1.0 / noise_sd)
-        Y = sm.cm.module.evaluate(kin.t, X, ch.x, ch.c, pvec)
-        return (Y[:, :8] - kin.markers).ravel() / noise_sd
+        return (Y - kin.markers).ravel() / noise_sd
 
     sizes = [k[0].markers.size for k in per]
     rows = np.cumsum([0] + sizes)
