@@ -84,9 +84,7 @@ def test_min_p_adjustment_holds_the_session_level_and_raw_levels_would_not():
 
 
 def _fitted(truth_model, kin, P, x):
-    T = float(kin.t[-1] - kin.t[0])
-    lo, hi = sf.profile_bounds(T, float(kin.t[0]))
-    P, x, _ = sf._polish(truth_model, kin, P, x, lo, hi, [0])
+    P, x, _ = sf._polish(truth_model, kin, P, x, [0])
     S = sf.simulate_fit(truth_model, kin, P, x)[list(MARKER_COLUMNS)].to_numpy()
     return S, sf.marker_jacobian(truth_model, kin, P, x)
 
@@ -167,9 +165,7 @@ def test_session_refit_moves_a_mismeasured_shoulder_back_towards_the_truth(truth
         kin = sf.kinematics(f"t{k}", frame, ls.gymnast())
         P = np.array(truth["profiles_from_window"])
         x = np.array([truth["state_at_window"][n] for n in truth_model.cm.state_names])
-        T = float(kin.t[-1] - kin.t[0])
-        lo, hi = sf.profile_bounds(T, float(kin.t[0]))
-        P, x, _ = sf._polish(wrong, kin, P, x, lo, hi, [0])
+        P, x, _ = sf._polish(wrong, kin, P, x, [0])
         kins.append(kin)
         fits.append((P, x))
     prior = sf.shared_prior(shoulder_file=path)

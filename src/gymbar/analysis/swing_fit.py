@@ -315,9 +315,13 @@ class SwingFitResult:
     start_profiles: np.ndarray
     start_state: np.ndarray
     start_rms: float
-    history: list = field(default_factory=list)   # (simulations so far, RMS) after each stage
-    nelder_mead: tuple = (0, float("nan"))         # (simulations, RMS) when Nelder-Mead stopped
-    stages: list = field(default_factory=list)    # (stage name, simulations so far, best RMS so far)
+    nelder_mead: tuple = (0, float("nan"))         # (simulations, RMS) when the paper's simplex stopped
+    stages: list = field(default_factory=list)    # (stage name, simulations so far, that stage's RMS)
+
+    @property
+    def history(self) -> list:
+        """(simulations so far, RMS) after each stage: :attr:`stages` without the names."""
+        return [(n, rms) for _, n, rms in self.stages]
 
 
 def bounded(z, lo, hi):
@@ -338,6 +342,16 @@ def profile_bounds(duration: float, t0: float = 0.0):
     lo = np.array([[a_lo, a_lo, t0 + on_lo * duration, r_lo]] * 4).ravel()
     hi = np.array([[a_hi, a_hi, t0 + on_hi * duration, r_hi]] * 4).ravel()
     return lo, hi
+
+
+def _polish_space(t):
+    """The polish's variables for a trial at times ``t``: the 28 fitted numbers (16 profile
+    parameters, 12 of the initial state) in units of ``scale`` (a quarter of each profile bound's
+    width; the state's :data:`STATE_SCALE`), with their ``lower`` and ``upper`` bounds (the state is
+    unbounded).  Shared by :func:`_polish`, :func:`marker_jacobian` and :func:`fit_shared`."""
+    lo, hi = profile_bounds(float(t[-1] - t[0]), float(t[0]))
+    scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
+    return scale, np.concatenate([lo, np.full(12, -np.inf)]), np.concatenate([hi, np.full(12, np.inf)])
 
 
 def _simulate(sm: SwingModel, profiles, x0, t):
@@ -446,14 +460,12 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
     full = make_cost(kin.n)
     z = encode(P0, x0)
     start_rms = float(np.sqrt(full(z)))
-    history = [(count[0], start_rms)]
     stages = [("start", count[0], start_rms)]
 
     def say(label, f):
-        history.append((count[0], float(np.sqrt(f))))
-        stages.append((label, count[0], history[-1][1]))
+        stages.append((label, count[0], float(np.sqrt(f))))
         if progress:
-            progress(f"{kin.name}: {label}: RMS {1e3 * history[-1][1]:.2f} mm after {count[0]} simulations")
+            progress(f"{kin.name}: {label}: RMS {1e3 * stages[-1][2]:.2f} mm after {count[0]} simulations")
 
     def simplex(z, label):
         # the initial state first, with the activations held: the state is what the kinematic
@@ -484,14 +496,14 @@ def fit_swing(sm: SwingModel, kin: Kinematics, restarts: int = RESTARTS, maxfev:
         if label.endswith("kinematic start"):
             nm = (count[0], float(np.sqrt(f)))
         if polish:
-            Pp, xp, fp = _polish(sm, kin, P, x, lo, hi, count)
+            Pp, xp, fp = _polish(sm, kin, P, x, count)
             if fp < f:
                 P, x, f = Pp, xp, fp
             say(f"{label}, polished (least squares)", f)
         ends.append((f, P, x))
     f, P, x = min(ends, key=lambda e: e[0])
     return SwingFitResult(kin.name, P, x, float(np.sqrt(f)), count[0], time.perf_counter() - clock,
-                          P0, x0, start_rms, history, nm, stages)
+                          P0, x0, start_rms, nm, stages)
 
 
 def _global_stage(cost, z0, budget: int, seed: int, stds=None):
@@ -518,16 +530,13 @@ def _global_stage(cost, z0, budget: int, seed: int, stds=None):
     return best
 
 
-def _polish(sm: SwingModel, kin: Kinematics, P, x, lo, hi, count, max_nfev: int = POLISH_NFEV):
+def _polish(sm: SwingModel, kin: Kinematics, P, x, count, max_nfev: int = POLISH_NFEV):
     """Gauss-Newton polish (scipy's trust-region reflective least squares, bounds kept) of a
     Nelder-Mead result: the simplex finds the valley, but crawls along its floor; near the minimum
     a least-squares method with finite-difference Jacobians converges in a few dozen of them."""
     t, Mk = kin.t, kin.markers
-    scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
-    p0 = np.concatenate([np.ravel(P), x])
-    lower = np.concatenate([lo, np.full(12, -np.inf)])
-    upper = np.concatenate([hi, np.full(12, np.inf)])
-    p0 = np.clip(p0, lower, upper)
+    scale, lower, upper = _polish_space(t)
+    p0 = np.clip(np.concatenate([np.ravel(P), x]), lower, upper)
 
     def fun(y):
         count[0] += 1
@@ -551,10 +560,8 @@ def marker_jacobian(sm: SwingModel, kin: Kinematics, profiles, state, step: floa
     (held), the linear null's approximation of a parameter that cannot move out.  The
     linearisation behind :func:`gymbar.analysis.evaluation.submodel_null`."""
     t = kin.t
-    T = float(t[-1] - t[0])
-    lo, hi = profile_bounds(T, float(t[0]))
+    scale, lo, hi = _polish_space(t)
     p0 = np.concatenate([np.ravel(profiles), np.asarray(state, float)])
-    scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
 
     def sim(p):
         Y, status = _markers_tight(sm, p, t)
@@ -691,20 +698,15 @@ def fit_shared(sm: SwingModel, kins: list, fits: list, prior: SharedPrior, noise
 
     Returns ``(model, fits, info)``: the model with the refitted values, the refitted ``(profiles,
     state)`` per trial, and ``info`` (``u``: the whitened shifts; ``values`` and ``shift_se``, each
-    value's shift in its own standard errors, by name; ``rms_m`` per trial; ``G``: the stacked
-    Jacobian of the markers in ``u`` at the solution, m, for
-    :func:`gymbar.analysis.evaluation.submodel_null` (``shared``); the simulations used)."""
+    value's shift in its own standard errors, by name; ``rms_m`` per trial; the simulations used).
+    The null of the refitted session needs the markers' Jacobian in the values at the solution:
+    :func:`value_jacobian`."""
     q = len(prior.names)
     idx = [sm.cm.param_names.index(n) for n in prior.names]
     per = []
     for kin, (P, x) in zip(kins, fits):
-        T = float(kin.t[-1] - kin.t[0])
-        lo, hi = profile_bounds(T, float(kin.t[0]))
-        p0 = np.concatenate([np.ravel(P), np.asarray(x, float)])
-        scale = np.concatenate([(hi - lo) / 4.0, STATE_SCALE])
-        lower = np.concatenate([lo, np.full(12, -np.inf)])
-        upper = np.concatenate([hi, np.full(12, np.inf)])
-        p0 = np.clip(p0, lower, upper)
+        scale, lower, upper = _polish_space(kin.t)
+        p0 = np.clip(np.concatenate([np.ravel(P), np.asarray(x, float)]), lower, upper)
         per.append((kin, p0, scale, (lower - p0) / scale, (upper - p0) / scale))
     count = [0]
 
@@ -732,10 +734,10 @@ def fit_shared(sm: SwingModel, kins: list, fits: list, prior: SharedPrior, noise
         pv = params(u)
         return np.concatenate([sim(k, y, pv) for k, y in enumerate(ys)] + [u])
 
-    def jac(z, f0=None):
+    def jac(z):
         u, ys = split(z)
         pv = params(u)
-        r0 = [sim(k, y, pv) for k, y in enumerate(ys)] if f0 is None else [f0[rows[k]:rows[k + 1]] for k in range(len(per))]
+        r0 = [sim(k, y, pv) for k, y in enumerate(ys)]
         J = np.zeros((rows[-1] + q, q + 28 * len(per)))
         h = 1e-4
         for j in range(q):
@@ -759,7 +761,7 @@ def fit_shared(sm: SwingModel, kins: list, fits: list, prior: SharedPrior, noise
     lower = np.concatenate([np.full(q, -np.inf)] + [k[3] for k in per])
     upper = np.concatenate([np.full(q, np.inf)] + [k[4] for k in per])
     z0 = np.zeros(q + 28 * len(per))
-    res = least_squares(fun, z0, jac=lambda z: jac(z), bounds=(lower, upper), method="trf", x_scale=1.0,
+    res = least_squares(fun, z0, jac=jac, bounds=(lower, upper), method="trf", x_scale=1.0,
                         max_nfev=max_nfev, xtol=1e-10, ftol=1e-10)
     u, ys = split(res.x)
     values = prior.values + prior.L @ u
@@ -773,12 +775,11 @@ def fit_shared(sm: SwingModel, kins: list, fits: list, prior: SharedPrior, noise
         rms.append(float(np.sqrt(np.mean(f[rows[k]:rows[k + 1]] ** 2)) * noise_sd))
         if progress:
             progress(f"{kin.name}: session refit: RMS {1e3 * rms[-1]:.2f} mm")
-    G = jac(res.x, f)[:rows[-1], :q] * noise_sd
     sd = np.sqrt(np.sum(prior.L ** 2, axis=1))
     with np.errstate(divide="ignore", invalid="ignore"):
         shift = np.where(sd > 0, (values - prior.values) / sd, 0.0)
     info = {"u": u, "values": dict(zip(prior.names, values.tolist())), "shift_se": dict(zip(prior.names, shift.tolist())),
-            "rms_m": rms, "G": G, "n_sim": count[0], "nfev": int(res.nfev), "status": int(res.status),
+            "rms_m": rms, "n_sim": count[0], "nfev": int(res.nfev), "status": int(res.status),
             "cost_start": float(0.5 * np.sum(fun(z0) ** 2)), "cost": float(res.cost)}
     return new, out_fits, info
 
@@ -805,9 +806,9 @@ def result_to_dict(r: SwingFitResult) -> dict:
 def result_from_dict(d: dict) -> SwingFitResult:
     return SwingFitResult(d["name"], np.array(d["profiles"]), np.array(d["state"]), d["rms_m"], d["n_sim"],
                           d["seconds"], np.array(d["start_profiles"]), np.array(d["start_state"]),
-                          d["start_rms_m"], [tuple(h) for h in d["history"]],
-                          (d["nelder_mead"]["n_sim"], d["nelder_mead"]["rms_m"]),
-                          [(g["stage"], g["n_sim"], g["rms_m"]) for g in d.get("stages", [])])
+                          d["start_rms_m"], (d["nelder_mead"]["n_sim"], d["nelder_mead"]["rms_m"]),
+                          [(g["stage"], g["n_sim"], g["rms_m"]) for g in d["stages"]] if "stages" in d
+                          else [("", int(n), rms) for n, rms in d["history"]])
 
 
 # ------------------------------------------------------------------------------------------------
