@@ -28,8 +28,10 @@ The method (the book's diagnosis chapter explains each step and measures it):
    candidate with the largest gain is a cause -- but a winner must also explain the residual's
    structure (step 5's tests on its extended model), so the significant candidates that leave no
    unexplained structure come first; then the same test is repeated for a second cause on top of
-   the first, with the null recomputed around the extended fit (a second cause must also have
-   been significant on its own, on the base model).  A candidate whose fitted
+   the first, with the null recomputed around the extended fit, beyond its
+   :data:`SECOND_QUANTILE` quantile (a second cause must also have been significant on its own, on
+   the base model, and keep on top of the first at least :data:`SECOND_RETAIN` of the gain it had
+   alone).  A candidate whose fitted
    parameters are unphysical (a bar damping negative by more than two standard errors, or none
    positive by more than two) is never significant.
 5. **Is anything left?**  The extended (or base) model's residual is tested for structure the null
@@ -78,8 +80,15 @@ REMAIN_SHARE = 0.7
 #: a second cause must exceed this quantile of its null (it is the best of three, after a first) ...
 SECOND_QUANTILE = 0.999
 SECOND_SCALE = 1.0
-#: ... and gain at least this share of what the first cause gained
-SECOND_SHARE = 0.2
+#: ... and keep, on top of the first cause, at least this share of the held-out gain it had alone on
+#: the base model.  A genuine second effect is not the first's: the first cause takes little of its
+#: gain.  A candidate that gained alone only by mimicking the first effect (a pull at the bottom for
+#: a bending spine) loses most of it once the first is in the model.  On the calibration sweep the
+#: seconds named wrongly, or wrongly passing the other tests, kept at most 0.40 of their gain (a
+#: stiffening after a spine), the true seconds at least 0.55; the threshold is the middle of that gap,
+#: frozen before the test sweep (chapter 7).  It replaced a rule on the share of the *first* cause's
+#: gain (0.2), which on the same sessions both named a false second and missed a true one
+SECOND_RETAIN = 0.47
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
@@ -392,20 +401,27 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q and phys else 'not significant'}"
                      + ("" if phys else " (unphysical: a damping that is negative, or not above zero)"), quiet)
                 rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys))
+                if round_ > 0:
+                    # the second round's own tests, recorded (alone: the first round's significant gains)
+                    q2 = _threshold(gains0, SECOND_QUANTILE, SECOND_SCALE)
+                    kept = g / alone[cause] if cause in alone else None
+                    rounds[round_][-1].update({
+                        "second_threshold": q2, "gain_alone": alone.get(cause), "retained": kept,
+                        "passes_second": bool(phys and g > q2 and kept is not None and kept >= SECOND_RETAIN)})
                 if round_ == 0:
                     nulls[cause], thresholds[cause] = gains0, q
             if round_ == 0:
                 significant = {c: v for c, v in round_res.items() if v[0] > v[1] and v[3]}
-                alone = set(significant)
+                alone = {c: v[0] for c, v in significant.items()}      # cause -> its gain alone
             else:
-                # a second cause: beyond the null's SECOND_QUANTILE, and a material share of the first's gain
-                first_gain = crossval.gain(current.cv, base_cv)
-                # ... and significant on its own, on the base model (round one): a genuine second
-                # effect shows by itself; a candidate that gains only on top of the first is
-                # mending the first's law, not naming another effect
-                significant = {c: v for c, v in round_res.items()
-                               if v[3] and v[0] > _threshold(v[2], SECOND_QUANTILE, SECOND_SCALE)
-                               and v[0] >= SECOND_SHARE * first_gain and c in alone}
+                # a second cause: beyond the null's SECOND_QUANTILE; significant on its own, on the
+                # base model (round one: a genuine second effect shows by itself, a candidate that
+                # gains only on top of the first is mending the first's law); and keeping at least
+                # SECOND_RETAIN of that gain on top of the first (one that gained alone by mimicking
+                # the first effect loses most of it)
+                # (the tests are those recorded with each candidate, ``passes_second``)
+                passed = {rec["cause"] for rec in rounds[round_] if rec["passes_second"]}
+                significant = {c: v for c, v in round_res.items() if c in passed}
             if not significant:
                 break
             # a winner must explain the residual's structure, not just shrink its RMS: of the
