@@ -74,6 +74,20 @@ def test_a_clear_effect_is_named(tmp_path, name, seed):
     assert named["heldout_gain"] > named["null_quantile"]
 
 
+def test_two_effects_are_both_named(tmp_path):
+    """A damped bar and a stiffening shoulder at once (each alone 4x the noise): the second cause is
+    named on top of the first, and it passes the second round's own tests (its null's 99.9 %
+    threshold around the extended fit, and most of the gain it had alone kept on top of the first)."""
+    hidden = ["bar_damping", "nonlinear_shoulder"]
+    session, truth = blind(tmp_path, 141, [effect(n, 141) for n in hidden], [4.0, 4.0], noise=0.002)
+    r, report = diagnose(session, tmp_path)
+    check_contract(r)
+    assert sorted(r["causes"]) == sorted(hidden), report
+    second = next(c for c in r["second_round"]["candidates"] if c["cause"] == r["causes"][1])
+    assert second["passes_second"] and second["heldout_gain"] > second["second_threshold"]
+    assert r["extended"]["rms_m"] < r["baseline"]["rms_m"]
+
+
 def test_a_bent_knee_is_unexplained(tmp_path):
     session, truth = blind(tmp_path, 121, [effect("knee_bend", 121)], [3.0], noise=0.002)
     r, report = diagnose(session, tmp_path)

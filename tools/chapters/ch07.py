@@ -225,10 +225,15 @@ are negative by two standard errors, or none positive by two, is never significa
 gains.
 
 A second round then tries the other candidates on top of the first cause, with the null recomputed
-around the extended fit. A second cause must exceed the null's 99.9 % threshold, gain at least a
-fifth of what the first gained, and have been significant **on its own** in the first round (two
-effects can be present, but the best of three after a first is a multiple comparison, and a
-candidate that gains only on top of the first is mending the first one's law).
+around the extended fit. A second cause must pass three tests:
+
+- it exceeds the null's 99.9 % threshold (the best of three after a first is a multiple comparison);
+- it was significant **on its own** in the first round (a candidate that gains only on top of the
+  first is mending the first one's law);
+- on top of the first, it **keeps** at least `SECOND_RETAIN` (0.47) of the gain it had alone. A
+  genuine second effect is not the first one, so the first cause takes little of its gain. A
+  candidate that gained alone only by mimicking the first effect (a pull at the bottom where the
+  spine bends) loses most of it once the first cause is in the model.
 
 ## Step 4: is anything left?
 
@@ -459,6 +464,46 @@ if cal is not None:
     display(rem.groupby("group")["remaining share"].describe()[["count", "min", "max"]].round(2))
     print(f"REMAIN_SHARE = {dg.REMAIN_SHARE}: a flagged test whose remaining share is at most this is the named "
           "law's inexactness (reported), not 'unexplained'")
+''')
+
+md(r'''
+How `SECOND_RETAIN` was chosen. Take every calibration session whose first cause was named
+correctly, and every second-round candidate that passed the other two tests (its null's 99.9 %
+threshold, and significant alone). For each, the table gives the share of its gain alone that it
+keeps on top of the first cause, in three groups:
+
+- in a session with one effect hidden (a false second);
+- the other hidden effect of a two-effect session (a true second);
+- neither hidden effect of a two-effect session. These compete with the true second, and the
+  largest gain is named.
+
+The threshold lies in the gap between the first two groups, and was frozen before the test sweep.
+The rule it replaced asked for a fifth of the *first* cause's gain. On the calibration sweep that
+rule named one false second and missed one true one.
+''')
+
+code(r'''
+def seconds(sweep):
+    rows = []
+    for rec in sweep["cases"]:
+        sr = rec.get("second_round")
+        if rec["kind"] == "outside" or not sr:
+            continue
+        if sr["given"][0] not in rec["hidden"]:
+            continue                                   # a wrong first cause: its second round is moot
+        for c in sr["candidates"]:
+            if c.get("gain_alone") is None or not c["physical"] or c["heldout_gain"] <= c["second_threshold"]:
+                continue
+            group = ("one effect hidden: false second" if len(rec["hidden"]) == 1 else
+                     "two hidden: the other one" if c["cause"] in rec["hidden"] else "two hidden: neither")
+            rows.append({"seed": rec["seed"], "first": sr["given"][0], "candidate": c["cause"], "group": group,
+                         "retained": c["retained"], "named": c["cause"] in rec["causes"]})
+    return pd.DataFrame(rows)
+
+if cal is not None:
+    sec = seconds(cal)
+    display(sec.groupby("group")["retained"].describe()[["count", "min", "max"]].round(2))
+    print(f"SECOND_RETAIN = {dg.SECOND_RETAIN}: a second cause keeps at least this share of its gain alone")
 ''')
 
 code(r'''

@@ -83,9 +83,10 @@ SECOND_SCALE = 1.0
 #: ... and keep, on top of the first cause, at least this share of the held-out gain it had alone on
 #: the base model.  A genuine second effect is not the first's: the first cause takes little of its
 #: gain.  A candidate that gained alone only by mimicking the first effect (a pull at the bottom for
-#: a bending spine) loses most of it once the first is in the model.  On the calibration sweep the
-#: seconds named wrongly, or wrongly passing the other tests, kept at most 0.40 of their gain (a
-#: stiffening after a spine), the true seconds at least 0.55; the threshold is the middle of that gap,
+#: a bending spine) loses most of it once the first is in the model.  On the calibration sweep, in
+#: the sessions with one effect hidden, the candidates that passed the other two tests on top of a
+#: correct first cause kept at most 0.41 of their gain alone (a stiffening after a spine); the true
+#: seconds of the two-effect sessions kept at least 0.55.  The threshold lies in that gap, and was
 #: frozen before the test sweep (chapter 7).  It replaced a rule on the share of the *first* cause's
 #: gain (0.2), which on the same sessions both named a false second and missed a true one
 SECOND_RETAIN = 0.47
