@@ -631,6 +631,9 @@ md(r'''
 3. How low could `NULL_SCALE` go before the test sweep's `none` sessions give two false alarms
    (use `margins(test)`)? How many single-effect sessions that the frozen value missed would that
    lower value have caught?
+4. Run `seconds(test)`: does the test sweep keep the gap that `SECOND_RETAIN` was placed in? Which
+   two-effect sessions lost their second cause to a different test (its null's 99.9 % threshold, or
+   not being significant alone)?
 
 ```{admonition} Solutions
 :class: dropdown
@@ -646,6 +649,12 @@ md(r'''
    count those between that value and the frozen `NULL_SCALE`. Lowering the scale trades false
    alarms for detections; the calibration sweep, not the test sweep, is where that trade may be
    made.
+4. The table's groups on the test sweep show whether a false second kept more than 0.47 of its
+   gain alone (it would have been named), or a true second less (it was missed). For the two-effect
+   sessions the table leaves out, read their `second_round` records: `passes_second` is false, and
+   `second_threshold` and `gain_alone` show which test failed. A gap seen on 54 calibration sessions
+   is not a law: if the test sweep closes it, the rule needs a larger calibration set, not a new
+   number read off the test sweep.
 ```
 ''')
 
