@@ -47,6 +47,8 @@ def test_the_test_split_has_the_stated_composition():
         assert [int((x - 1.0) / (5.0 / 15)) for x in r] == list(range(15))
     calib = sweep.plan("calibration")
     assert Counter(c["kind"] for c in calib) == {"none": 10, "single": 32, "two": 6, "outside": 6}
+    dev = sweep.plan("development")
+    assert Counter(c["kind"] for c in dev) == Counter(c["kind"] for c in p)
     # every effect drawn can be built for the true gymnast (no torso split without inertia left)
     model = example_model()
     for c in p + calib:
@@ -55,13 +57,14 @@ def test_the_test_split_has_the_stated_composition():
 
 
 def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone():
-    test, calib = sweep.plan("test"), sweep.plan("calibration")
-    seeds_t, seeds_c = [c["seed"] for c in test], [c["seed"] for c in calib]
+    test, calib, dev = sweep.plan("test"), sweep.plan("calibration"), sweep.plan("development")
+    seeds_t, seeds_c, seeds_d = ([c["seed"] for c in test], [c["seed"] for c in calib], [c["seed"] for c in dev])
     assert len(set(seeds_t)) == len(seeds_t) and not set(seeds_t) & set(seeds_c)
-    assert min(seeds_t) > max(seeds_c)
-    for c in reversed(test + calib):          # drawn in another order, one by one: the same cases
+    assert not set(seeds_d) & (set(seeds_t) | set(seeds_c))
+    assert min(seeds_t) > max(seeds_d) > min(seeds_d) > max(seeds_c)
+    for c in reversed(test + calib + dev):     # drawn in another order, one by one: the same cases
         assert sweep.case(c["seed"]) == c
-    keys = [sweep.case_key(c) for c in test + calib]
+    keys = [sweep.case_key(c) for c in test + calib + dev]
     assert len(set(keys)) == len(keys) and all(batch.KEY.fullmatch(k) for k in keys)
     with pytest.raises(ValueError, match="no split"):
         sweep.case(max(seeds_t) + 1)

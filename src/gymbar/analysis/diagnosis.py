@@ -27,7 +27,8 @@ The method (the book's diagnosis chapter explains each step and measures it):
    sweep, and frozen before the test sweep).  The significant
    candidate with the largest gain is a cause -- but a winner must also explain the residual's
    structure (step 5's tests on its extended model), so the significant candidates that leave no
-   unexplained structure come first; then the same test is repeated for a second cause on top of
+   unexplained structure come first (if none does, the one whose extended model leaves the least
+   structure is named: :func:`_left_excess`); then the same test is repeated for a second cause on top of
    the first, with the null recomputed around the extended fit, beyond its
    :data:`SECOND_QUANTILE` quantile (a second cause must also have been significant on its own, on
    the base model, and keep on top of the first at least :data:`SECOND_RETAIN` of the gain it had
@@ -303,6 +304,13 @@ def _structure(problem: Problem, fit_, e: np.ndarray, rate: float) -> dict:
     return out
 
 
+def _left_excess(structure: dict) -> float:
+    """The structure a model leaves, in one number: the sum over the tests of :func:`_structure` of
+    their slow residual's RMS above the null's median (noise units; a test below its median counts
+    zero)."""
+    return float(sum(max(v["excess_rms"], 0.0) for v in structure.values()))
+
+
 def _rigidity(problem: Problem, r: np.ndarray, a: int, b: int) -> np.ndarray:
     """Slow power of the residual of the distance between markers at columns ``a`` and ``b``
     (projection of their residual difference on the measured line), per draw."""
@@ -427,7 +435,9 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 break
             # a winner must explain the residual's structure, not just shrink its RMS: of the
             # significant candidates, those whose extended model leaves no structure the null does
-            # not explain come first; the largest held-out gain among them is named
+            # not explain come first, and the largest held-out gain among them is named; if none
+            # does, the one whose extended model leaves the least structure is named (a candidate
+            # that gains by bending the model where the data do not bend leaves more of it)
             left = {}
             for cause in significant:
                 m = models[causes + (cause,)]
@@ -438,9 +448,14 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 if rec["cause"] in left:
                     rec["explains_structure"] = rec["cause"] in explains
                     rec["structure"] = left[rec["cause"]][0]
-            best = max(explains or significant, key=lambda c: significant[c][0])
+                    rec["structure_left"] = _left_excess(left[rec["cause"]][0])
+            if explains:
+                best = max(explains, key=lambda c: significant[c][0])
+            else:
+                best = min(significant, key=lambda c: (_left_excess(left[c][0]), -significant[c][0]))
             _say(f"    named {best}" + (" (its extended model explains the residual's structure)" if explains else
-                                       " (no significant candidate explains the residual's structure)"), quiet)
+                                       " (no significant candidate explains the residual's structure; "
+                                       "its extended model leaves the least)"), quiet)
             causes = causes + (best,)
             current = models[causes]
             # the null of the next round lives around the extended fit

@@ -1,8 +1,11 @@
 """The blind sweep: the diagnosis on virtual-lab sessions it has never seen (``gymbar sweep``).
 
-**The plan** (:func:`plan`).  Two splits with disjoint seeds: ``calibration`` (seeds from
-:data:`SEEDS` ``["calibration"]``, to tune the diagnosis's thresholds on) and ``test`` (seeds from
-``SEEDS["test"]``, to measure it once they are fixed).  The test split holds
+**The plan** (:func:`plan`).  Three splits with disjoint seeds: ``calibration`` (seeds from
+:data:`SEEDS` ``["calibration"]``, to tune the diagnosis's thresholds on), ``test`` (seeds from
+``SEEDS["test"]``, to measure it once they are fixed) and ``development``.  ``development`` is the
+test split of the sweeps before 2026-12-20 (seeds from 50000).  Its records were read, case by case,
+while the diagnosis was being changed, so it can no longer measure the diagnosis blind.  It was
+replaced by fresh seeds, and is kept so that its cases can be run again.  The test split holds
 
 * 20 sessions with nothing hidden (``none``; 10 of them low-pass filtered),
 * 15 for each of the four vocabulary effects (``single``), their signature/noise ratios stratified
@@ -13,7 +16,8 @@
 * 12 with an effect outside the vocabulary (``outside``; 4 each of knee_bend, elbow and hand_slip,
   ratios stratified over 1-6);
 
-the calibration split the same at about half the size (10, 8 per effect, 6, 2 per outside kind).
+the calibration split the same at about half the size (10, 8 per effect, 6, 2 per outside kind),
+the development split the same as the test split.
 A case is a function of its seed alone (:func:`case`): its slot in the split (seed - first seed)
 fixes what is hidden, the ratio's stratum, whether the data are filtered (half of the ``none``
 sessions, a third of the others) and whether ``model.json`` states its uncertainties (every other
@@ -69,10 +73,14 @@ __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "labe
            "summarize", "print_summary", "main"]
 
 #: the first seed of each split (the splits' seed ranges are disjoint)
-SEEDS = {"calibration": 10000, "test": 50000}
+SEEDS = {"calibration": 10000, "development": 50000, "test": 70000}
 #: sessions per group: none, per vocabulary effect, two-effect, per outside kind
 COMPOSITION = {"test": {"none": 20, "single": 15, "two": 12, "outside": 4},
-               "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2}}
+               "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2},
+               "development": {"none": 20, "single": 15, "two": 12, "outside": 4}}
+#: where each split's results go by default
+OUT = {"test": "data/sweep/sweep.json", "calibration": "data/sweep/calibration.json",
+       "development": "data/sweep/development.json"}
 PAIRS = tuple(itertools.combinations(VOCABULARY, 2))
 RATIO_SINGLE = (1.0, 6.0)      # signature / noise of one vocabulary or outside effect
 RATIO_TWO = (2.0, 6.0)         # of each effect of a two-effect case
@@ -438,10 +446,11 @@ def main(argv=None, prog: str = "gymbar sweep") -> int:
                "Finished cases are kept in --cases-dir: run the same command again to resume an interrupted sweep.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--split", choices=list(SEEDS), default="test",
-                    help="which cases: 'test' (104 sessions) or 'calibration' (54; disjoint seeds)")
+                    help="which cases: 'test' (104 sessions), 'calibration' (54) or 'development' (104: the "
+                         "test split of the sweeps before 2026-12-20, no longer blind); disjoint seeds")
     ap.add_argument("--out", type=Path, default=None,
                     help="summary + records (default data/sweep/sweep.json; data/sweep/calibration.json "
-                         "for the calibration split)")
+                         "for the calibration split, data/sweep/development.json for the development split)")
     ap.add_argument("--cases-dir", type=Path, default=None,
                     help="one record per finished case, read back on resume (default data/sweep/cases_SPLIT/)")
     add_arguments(ap, workers=2)
@@ -449,7 +458,7 @@ def main(argv=None, prog: str = "gymbar sweep") -> int:
     ap.add_argument("--limit", type=int, default=None, metavar="N",
                     help="run only N cases spread evenly over the plan (same records as the full sweep's)")
     a = ap.parse_args(argv)
-    out = a.out or Path("data/sweep/sweep.json" if a.split == "test" else "data/sweep/calibration.json")
+    out = a.out or Path(OUT[a.split])
     cases_dir = a.cases_dir or Path(f"data/sweep/cases_{a.split}")
     try:
         check_output(out, STAMP, reads=[cases_dir], force=a.force)
