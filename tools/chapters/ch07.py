@@ -219,8 +219,11 @@ a shoulder that is pulled in at the bottom both shorten the arm line where the l
 either can win on gain. The named cause must also **explain the residual's structure**: each
 significant candidate's extended model goes through the structure tests of step 4 (below), and
 the candidates whose model leaves no structure the null does not explain come first; among them,
-the largest held-out gain wins (if none explains the structure, the largest gain wins and the
-verdict will say `unexplained`). Physics has a vote too: a bar damping whose fitted coefficients
+the largest held-out gain wins. If none explains the structure, the one whose model leaves the
+*least* of it wins: the sum over the tests of how far each slow residual lies above its null's
+median (`structure_left` in each candidate's record). A candidate can gain by bending the model
+where the data do not bend: a spine that folds to follow a pull at the shoulder shrinks the RMS,
+but the shoulder–hip distance it then predicts is wrong, and its structure shows it. Physics has a vote too: a bar damping whose fitted coefficients
 are negative by two standard errors, or none positive by two, is never significant, whatever it
 gains.
 
@@ -380,16 +383,20 @@ What the lab is **not**: real. It has no marker dropouts or mislabelled frames, 
 planar and symmetric, its noise is Gaussian, and its effects, however varied, were written by the
 same people who wrote the candidates. A real session can fail in ways no sweep here measures.
 
-`NULL_SCALE` was chosen on the **calibration** sweep (seeds 10000 and up), then frozen; the
-**test** sweep (seeds 50000 and up, 104 sessions) was run with it. Both are made by `make sweep`
-(about two hours on two cores); this chapter reads their committed results. The committed files
-come from the code of commit `2fb97ce`, where every fit runs to convergence on frozen integrator
-steps (so that no verdict depends on the CPU). An earlier run of the same sessions, with the same
-thresholds but fits stopped after a set number of iterations, was right on 86 of the 104 test
-sessions; the converged fits are right on 84. Of the seven verdicts that changed, two two-effect
-sessions lost their second cause, one single pull gained a spine, one spine lost a stiffening
-shoulder it had been wrongly given, and three kept their names but changed their `unexplained`
-flag or the second name. No threshold was tuned on the test sweep.
+`NULL_SCALE`, `REMAIN_SHARE` and `SECOND_RETAIN` were chosen on the **calibration** sweep (seeds
+10000 and up), then frozen; the **test** sweep (seeds 70000 and up, 104 sessions) was run once with
+them. Both are made by `make sweep` (about an hour and three quarters on two cores); this chapter
+reads their committed results, which come from the code of commit `d6fa24d`. Every fit there runs
+to convergence on frozen integrator steps, so that no verdict depends on the CPU.
+
+**Why the test seeds are new.** Until 2026-12-20 the test split was seeds 50000 and up. Its records
+were read case by case while the diagnosis was being changed. The last two changes were chosen on
+the calibration sweep: the second-cause rule, and naming the candidate that leaves the least
+structure. But their effect on those records was also looked at before they were frozen. A split
+that has been looked at no longer measures the diagnosis blind. So the test split moved to fresh
+seeds, never run before these rules were frozen. The old one is kept as `development` (`gymbar
+sweep --split development`). On it, the code before these two changes was right on 84 of the 104
+sessions, with no false alarm in 20 and 49 of 60 right at a signature of at least twice the noise.
 ''')
 
 code(r'''
