@@ -388,6 +388,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     base_structure = None if failed else _structure(base_p, base_f, e, rate)
     causes: tuple = ()
     current = base
+    alone: dict = {}        # cause -> its held-out gain on the base model, if significant there (round one)
     if not failed:
         for round_ in range(max_causes):
             todo = [c for c in CANDIDATES if c not in causes]
@@ -421,7 +422,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     nulls[cause], thresholds[cause] = gains0, q
             if round_ == 0:
                 significant = {c: v for c, v in round_res.items() if v[0] > v[1] and v[3]}
-                alone = {c: v[0] for c, v in significant.items()}      # cause -> its gain alone
+                alone = {c: v[0] for c, v in significant.items()}
             else:
                 # a second cause: beyond the null's SECOND_QUANTILE; significant on its own, on the
                 # base model (round one: a genuine second effect shows by itself, a candidate that
