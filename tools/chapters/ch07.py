@@ -507,10 +507,19 @@ def seconds(sweep):
                          "retained": c["retained"], "named": c["cause"] in rec["causes"]})
     return pd.DataFrame(rows)
 
-if cal is not None:
-    sec = seconds(cal)
-    display(sec.groupby("group")["retained"].describe()[["count", "min", "max"]].round(2))
-    print(f"SECOND_RETAIN = {dg.SECOND_RETAIN}: a second cause keeps at least this share of its gain alone")
+for name, sw in [("calibration", cal), ("test", test)]:
+    if sw is not None:
+        print(f"{name} sweep:")
+        display(seconds(sw).groupby("group")["retained"].describe()[["count", "min", "max"]].round(2))
+print(f"SECOND_RETAIN = {dg.SECOND_RETAIN}: a second cause keeps at least this share of its gain alone")
+''')
+
+md(r'''
+The gap does not hold on the test sweep. There, false seconds kept *more* than their gain alone: a
+candidate that gained little on the base model gained more once the first cause was in. The rule
+above names those. And one true second kept less than a quarter of its gain alone, so it was missed. The old rule, a fifth of the first cause's gain, would have stopped them. A gap
+seen on 54 calibration sessions was too thin to place a threshold in. The next step is a larger
+calibration split, not a number read off the test sweep.
 ''')
 
 code(r'''
@@ -607,9 +616,9 @@ md(r'''
   "unexplained", and only when the missing effect leaves structure the null does not explain: a
   small elbow give that looks like a shoulder pull is named as one (the sweep's `outside` rows).
   A knee that bends is caught by the legs' rigidity test; hands that slip along the bar are not
-  caught at all: the base model's nuisances absorb nearly all of a slip (in the table above, a
-  residual signature below a fifth of the noise even where the signature is five times it), so
-  no test on these four markers can see it.
+  caught at all: the base model's nuisances absorb nearly all of a slip (in the table above, most
+  slips leave a residual signature below a tenth of the noise, even where the signature is five
+  times it), so no test on these four markers can see it.
 - The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
   starts just before the handstand) it is too narrow; `NULL_SCALE` widens it by a factor chosen on
   the calibration sweep, which is an empirical patch, not a derivation.
