@@ -445,15 +445,16 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 e_c = noise_around(m.problem, m.fit)
                 left[cause] = (_structure(m.problem, m.fit, e_c, rate), e_c)
             explains = [c for c in significant if not any(v["flag"] for v in left[c][0].values())]
+            leftover = {c: _left_excess(left[c][0]) for c in left}
             for rec in rounds[round_]:
                 if rec["cause"] in left:
                     rec["explains_structure"] = rec["cause"] in explains
                     rec["structure"] = left[rec["cause"]][0]
-                    rec["structure_left"] = _left_excess(left[rec["cause"]][0])
+                    rec["structure_left"] = leftover[rec["cause"]]
             if explains:
                 best = max(explains, key=lambda c: significant[c][0])
             else:
-                best = min(significant, key=lambda c: (_left_excess(left[c][0]), -significant[c][0]))
+                best = min(significant, key=lambda c: (leftover[c], -significant[c][0]))
             _say(f"    named {best}" + (" (its extended model explains the residual's structure)" if explains else
                                        " (no significant candidate explains the residual's structure; "
                                        "its extended model leaves the least)"), quiet)

@@ -76,8 +76,8 @@ __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "labe
 SEEDS = {"calibration": 10000, "development": 50000, "test": 70000}
 #: sessions per group: none, per vocabulary effect, two-effect, per outside kind
 COMPOSITION = {"test": {"none": 20, "single": 15, "two": 12, "outside": 4},
-               "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2},
-               "development": {"none": 20, "single": 15, "two": 12, "outside": 4}}
+               "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2}}
+COMPOSITION["development"] = dict(COMPOSITION["test"])         # the former test split, same composition
 #: where each split's results go by default
 OUT = {"test": "data/sweep/sweep.json", "calibration": "data/sweep/calibration.json",
        "development": "data/sweep/development.json"}
