@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed
 
 # pytest-xdist workers (2-core machine); `make test XDIST= NBVAL_XDIST=` runs everything serially.
 # nbval needs --dist loadfile: all cells of one notebook must run in the same worker and kernel.
-XDIST       ?= -n 2
+XDIST       ?= -n 2 --maxschedchunk 1
 NBVAL_XDIST ?= -n 2 --dist loadfile
 # notebooks executed at once by `make book`
 NB_JOBS ?= 2

@@ -3,6 +3,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "gymbar", *args], capture_output=True, text=True)
@@ -81,6 +83,7 @@ def test_a_previous_result_is_replaced_only_with_force(tmp_path):
     assert json.loads(previous.read_text()) == {"written_by": "gymbar diagnose", "causes": []}
 
 
+@pytest.mark.slow
 def test_lab_refuses_to_overwrite_a_foreign_truth_file_or_a_non_session_folder(tmp_path):
     foreign = tmp_path / "truth.json"
     foreign.write_text('{"mine": 1}\n')
@@ -98,6 +101,7 @@ def test_lab_refuses_to_overwrite_a_foreign_truth_file_or_a_non_session_folder(t
     assert p.returncode == 1 and "inside" in p.stderr
 
 
+@pytest.mark.slow
 def test_fit_swing_kip_and_sweep_refuse_foreign_files_and_inputs(tmp_path):
     s = _session(tmp_path)
     foreign = tmp_path / "notes.json"
@@ -114,6 +118,7 @@ def test_fit_swing_kip_and_sweep_refuse_foreign_files_and_inputs(tmp_path):
     assert trial.read_bytes() == before and foreign.read_text() == "{}\n"
 
 
+@pytest.mark.slow
 def test_several_sessions_go_to_out_dir_one_result_each_the_same_as_alone(tmp_path):
     for name, seed in (("A", "4"), ("B", "5")):
         assert run("lab", "--out", str(tmp_path / name), "--seed", seed, "--trials", "2", "--duration", "1.0",

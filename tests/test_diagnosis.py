@@ -53,6 +53,7 @@ def check_contract(r):
         assert set(p) >= {"reported", "fitted", "shift_se"}, key
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed, cutoff", [(101, None), (102, 8.0)], ids=["raw", "filtered"])
 def test_nothing_missing_is_blamed_on_nothing(tmp_path, seed, cutoff):
     session, truth = blind(tmp_path, seed, cutoff=cutoff, rate=200.0, noise=0.0015, uncertainty="stated")
@@ -63,6 +64,7 @@ def test_nothing_missing_is_blamed_on_nothing(tmp_path, seed, cutoff):
     assert "nothing the candidates describe is missing" in report
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, seed", [("bar_damping", 111), ("active_shoulder", 112)])
 def test_a_clear_effect_is_named(tmp_path, name, seed):
     session, truth = blind(tmp_path, seed, [effect(name, seed)], [4.0], noise=0.002, uncertainty="none")
@@ -74,6 +76,7 @@ def test_a_clear_effect_is_named(tmp_path, name, seed):
     assert named["heldout_gain"] > named["null_quantile"]
 
 
+@pytest.mark.slow
 def test_two_effects_are_both_named(tmp_path):
     """A damped bar and a stiffening shoulder at once (each alone 4x the noise): the second cause is
     named on top of the first, and it passes the second round's own tests (its null's 99.9 %
@@ -88,6 +91,7 @@ def test_two_effects_are_both_named(tmp_path):
     assert r["extended"]["rms_m"] < r["baseline"]["rms_m"]
 
 
+@pytest.mark.slow
 def test_a_bent_knee_is_unexplained(tmp_path):
     session, truth = blind(tmp_path, 121, [effect("knee_bend", 121)], [3.0], noise=0.002)
     r, report = diagnose(session, tmp_path)
@@ -96,6 +100,7 @@ def test_a_bent_knee_is_unexplained(tmp_path):
     assert "unexplained: yes" in report
 
 
+@pytest.mark.slow
 def test_a_fit_that_fails_is_reported_not_excused(tmp_path):
     session, _ = blind(tmp_path, 131, noise=0.002, n_trials=3)
     for csv in (session / "trials").glob("*.csv"):          # a typo: hip and ankle labels swapped

@@ -89,6 +89,7 @@ def _fitted(truth_model, kin, P, x):
     return S, sf.marker_jacobian(truth_model, kin, P, x)
 
 
+@pytest.mark.slow
 def test_a_correct_model_holds_and_a_torso_that_shortens_is_found(truth_model):
     """Two torque-driven lab swings (3 mm noise), refitted with the lab's own model from the truth:
     every submodel holds.  The same swings with the torso shortened by a smooth 6 mm bump in the
@@ -143,6 +144,7 @@ def test_global_stage_follows_the_trend_under_ripples_where_a_simplex_stalls():
     assert f_cma < 1.0 and np.all(np.abs(z) < 0.5)
 
 
+@pytest.mark.slow
 def test_session_refit_moves_a_mismeasured_shoulder_back_towards_the_truth(truth_model, tmp_path):
     """Two lab swings (3 mm noise) fitted with a model whose shoulder spring and damper are off by
     about one standard error each (as chapter 4 might report them): the session refit

@@ -151,6 +151,7 @@ def test_readers_give_clear_errors(tmp_path):
 
 
 # --------------------------------------------------------------------------------------- identification
+@pytest.mark.slow
 def test_identification_recovers_the_three_link_truth():
     """Fresh lab kips (not the book's seed) whose truth is the rigid three-link model: the truth
     lies inside the reported uncertainty (kip.summarise: 2 SD over the trials combined with the

@@ -67,6 +67,7 @@ def test_round_trip_gives_back_the_session(recorded):
     assert len(signs) == 1                     # one plane, one orientation for every trial
 
 
+@pytest.mark.slow
 def test_round_trip_keeps_the_diagnosis(recorded):
     from gymbar.analysis.diagnosis import diagnose
 

@@ -3,6 +3,7 @@
 The real diagnosis is not run here (it takes minutes a session): the plan, the statistics and the
 command are tested on their own, and the Dask path of ``run_many`` on a cheap, deterministic job of
 the project's own (making and reading four small lab sessions)."""
+import itertools
 import json
 import math
 import os
@@ -47,27 +48,30 @@ def test_the_test_split_has_the_stated_composition():
         assert [int((x - 1.0) / (5.0 / 15)) for x in r] == list(range(15))
     calib = sweep.plan("calibration")
     assert Counter(c["kind"] for c in calib) == {"none": 10, "single": 32, "two": 6, "outside": 6}
-    dev = sweep.plan("development")
-    assert Counter(c["kind"] for c in dev) == Counter(c["kind"] for c in p)
+    for split in ("development", "calibration2"):
+        assert Counter(c["kind"] for c in sweep.plan(split)) == Counter(c["kind"] for c in p)
     # every effect drawn can be built for the true gymnast (no torso split without inertia left)
     model = example_model()
-    for c in p + calib:
+    for c in p + calib + sweep.plan("calibration2"):
         for e in c["effects"]:
             build_truth(model, [Effect(e["name"], e["law"], 1.0, e["shape"])], 1.0, 700.0)
 
 
 def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone():
     test, calib, dev = sweep.plan("test"), sweep.plan("calibration"), sweep.plan("development")
-    seeds_t, seeds_c, seeds_d = ([c["seed"] for c in test], [c["seed"] for c in calib], [c["seed"] for c in dev])
-    assert len(set(seeds_t)) == len(seeds_t) and not set(seeds_t) & set(seeds_c)
-    assert not set(seeds_d) & (set(seeds_t) | set(seeds_c))
-    assert min(seeds_t) > max(seeds_d) > min(seeds_d) > max(seeds_c)
-    for c in reversed(test + calib + dev):     # drawn in another order, one by one: the same cases
+    calib2 = sweep.plan("calibration2")
+    seeds = {s: [c["seed"] for c in sweep.plan(s)] for s in sweep.SEEDS}
+    assert all(len(set(v)) == len(v) for v in seeds.values())
+    for a, b in itertools.combinations(seeds, 2):
+        assert not set(seeds[a]) & set(seeds[b]), (a, b)
+    assert min(seeds["test"]) > max(seeds["development"]) > min(seeds["development"]) > max(seeds["calibration2"])
+    assert min(seeds["calibration2"]) > max(seeds["calibration"])
+    for c in reversed(test + calib + dev + calib2):     # drawn in another order, one by one: the same cases
         assert sweep.case(c["seed"]) == c
-    keys = [sweep.case_key(c) for c in test + calib + dev]
+    keys = [sweep.case_key(c) for c in test + calib + dev + calib2]
     assert len(set(keys)) == len(keys) and all(batch.KEY.fullmatch(k) for k in keys)
     with pytest.raises(ValueError, match="no split"):
-        sweep.case(max(seeds_t) + 1)
+        sweep.case(max(seeds["test"]) + 1)
 
 
 # ------------------------------------------------------------------------------------------------ (b) Wilson
@@ -193,6 +197,7 @@ def session_numbers(seed: int) -> dict:
             "peak_bar_force_bw": [t["peak_bar_force_bw"] for t in truth["trials"]]}
 
 
+@pytest.mark.slow
 def test_the_dask_path_equals_the_serial_path_and_a_resumed_run_skips_finished_items(tmp_path, monkeypatch, capsys):
     # the workers are new processes: they import this module by its name, from this folder
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), os.environ.get("PYTHONPATH", "")]))

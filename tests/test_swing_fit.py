@@ -133,6 +133,7 @@ def test_facing_is_found_from_the_hip_and_mirrored_back():
 
 
 # ------------------------------------------------------------------------------ the fit
+@pytest.mark.slow
 def test_fit_recovers_activations_and_initial_state_of_a_torque_driven_lab_swing(truth_model):
     """A swing of the torque-driven lab (no effect, 0.5 mm noise), fitted with the lab's own model
     from the kinematic start by the paper's method alone (simplex and polish, no global stage): the

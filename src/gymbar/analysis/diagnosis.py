@@ -483,7 +483,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     sd = noise.white_sd
     result = {
         "causes": list(causes),
-        "baseline": {"rms_m": base_f.rms * sd},
+        "baseline": {"rms_m": base_f.rms * sd, "parameters": _parameters(base)},
         "extended": {"rms_m": final.fit.rms * sd},
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
@@ -542,7 +542,8 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool = Tru
             "physical": bool(physical),
             "null_quantiles": {str(p): float(np.quantile(gains0, p)) for p in (0.9, 0.95, 0.99, 0.995, 0.999)},
             "null_sd": float(np.std(gains0)),
-            "parameters": _cause_values(m)}
+            "parameters": _cause_values(m),
+            "shifts_se": {k: v["shift_se"] for k, v in _parameters(m).items()}}
 
 
 def _cause_values(m: Model) -> dict:

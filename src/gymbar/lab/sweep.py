@@ -1,8 +1,10 @@
 """The blind sweep: the diagnosis on virtual-lab sessions it has never seen (``gymbar sweep``).
 
-**The plan** (:func:`plan`).  Three splits with disjoint seeds: ``calibration`` (seeds from
-:data:`SEEDS` ``["calibration"]``, to tune the diagnosis's thresholds on), ``test`` (seeds from
-``SEEDS["test"]``, to measure it once they are fixed) and ``development``.  ``development`` is the
+**The plan** (:func:`plan`).  Four splits with disjoint seeds: ``calibration`` and ``calibration2``
+(seeds from :data:`SEEDS` ``["calibration"]`` and ``["calibration2"]``, to tune the diagnosis's
+thresholds on; the second, added on 2026-12-20 because a gap seen on the first's 54 sessions did not
+hold on new seeds, has the test split's composition), ``test`` (seeds from ``SEEDS["test"]``, to
+measure it once they are fixed) and ``development``.  ``development`` is the
 test split of the sweeps before 2026-12-20 (seeds from 50000).  Its records were read, case by case,
 while the diagnosis was being changed, so it can no longer measure the diagnosis blind.  It was
 replaced by fresh seeds, and is kept so that its cases can be run again.  The test split holds
@@ -17,7 +19,7 @@ replaced by fresh seeds, and is kept so that its cases can be run again.  The te
   ratios stratified over 1-6);
 
 the calibration split the same at about half the size (10, 8 per effect, 6, 2 per outside kind),
-the development split the same as the test split.
+the calibration2 and development splits the same as the test split.
 A case is a function of its seed alone (:func:`case`): its slot in the split (seed - first seed)
 fixes what is hidden, the ratio's stratum, whether the data are filtered (half of the ``none``
 sessions, a third of the others) and whether ``model.json`` states its uncertainties (every other
@@ -73,14 +75,15 @@ __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "labe
            "summarize", "print_summary", "main"]
 
 #: the first seed of each split (the splits' seed ranges are disjoint)
-SEEDS = {"calibration": 10000, "development": 50000, "test": 70000}
+SEEDS = {"calibration": 10000, "calibration2": 30000, "development": 50000, "test": 70000}
 #: sessions per group: none, per vocabulary effect, two-effect, per outside kind
 COMPOSITION = {"test": {"none": 20, "single": 15, "two": 12, "outside": 4},
                "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2}}
 COMPOSITION["development"] = dict(COMPOSITION["test"])         # the former test split, same composition
+COMPOSITION["calibration2"] = dict(COMPOSITION["test"])        # the second calibration split
 #: where each split's results go by default
 OUT = {"test": "data/sweep/sweep.json", "calibration": "data/sweep/calibration.json",
-       "development": "data/sweep/development.json"}
+       "calibration2": "data/sweep/calibration2.json", "development": "data/sweep/development.json"}
 PAIRS = tuple(itertools.combinations(VOCABULARY, 2))
 RATIO_SINGLE = (1.0, 6.0)      # signature / noise of one vocabulary or outside effect
 RATIO_TWO = (2.0, 6.0)         # of each effect of a two-effect case
@@ -248,6 +251,7 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
         "base_structure": result.get("base_structure"),
         "fit_failed": result.get("fit_failed"), "residual_rms_over_noise": result.get("residual_rms_over_noise"),
         "parameters": result.get("parameters"),
+        "baseline_parameters": result["baseline"].get("parameters"),
         "seconds_session": t1 - t0, "seconds_diagnosis": t2 - t1,
         "case": c,
     }
@@ -446,11 +450,12 @@ def main(argv=None, prog: str = "gymbar sweep") -> int:
                "Finished cases are kept in --cases-dir: run the same command again to resume an interrupted sweep.",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--split", choices=list(SEEDS), default="test",
-                    help="which cases: 'test' (104 sessions), 'calibration' (54) or 'development' (104: the "
-                         "test split of the sweeps before 2026-12-20, no longer blind); disjoint seeds")
+                    help="which cases: 'test' (104 sessions), 'calibration' (54), 'calibration2' (104: more "
+                         "sessions to tune on) or 'development' (104: the test split of the sweeps before "
+                         "2026-12-20, no longer blind); disjoint seeds")
     ap.add_argument("--out", type=Path, default=None,
-                    help="summary + records (default data/sweep/sweep.json; data/sweep/calibration.json "
-                         "for the calibration split, data/sweep/development.json for the development split)")
+                    help="summary + records (default data/sweep/sweep.json; data/sweep/SPLIT.json for the "
+                         "other splits)")
     ap.add_argument("--cases-dir", type=Path, default=None,
                     help="one record per finished case, read back on resume (default data/sweep/cases_SPLIT/)")
     add_arguments(ap, workers=2)
