@@ -10,6 +10,8 @@ STAMP  := $(VENV)/.installed
 
 # pytest-xdist workers (2-core machine); `make test XDIST= NBVAL_XDIST=` runs everything serially.
 # nbval needs --dist loadfile: all cells of one notebook must run in the same worker and kernel.
+# --maxschedchunk 1: one test at a time to each worker, so the long tests (collected first,
+# tests/conftest.py) spread over both workers instead of arriving in one worker's first chunk
 XDIST       ?= -n 2 --maxschedchunk 1
 NBVAL_XDIST ?= -n 2 --dist loadfile
 # notebooks executed at once by `make book`
@@ -101,9 +103,10 @@ chapter: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run_all.py
 
-# the blind sweeps of the diagnosis (chapter 7 reads both): calibration first, then the test split
+# the blind sweeps of the diagnosis (chapter 7 reads them): the calibration splits first, then the test split
 sweep: $(STAMP)
 	$(PY) -m gymbar sweep --split calibration --force
+	$(PY) -m gymbar sweep --split calibration2 --force
 	$(PY) -m gymbar sweep --split test --force
 
 # the diagnosis chapter's committed diagnoses of the book's sessions (book/07_diagnosis.ipynb reads them)

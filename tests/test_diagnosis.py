@@ -18,6 +18,7 @@ import sys
 import numpy as np
 import pytest
 
+from gymbar.analysis import diagnosis as dg
 from gymbar.analysis.fitting import CANDIDATES, Problem, facing, prepare_trials
 from gymbar.analysis.noise import estimate_noise
 from gymbar.lab.sessions import SessionSpec, calibrate, effect, make_session
@@ -51,6 +52,9 @@ def check_contract(r):
     assert all(set(c) >= {"cause", "rms_m", "score", "null_quantile"} for c in r["candidates"])
     for key, p in r["parameters"].items():
         assert set(p) >= {"reported", "fitted", "shift_se"}, key
+    # the decision rules replayed on the recorded numbers (the sweep's sensitivity tables use this)
+    # give the verdict the diagnosis reached while fitting
+    assert dg.replay(r) == {k: r[k] for k in ("causes", "unexplained", "fit_failed")}
 
 
 @pytest.mark.slow
@@ -114,6 +118,7 @@ def test_a_fit_that_fails_is_reported_not_excused(tmp_path):
     r, report = diagnose(session, tmp_path)
     assert r["fit_failed"] is True and r["unexplained"] is True, report
     assert r["causes"] == []
+    assert dg.replay(r) == {"causes": [], "unexplained": True, "fit_failed": True}
     assert "fit failed" in report and "nothing the candidates describe is missing" not in report
 
 

@@ -48,7 +48,7 @@ def test_the_test_split_has_the_stated_composition():
         assert [int((x - 1.0) / (5.0 / 15)) for x in r] == list(range(15))
     calib = sweep.plan("calibration")
     assert Counter(c["kind"] for c in calib) == {"none": 10, "single": 32, "two": 6, "outside": 6}
-    for split in ("development", "calibration2"):
+    for split in ("development", "development2", "calibration2"):
         assert Counter(c["kind"] for c in sweep.plan(split)) == Counter(c["kind"] for c in p)
     # every effect drawn can be built for the true gymnast (no torso split without inertia left)
     model = example_model()
@@ -64,7 +64,8 @@ def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone()
     assert all(len(set(v)) == len(v) for v in seeds.values())
     for a, b in itertools.combinations(seeds, 2):
         assert not set(seeds[a]) & set(seeds[b]), (a, b)
-    assert min(seeds["test"]) > max(seeds["development"]) > min(seeds["development"]) > max(seeds["calibration2"])
+    assert min(seeds["test"]) > max(seeds["development2"]) > min(seeds["development2"]) > max(seeds["development"])
+    assert max(seeds["development"]) > min(seeds["development"]) > max(seeds["calibration2"])
     assert min(seeds["calibration2"]) > max(seeds["calibration"])
     for c in reversed(test + calib + dev + calib2):     # drawn in another order, one by one: the same cases
         assert sweep.case(c["seed"]) == c

@@ -37,6 +37,7 @@ code(r'''
 session = "../data/sessions/swing_mystery"   # a session directory: model.json + trials/*.csv
 committed = "../data/diagnosis"               # `make diagnoses`: the book sessions' committed results
 calibration_file = "../data/sweep/calibration.json"   # `make sweep`: the calibration sweep
+calibration2_file = "../data/sweep/calibration2.json" # `make sweep`: the second calibration sweep
 sweep_file = "../data/sweep/sweep.json"               # `make sweep`: the test sweep
 ''', tags=["parameters"])
 
@@ -184,8 +185,10 @@ noise (its fitted spectrum, through the joint angles into the model, and the rep
 errors into the priors), each put through the same cross-validation, linearised around the base fit
 (`gymbar.analysis.null`). That is each candidate's **null distribution**. A candidate is
 significant if its gain exceeds the null's median by more than `NULL_SCALE` times the distance
-from the median to the 99 % quantile. `NULL_SCALE` was chosen on the calibration sweep (below) and
-frozen before the test sweep; it widens the linearised null where the fit is strongly nonlinear.
+from the median to the 99 % quantile. `NULL_SCALE` was chosen on the calibration sweeps (below) and
+frozen before the test sweep; it widens the linearised null where the fit is strongly nonlinear and
+where the lab's errors (skin that slides, values off by their uncertainty) leave a misfit the
+linearised noise does not contain.
 ''')
 
 code(r'''
@@ -238,6 +241,13 @@ around the extended fit. A second cause must pass three tests:
   candidate that gained alone only by mimicking the first effect (a pull at the bottom where the
   spine bends) loses most of it once the first cause is in the model.
 
+And, since 2026-12-20, a fourth, on structure rather than gain: its extended model must leave at most
+`SECOND_STRUCTURE` (half) of the structure the first cause's model left (`structure_left`). A
+genuine second effect leaves structure of its own in the first cause's residual, and removes it. A
+candidate that gains on top of the first only by mending the first's inexact law (a stiffening that
+bends the profile of a pull that was not quite a candidate's pulse) shrinks the RMS but leaves the
+structure where it was.
+
 ## Step 4: is anything left?
 
 Naming the best candidate is not the end: the extended model may still be wrong (the true law is
@@ -256,6 +266,15 @@ often leaves *some* structure. If the named causes removed all but `REMAIN_SHARE
 base model's excess in a test, the remainder is reported as the named law's inexactness, not as an
 effect outside the vocabulary; a test no candidate touches (a bending knee's hip–ankle distance)
 keeps its flag. `REMAIN_SHARE` was chosen on the calibration sweep, below.
+
+One effect outside the vocabulary leaves no structure at all: hands that slip round the bar under
+load. The slip removes less energy than the grip's friction would, and the fitted friction
+coefficient, free within its measurement's uncertainty, absorbs it. What it leaves is in the
+*values*: the fit needs the friction coefficient well below what the friction experiment measured
+for this grip. No candidate explains that (a named cause that feeds or drains energy returns the
+coefficient to its measurement; the sweeps below show it), so a final model that needs the
+coefficient more than `FRICTION_DEFICIT` standard errors below its measurement is also not
+adequate: `unexplained`, with a warning that says why (`friction_check` in the result).
 ''')
 
 code(r'''
@@ -383,11 +402,14 @@ What the lab is **not**: real. It has no marker dropouts or mislabelled frames, 
 planar and symmetric, its noise is Gaussian, and its effects, however varied, were written by the
 same people who wrote the candidates. A real session can fail in ways no sweep here measures.
 
-`NULL_SCALE`, `REMAIN_SHARE` and `SECOND_RETAIN` were chosen on the **calibration** sweep (seeds
-10000 and up), then frozen; the **test** sweep (seeds 70000 and up, 104 sessions) was run once with
-them. Both are made by `make sweep` (about an hour and three quarters on two cores); this chapter
-reads their committed results, which come from the code of commit `d6fa24d`. Every fit there runs
-to convergence on frozen integrator steps, so that no verdict depends on the CPU.
+The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE`,
+`FRICTION_DEFICIT`) are chosen on the **calibration** sweeps, then frozen; a **test** sweep, with
+seeds no version of the rules was chosen on, measures them. `make sweep` makes all three (about
+three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 90000 and up, 104 sessions).
+This chapter reads their committed results. The first calibration's records come from the code of
+commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded). Every fit there runs to convergence on frozen integrator steps, so that no verdict
+depends on the CPU.
 
 **Why the test seeds are new.** Until 2026-12-20 the test split was seeds 50000 and up. Its records
 were read case by case while the diagnosis was being changed. The last two changes were chosen on
@@ -397,6 +419,20 @@ that has been looked at no longer measures the diagnosis blind. So the test spli
 seeds, never run before these rules were frozen. The old one is kept as `development` (`gymbar
 sweep --split development`). On it, the code before these two changes was right on 84 of the 104
 sessions, with no false alarm in 20 and 49 of 60 right at a signature of at least twice the noise.
+
+**And why they are new again.** The rules frozen on 2026-12-20 were measured once on seeds 70000
+and up: right on 86 of 104, one false alarm in 20, 49 of 58 right at a signature of at least twice
+the noise. Those records showed that a gap seen on 54 calibration sessions did not hold, so the
+calibration was enlarged by 104 new sessions (`calibration2`), run with the same rules. There the
+rules gave three false alarms in 20 `none` sessions, where the first calibration split had none in
+10, and false second causes came back. Three thresholds were then chosen again, on the 158
+calibration sessions alone: `NULL_SCALE` (1 to 1.8), the new `SECOND_STRUCTURE` and the new
+`FRICTION_DEFICIT`. The records of seeds 70000 and up had been read by then, so they became
+`development2`, and the test split moved once more, to seeds 90000 and up. Until `make sweep` has
+run it, this chapter shows the former test split's records (made by the earlier rules) and, for
+every split, what the frozen rules give when they are replayed on its records
+(`gymbar.analysis.diagnosis.replay`). On the former test split that replay is **not** a blind
+measurement.
 ''')
 
 code(r'''
@@ -404,10 +440,16 @@ def load(path):
     p = Path(path)
     return json.loads(p.read_text()) if p.exists() else None
 
-cal, test = load(calibration_file), load(sweep_file)
+cal, cal2, test = load(calibration_file), load(calibration2_file), load(sweep_file)
+former = load(Path(sweep_file).with_name("development2.json"))   # the former test split (seeds 70000+)
+pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
+# the plots below show the test sweep once it has been run on the frozen rules, else the former one
+view, view_name = ((test, "test sweep") if test is not None else
+                   (former, "former test split (seeds 70000+, the earlier rules)"))
 def fmt(w):
     return "n/a" if not w or not w["n"] else f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
-for name, sw in [("calibration", cal), ("test", test)]:
+print("the verdicts of the code that ran each sweep:")
+for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former), ("test (90000+)", test)]:
     if sw is None:
         print(f"{name}: not run (make sweep)")
         continue
@@ -421,7 +463,11 @@ How `NULL_SCALE` was chosen. For every candidate of every calibration session wi
 the margin $(g - m)/(q_{99} - m)$ of its held-out gain $g$ over the null's median $m$, in units of
 the distance to the null's 99 % quantile: a candidate is named when its margin exceeds
 `NULL_SCALE`. The largest margin of each `none` session decides whether it would have been a false
-alarm:
+alarm. On the first calibration split (10 sessions) no margin reached 0.8, and `NULL_SCALE` was 1.
+The second split's 20 added three margins between 1.2 and 1.8: the linearised null is too narrow
+for what a real lab's errors leave. `NULL_SCALE` is now the smallest tenth above the largest margin
+of the 30 calibration `none` sessions (the eight largest are shown). The sweeps' detection costs
+little at that scale: the table of the frozen rules, further below, counts it.
 ''')
 
 code(r'''
@@ -436,10 +482,10 @@ def margins(sweep, kind="none"):
                     "candidate": rec["candidates"][int(np.argmax(m))]["cause"]})
     return pd.DataFrame(out).set_index("seed")
 
-if cal is not None:
-    cm = margins(cal)
-    display(cm.round(2))
-    print(f"largest margin of a calibration 'none' session: {cm['largest margin'].max():.2f}; "
+if pooled["cases"]:
+    cm = margins(pooled)
+    display(cm.sort_values("largest margin", ascending=False).head(8).round(2))
+    print(f"{len(cm)} calibration 'none' sessions; largest margin {cm['largest margin'].max():.2f}; "
           f"NULL_SCALE = {dg.NULL_SCALE:g}")
 ''')
 
@@ -466,8 +512,8 @@ def remaining(sweep):
                              "remaining share": v["excess_rms"] / b})
     return pd.DataFrame(rows).groupby(["group", "seed"])["remaining share"].max().reset_index()
 
-if cal is not None:
-    rem = remaining(cal)
+if pooled["cases"]:
+    rem = remaining(pooled)
     display(rem.groupby("group")["remaining share"].describe()[["count", "min", "max"]].round(2))
     print(f"REMAIN_SHARE = {dg.REMAIN_SHARE}: a flagged test whose remaining share is at most this is the named "
           "law's inexactness (reported), not 'unexplained'")
@@ -503,36 +549,109 @@ def seconds(sweep):
                 continue
             group = ("one effect hidden: false second" if len(rec["hidden"]) == 1 else
                      "two hidden: the other one" if c["cause"] in rec["hidden"] else "two hidden: neither")
+            first = next(x for x in rec["candidates"] if x["cause"] == sr["given"][0])
+            kept = (c["structure_left"] / first["structure_left"]
+                    if "structure_left" in c and first.get("structure_left") else np.nan)
             rows.append({"seed": rec["seed"], "first": sr["given"][0], "candidate": c["cause"], "group": group,
-                         "retained": c["retained"], "named": c["cause"] in rec["causes"]})
+                         "retained": c["retained"], "structure kept": kept, "named": c["cause"] in rec["causes"]})
     return pd.DataFrame(rows)
 
-for name, sw in [("calibration", cal), ("test", test)]:
+for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former)]:
     if sw is not None:
         print(f"{name} sweep:")
-        display(seconds(sw).groupby("group")["retained"].describe()[["count", "min", "max"]].round(2))
+        display(seconds(sw).groupby("group")[["retained", "structure kept"]].describe().round(2))
 print(f"SECOND_RETAIN = {dg.SECOND_RETAIN}: a second cause keeps at least this share of its gain alone")
+print(f"SECOND_STRUCTURE = {dg.SECOND_STRUCTURE}: ... and leaves at most this share of the first cause's structure")
 ''')
 
 md(r'''
-The gap does not hold on the test sweep. There, false seconds kept *more* than their gain alone: a
-candidate that gained little on the base model gained more once the first cause was in. The rule
-above names those. And one true second kept less than a quarter of its gain alone, so it was missed. The old rule, a fifth of the first cause's gain, would have stopped them. A gap
-seen on 54 calibration sessions was too thin to place a threshold in. The next step is a larger
-calibration split, not a number read off the test sweep.
+The gap did not hold on new seeds. On the former test split, and again on the second calibration
+split, false seconds kept *more* than their gain alone: a candidate that gained little on the base
+model gained more once the first cause was in. `SECOND_RETAIN` names those, and no value of it
+separates the groups on 158 sessions. What separates them better is the structure
+(`structure kept`: the second cause's `structure_left` over the first cause's; recorded only for
+the candidates that passed the gain tests, hence the smaller counts). A true second removed at
+least half of what the first cause left in all but one of the calibration sessions; most false
+seconds removed far less, or added to it. `SECOND_STRUCTURE` = 0.5 was chosen there (the table of
+the frozen rules below counts what it changes), and the two rules are applied together.
 ''')
 
+md(r"""
+How `FRICTION_DEFICIT` was chosen. For every calibration session, the shift of the hands' friction
+coefficient that the final model (base or extended) needed, in standard errors of its measurement,
+by what was hidden. A slipping grip needs less friction; an effect of the vocabulary, once named,
+returns the coefficient close to its measurement, and an inexact named law compensates with *more*
+friction, if anything. The threshold lies below what any `none` or vocabulary session needed:
+""")
+
+code(r"""
+def friction(sweep):
+    rows = []
+    for rec in sweep["cases"]:
+        if "error" in rec:
+            continue
+        group = rec["outside"][0] if rec["kind"] == "outside" else ("none" if rec["kind"] == "none" else "vocabulary")
+        rows.append({"seed": rec["seed"], "group": group, "signature": rec["signature_over_noise"],
+                     "friction shift (SE)": rec["parameters"]["hand.friction_coefficient"]["shift_se"]})
+    return pd.DataFrame(rows)
+
+if pooled["cases"]:
+    fr = friction(pooled)
+    display(fr.groupby("group")["friction shift (SE)"].describe()[["count", "min", "50%", "max"]].round(1))
+    print(f"FRICTION_DEFICIT = {dg.FRICTION_DEFICIT:g}: a final model that needs the friction coefficient more "
+          "than this many SE below its measurement is not adequate")
+""")
+
+md(r"""
+**The frozen rules, replayed.** Each threshold above was chosen on the calibration records; their
+combined effect on every split's records, without refitting anything
+(`gymbar.analysis.diagnosis.replay`: the recorded gains, nulls and structure tests through the
+frozen rules). A case whose outcome would need a fit the diagnosis never ran is counted apart
+(`not replayable`): another first cause, for instance, would have had another second round. On the
+calibration splits this is where the values were chosen; on the former test split it is a
+replay on records that were read, **not** a blind measurement. The blind one is the test sweep.
+""")
+
+code(r"""
+from gymbar.lab import sweep as lab_sweep
+
+def replayed(sw):
+    recs, lost = [], 0
+    for rec in sw["cases"]:
+        if "error" in rec:
+            continue
+        r = dg.replay(rec)
+        if r is None:
+            lost += 1
+        else:
+            recs.append({**rec, "causes": r["causes"], "unexplained": r["unexplained"]})
+    return lab_sweep.summarize(recs), lost
+
+rows = {}
+for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former)]:
+    if sw is None:
+        continue
+    for rules, (s_, lost) in (("as run", (lab_sweep.summarize(sw["cases"]), 0)), ("frozen rules, replayed", replayed(sw))):
+        rows[(name, rules)] = {"sessions": s_["n"], "not replayable": lost, "accuracy": fmt(s_["accuracy"]),
+                               "false alarms": fmt(s_["false_alarm_rate"]),
+                               "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
+                               "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
+                               "inside flagged": fmt(s_["unexplained_inside"])}
+pd.DataFrame(rows).T
+""")
+
 code(r'''
-if test is not None:
-    conf = pd.DataFrame(test["summary"]["confusion"]).T
+if view is not None:
+    print(f"{view_name}: the verdicts of the code that ran it")
+    conf = pd.DataFrame(view["summary"]["confusion"]).T
     conf.index.name = "hidden"
     conf.columns.name = "named"
     display(conf)
 ''')
 
 code(r'''
-if test is not None:
-    cases = pd.DataFrame(test["cases"])
+if view is not None:
+    cases = pd.DataFrame(view["cases"])
     single = cases[cases.kind == "single"]
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
     for ax, column, edges, xlabel in (
@@ -553,11 +672,11 @@ if test is not None:
         ax.grid(alpha=0.3)
     axes[1].axvline(resid["swing_torque_spine"], color="k", ls=":", label="swing_torque_spine")
     axes[1].legend(fontsize=8)
-    fig.suptitle("Detection curves, test sweep (single-effect sessions)")
+    fig.suptitle(f"Detection curves, {view_name} (single-effect sessions)")
     fig.tight_layout()
     plt.show()
     det = pd.DataFrame({eff: {b: f"{v['k']}/{v['n']}" for b, v in bins.items()}
-                        for eff, bins in test["summary"]["detection_residual"].items()})
+                        for eff, bins in view["summary"]["detection_residual"].items()})
     det.index.name = "residual signature / noise"
     display(det)
 ''')
@@ -573,7 +692,7 @@ sweep file; the cases it got wrong:
 ''')
 
 code(r'''
-if test is not None:
+if view is not None:
     wrong = cases[~cases.correct][["seed", "kind", "effect", "signature_over_noise", "cutoff_hz", "causes", "unexplained"]]
     display(wrong.round(2))
 ''')
@@ -584,7 +703,7 @@ residual signature) and the structure tests that fired:
 ''')
 
 code(r'''
-if test is not None:
+if view is not None:
     out = cases[cases.kind == "outside"].copy()
     out["flagged tests"] = out.structure.apply(lambda st: ", ".join(k for k, v in (st or {}).items() if v["flag"]) or "-")
     display(out[["seed", "effect", "signature_over_noise", "residual_signature_over_noise", "causes", "unexplained",

@@ -41,7 +41,10 @@ The method (the book's diagnosis chapter explains each step and measures it):
    each against its own null.  If structure remains, ``unexplained`` is true, and any named cause
    carries the warning that the extended model is still not adequate -- unless the named causes
    removed all but :data:`REMAIN_SHARE` of the base model's excess in that test (their law is then
-   inexact, and the report says so, but nothing outside the vocabulary is indicated).
+   inexact, and the report says so, but nothing outside the vocabulary is indicated).  The final model is
+   also not adequate if it needs the hands' friction coefficient more than :data:`FRICTION_DEFICIT`
+   standard errors below its measurement: the grip then loses less energy than measured, which no
+   candidate explains (``friction_check``).
 
 Nothing here reads anything but the session (``model.json`` and ``trials/*.csv``).  Units: SI; the
 statistics are in units of the noise's white level unless stated.
@@ -58,15 +61,20 @@ from gymbar.analysis import crossval, null
 from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials
 from gymbar.analysis.noise import estimate_noise
 
-__all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base", "report"]
+__all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base",
+           "replay", "report"]
 
 #: a candidate is significant if its held-out gain exceeds its null's median plus NULL_SCALE times
 #: the distance from that median to the null's NULL_QUANTILE quantile.  The null is linearised
 #: around the fit (:mod:`gymbar.analysis.null`); where the fit is strongly nonlinear (a trial that
-#: starts near the handstand) it is narrower than the truth, and NULL_SCALE, chosen on the calibration
-#: sweep's sessions with nothing hidden (``make sweep``; chapter 7), widens it
+#: starts near the handstand) it is narrower than the truth, and so it is where a real lab's errors
+#: (skin that slides, values off by their uncertainty) leave a misfit the linearised noise does not
+#: contain.  NULL_SCALE widens it: the smallest tenth above the largest margin (g - median) /
+#: (q99 - median) of the 30 ``none`` sessions of the two calibration sweeps (1.73; ``make sweep``,
+#: chapter 7).  It was 1.0, chosen on the first calibration sweep's 10, until the second's 20
+#: showed three false alarms at that value
 NULL_QUANTILE = 0.99
-NULL_SCALE = 1.0
+NULL_SCALE = 1.8
 #: structure beyond this quantile of the null (and :data:`STRUCTURE_FLOOR` beyond its median) is
 #: "unexplained"
 STRUCTURE_QUANTILE = 0.999
@@ -91,6 +99,16 @@ SECOND_SCALE = 1.0
 #: frozen before the test sweep (chapter 7).  It replaced a rule on the share of the *first* cause's
 #: gain (0.2), which on the same sessions both named a false second and missed a true one
 SECOND_RETAIN = 0.47
+#: ... and at least this share of the first cause's held-out gain alone (0: not applied)
+SECOND_SHARE = 0.0
+#: ... and its extended model must leave at most this share of the structure (:func:`_left_excess`)
+#: that the first cause's extended model left.  A genuine second effect leaves structure of its
+#: own, which it removes; a candidate that gains on top of the first only by mending the first's
+#: inexact law (a stiffening that bends a pull's profile) shrinks the RMS but leaves the structure.
+#: On the two calibration sweeps, 9 of the 12 true seconds kept at most 0.42 of it; the 6 false
+#: seconds of single-effect sessions that passed the gain tests kept at least 0.63 (chapter 7).
+#: Frozen before the test sweep
+SECOND_STRUCTURE = 0.5
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
@@ -101,6 +119,19 @@ FAIL_RATIO = 5.0
 # measured 0.6 percentage points between two machines with a 10-iteration candidate fit)
 FIT_TOL = 1e-9
 FIT_MAX_ITER = 40
+#: the grip: a final model (base or extended) that needs the hands' friction coefficient more than
+#: this many standard errors *below* its measurement is not adequate (``unexplained``).  The hands
+#: then lose less energy on the bar than the friction measured for this grip allows, and no candidate
+#: of the vocabulary accounts for it (a named cause that did would have returned the coefficient to
+#: its measurement: in one calibration session an active pull that feeds the swing moved it by
+#: -14.2 SE on the base model, by -1.4 SE once named).  A grip that slips round the bar under load does so: the friction
+#: coefficient absorbs the slip, and no residual test sees it (chapter 7).  Only the low side is
+#: tested: an extended model whose law is inexact compensates with *more* friction.  On the two
+#: calibration sweeps no ``none`` or vocabulary session's final model needed more than 5.2 SE less
+#: friction; the slipping grips with a signature of 2 or more needed 3.8, 7.1, 13.0, 15.5 and 17.3 SE less
+#: (chapter 7).  The threshold lies in the gap above 5.2; frozen before the test sweep
+FRICTION_DEFICIT = 6.0
+FRICTION_KEY = "hand.friction_coefficient"
 #: ... and so has a fit with no cause named that reaches the data only by moving a base value more
 #: than this many standard errors from its reported value (the reported values are measurements of
 #: this subject: a fit that needs one 10 SE away has fitted some other body, e.g. with two marker
@@ -337,16 +368,71 @@ def _rigidity(problem: Problem, r: np.ndarray, a: int, b: int) -> np.ndarray:
     return total / count
 
 
-def _mended(structure: dict, base_structure, named: bool) -> None:
+def _passes_second(gain: float, threshold: float, gain_alone, first_gain: float, physical: bool,
+                   retain: float | None = None, share: float | None = None) -> bool:
+    """The second round's tests of a candidate on top of the first cause: physical, its held-out
+    ``gain`` beyond its null's ``threshold`` (:data:`SECOND_QUANTILE`), significant alone on the
+    base model (``gain_alone`` not None), keeping at least ``retain`` (:data:`SECOND_RETAIN`) of
+    that gain, and at least ``share`` (:data:`SECOND_SHARE`) of the first cause's gain alone
+    (``first_gain``); None takes the module's value, 0 does not apply the rule."""
+    retain = SECOND_RETAIN if retain is None else retain
+    share = SECOND_SHARE if share is None else share
+    if not physical or gain <= threshold or gain_alone is None:
+        return False
+    if retain and gain < retain * gain_alone:
+        return False
+    return not (share and gain < share * first_gain)
+
+
+def _removes_structure(left_second: float, left_first: float, kept: float | None = None) -> bool:
+    """Whether a second cause's extended model leaves at most ``kept`` (:data:`SECOND_STRUCTURE`) of
+    the structure the first cause's left (:func:`_left_excess` of each)."""
+    kept = SECOND_STRUCTURE if kept is None else kept
+    return bool(left_second <= kept * left_first)
+
+
+def _name(gains: dict, explains, leftover: dict) -> str:
+    """The cause named among the significant candidates (``gains``: cause -> held-out gain): the
+    largest gain among those that explain the residual's structure (``explains``); if none does, the
+    one that leaves the least (``leftover``: :func:`_left_excess`), the larger gain breaking ties."""
+    if explains:
+        return max(explains, key=lambda c: gains[c])
+    return min(gains, key=lambda c: (leftover[c], -gains[c]))
+
+
+def _implausible(shifts: dict, limit: float | None = None) -> dict:
+    """The base values shifted beyond ``limit`` (:data:`FAIL_SHIFT`) standard errors."""
+    limit = FAIL_SHIFT if limit is None else limit
+    return {k: v for k, v in shifts.items() if abs(v) > limit}
+
+
+def _friction_check(shifts: dict, failed: bool, deficit: float | None = None) -> dict:
+    """``friction_check`` of the result: the final model's shift of the hands' friction coefficient
+    (SE), the limit ``-deficit`` (:data:`FRICTION_DEFICIT`) and whether it lies below it."""
+    deficit = FRICTION_DEFICIT if deficit is None else deficit
+    v = shifts.get(FRICTION_KEY)
+    return {"shift_se": v, "limit_se": -deficit, "flag": bool(not failed and v is not None and v < -deficit)}
+
+
+def _unexplained(failed: bool, implausible: dict, friction: dict, structure: dict) -> bool:
+    """``unexplained``: the fit failed, or the final model needs base values beyond
+    :data:`FAIL_SHIFT`, or less friction than measured (:func:`_friction_check`), or leaves a
+    structure flagged and not mended (:func:`_mended`)."""
+    return bool(failed or implausible or friction["flag"]
+                or any(v["flag"] and not v["mended"] for v in structure.values()))
+
+
+def _mended(structure: dict, base_structure, named: bool, remain: float | None = None) -> None:
     """Mark each test of ``structure`` (the final model's) ``mended`` if it is flagged but the named
     causes removed more than ``1 - REMAIN_SHARE`` of the base model's excess in it (and record the
     ``remaining_share``): the remainder is then the candidates' law being inexact, not an effect
     outside the vocabulary.  A test is never mended when no cause is named."""
+    remain = REMAIN_SHARE if remain is None else remain
     for name, v in structure.items():
         b = (base_structure or {}).get(name, {}).get("excess_rms")
         share = float(v["excess_rms"] / b) if named and b is not None and b > 0 else None
         v["remaining_share"] = share
-        v["mended"] = bool(v["flag"] and share is not None and share <= REMAIN_SHARE)
+        v["mended"] = bool(v["flag"] and share is not None and share <= remain)
 
 
 def _exceed(obs: float, nul: np.ndarray) -> dict:
@@ -389,6 +475,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     causes: tuple = ()
     current = base
     alone: dict = {}        # cause -> its held-out gain on the base model, if significant there (round one)
+    first_gain = 0.0        # the first cause's held-out gain on the base model
+    first_left = 0.0        # ... and the structure its extended model leaves (_left_excess)
     if not failed:
         for round_ in range(max_causes):
             todo = [c for c in CANDIDATES if c not in causes]
@@ -417,7 +505,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     kept = g / alone[cause] if cause in alone else None
                     rounds[round_][-1].update({
                         "second_threshold": q2, "gain_alone": alone.get(cause), "retained": kept,
-                        "passes_second": bool(phys and g > q2 and kept is not None and kept >= SECOND_RETAIN)})
+                        "share_of_first": g / first_gain if first_gain > 0 else None,
+                        "passes_second": _passes_second(g, q2, alone.get(cause), first_gain, phys)})
                 if round_ == 0:
                     nulls[cause], thresholds[cause] = gains0, q
             if round_ == 0:
@@ -451,10 +540,22 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     rec["explains_structure"] = rec["cause"] in explains
                     rec["structure"] = left[rec["cause"]][0]
                     rec["structure_left"] = leftover[rec["cause"]]
-            if explains:
-                best = max(explains, key=lambda c: significant[c][0])
-            else:
-                best = min(significant, key=lambda c: (leftover[c], -significant[c][0]))
+                    if round_ > 0:
+                        # a second cause must also remove structure the first cause left: a genuine
+                        # second effect leaves its own; a candidate that mends the first's inexact
+                        # law shrinks the RMS but leaves the structure (SECOND_STRUCTURE)
+                        rec["structure_kept"] = (leftover[rec["cause"]] / first_left if first_left > 0 else None)
+                        rec["passes_second"] = _removes_structure(leftover[rec["cause"]], first_left)
+            if round_ > 0:
+                significant = {c: v for c, v in significant.items() if _removes_structure(leftover[c], first_left)}
+                explains = [c for c in explains if c in significant]
+                if not significant:
+                    _say(f"    no second cause: no candidate that passes the gain tests removes "
+                         f"{100 * (1 - SECOND_STRUCTURE):.0f} % of the structure the first cause left", quiet)
+                    break
+            best = _name({c: v[0] for c, v in significant.items()}, explains, leftover)
+            if round_ == 0:
+                first_gain, first_left = significant[best][0], leftover[best]
             _say(f"    named {best}" + (" (its extended model explains the residual's structure)" if explains else
                                        " (no significant candidate explains the residual's structure; "
                                        "its extended model leaves the least)"), quiet)
@@ -465,7 +566,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 
     # -- a fit that needs another body is no fit of this subject ------------------------------------
     shifts = {k: v["shift_se"] for k, v in _parameters(current).items()}
-    implausible = {k: v for k, v in shifts.items() if abs(v) > FAIL_SHIFT}
+    implausible = _implausible(shifts)
     if implausible and not failed and not causes:
         # "nothing missing" would rest on a fit of some other body
         _say(f"  the fit needs base values far from their reported ones ({_shifts_text(implausible)}): "
@@ -478,8 +579,10 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     structure = _structure(final.problem, final.fit, e_final, rate)
     # structure the named causes mostly removed is their law's inexactness, not another effect
     _mended(structure, base_structure, bool(causes))
-    # a named cause whose extended model still needs another body: named, but not adequate
-    unexplained = bool(failed or implausible or any(v["flag"] and not v["mended"] for v in structure.values()))
+    # a named cause whose extended model still needs another body: named, but not adequate; and a
+    # grip that loses less energy than its measured friction allows (nothing in the vocabulary does)
+    friction = _friction_check(shifts, failed)
+    unexplained = _unexplained(failed, implausible, friction, structure)
     sd = noise.white_sd
     result = {
         "causes": list(causes),
@@ -492,17 +595,92 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "fit_failed": bool(failed),
         "structure": structure,
         "base_structure": base_structure,
+        "friction_check": friction,
         "parameters": _parameters(final),
         "skin_markers_m": {name: float(v) for (name, *_), v in zip(SKIN, final.problem.skin_values(final.fit.z))},
         "noise": noise.to_json(),
         "noise_m": noise.sd,
         "extension_parameters": _cause_values(final),
         "residual_rms_over_noise": final.fit.rms,
-        "warnings": _warnings(causes, unexplained, failed, structure, implausible),
+        "warnings": _warnings(causes, unexplained, failed, structure, implausible, friction),
     }
     seconds = time.perf_counter() - t_start
     result["seconds"] = seconds
     return Diagnosis(result, trials, noise, base, models, final, seconds, nulls, thresholds)
+
+
+def replay(result: dict, null_scale: float | None = None, second_retain: float | None = None,
+           second_share: float | None = None, friction_deficit: float | None = None,
+           fail_shift: float | None = None, remain_share: float | None = None,
+           second_structure: float | None = None) -> dict | None:
+    """What the decision rules give on a diagnosis ``result`` (``RESULT.json``'s content, or a sweep
+    record, which has the same keys) with other thresholds, without fitting anything again: the
+    thresholds' sensitivity, read off recorded cases.  Each keyword that is None takes the module's
+    value (:data:`NULL_SCALE`, :data:`SECOND_RETAIN`, :data:`SECOND_SHARE`,
+    :data:`FRICTION_DEFICIT`, :data:`FAIL_SHIFT`, :data:`REMAIN_SHARE`, :data:`SECOND_STRUCTURE`).
+
+    Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
+    or a structure test the diagnosis never ran (another first cause, whose second round was not
+    run; a candidate significant now that was not then).  The structure of the final model is that
+    recorded with its candidate (its own null draws, not the final ones: a test at the edge of its
+    threshold can come out otherwise in a full run)."""
+    import copy
+
+    scale = NULL_SCALE if null_scale is None else null_scale
+    if result.get("fit_failed") and not result.get("causes") and not result.get("base_structure"):
+        return {"causes": [], "unexplained": True, "fit_failed": True}      # the base fit failed
+    sig = {}
+    for r in result["candidates"]:
+        med = r["null_median"]
+        q = med + scale * (r["null_quantiles"][str(NULL_QUANTILE)] - med)
+        if r["physical"] and r["heldout_gain"] > q:
+            sig[r["cause"]] = r
+    causes, final = [], None
+    if sig:
+        if any("structure" not in r for r in sig.values()):
+            return None
+        first = _name({c: r["heldout_gain"] for c, r in sig.items()},
+                      [c for c, r in sig.items() if r["explains_structure"]],
+                      {c: r["structure_left"] for c, r in sig.items()})
+        if result["causes"][:1] != [first]:
+            return None
+        causes, final = [first], sig[first]
+        alone = {c: r["heldout_gain"] for c, r in sig.items()}
+        passed = [r for r in ((result.get("second_round") or {}).get("candidates") or [])
+                  if _passes_second(r["heldout_gain"], r["second_threshold"], alone.get(r["cause"]),
+                                    sig[first]["heldout_gain"], r["physical"], second_retain, second_share)]
+        if passed:
+            if any("structure" not in r for r in passed):
+                return None
+            passed = [r for r in passed if _removes_structure(r["structure_left"], sig[first]["structure_left"],
+                                                              second_structure)]
+        if passed:
+            second = _name({r["cause"]: r["heldout_gain"] for r in passed},
+                           [r["cause"] for r in passed if r["explains_structure"]],
+                           {r["cause"]: r["structure_left"] for r in passed})
+            causes.append(second)
+            final = next(r for r in passed if r["cause"] == second)
+    if causes == list(result["causes"]):
+        structure = copy.deepcopy(result["structure"])
+        shifts = {k: v["shift_se"] for k, v in result["parameters"].items()}
+    elif not causes:
+        # the final model is the base model: its tests are the base model's (the same null draws)
+        base_parameters = (result.get("baseline") or {}).get("parameters") or result.get("baseline_parameters")
+        if not result.get("base_structure") or not base_parameters:
+            return None
+        structure = copy.deepcopy(result["base_structure"])
+        shifts = {k: v["shift_se"] for k, v in base_parameters.items()}
+    else:
+        structure = copy.deepcopy(final["structure"])
+        if "shifts_se" not in final:
+            return None
+        shifts = final["shifts_se"]
+    implausible = _implausible(shifts, fail_shift)
+    failed = bool(implausible and not causes)
+    _mended(structure, result.get("base_structure"), bool(causes), remain_share)
+    friction = _friction_check(shifts, failed, friction_deficit)
+    return {"causes": causes, "unexplained": _unexplained(failed, implausible, friction, structure),
+            "fit_failed": failed}
 
 
 def diagnose_folder(folder) -> dict:
@@ -568,8 +746,13 @@ def _shifts_text(shifts: dict) -> str:
     return ", ".join(f"{k} {v:+.1f} SE" for k, v in sorted(shifts.items(), key=lambda kv: -abs(kv[1])))
 
 
-def _warnings(causes, unexplained, failed, structure, implausible=None) -> list:
+def _warnings(causes, unexplained, failed, structure, implausible=None, friction=None) -> list:
     w = []
+    if friction and friction["flag"]:
+        w.append(f"the hands lose less energy on the bar than their measured friction allows: the fit needs the "
+                 f"friction coefficient {friction['shift_se']:+.1f} SE from its reported value (more than "
+                 f"{-friction['limit_se']:g} SE below it), which no candidate explains (a grip that slips?)"
+                 + (f"; the extended model ({' + '.join(causes)}) is not adequate" if causes else ""))
     if implausible and causes:
         w.append(f"the extended model ({' + '.join(causes)}) reaches the data only with base values far beyond "
                  f"their stated uncertainty ({_shifts_text(implausible)}; more than {FAIL_SHIFT:g} SE): it is "
@@ -581,7 +764,7 @@ def _warnings(causes, unexplained, failed, structure, implausible=None) -> list:
     elif failed:
         w.append("the base model could not be fitted to these data (its residual stays far above the noise): "
                  "no cause is named; check the session (units, marker labels, a swing the model can make)")
-    if unexplained and causes and not failed:
+    if unexplained and causes and not failed and any(v.get("flag") and not v.get("mended") for v in structure.values()):
         w.append(f"the extended model ({' + '.join(causes)}) is still not adequate: structure remains in its "
                  f"residual that the noise does not explain")
     where = {"legs": "the legs are not rigid: the hip-ankle distance varies beyond the noise",
