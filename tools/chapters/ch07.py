@@ -374,8 +374,9 @@ About a fifth of the noise: per sample, the spine leaves the base model a twenti
 power to explain. The sweep below measures how often the diagnosis detects an effect at such a level;
 the row of the `two_segment_torso` detection table for this residual signature is the answer to
 "could this session have been diagnosed?". On `swing_torque_spine` the candidates' gains are a few
-tenths of a percent, at the edge of their thresholds; whichever candidate crosses its threshold
-there, the verdict carries no information about the spine, and the chapter's last section says so.
+tenths of a percent, below their thresholds, and no cause is named; had one crossed its threshold,
+the verdict would have carried no information about the spine, and the chapter's last section says
+so.
 ''')
 
 md(r'''
@@ -559,7 +560,7 @@ def seconds(sweep):
 for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former)]:
     if sw is not None:
         print(f"{name} sweep:")
-        display(seconds(sw).groupby("group")[["retained", "structure kept"]].describe().round(2))
+        display(seconds(sw).groupby("group")[["retained", "structure kept"]].agg(["count", "min", "max"]).round(2))
 print(f"SECOND_RETAIN = {dg.SECOND_RETAIN}: a second cause keeps at least this share of its gain alone")
 print(f"SECOND_STRUCTURE = {dg.SECOND_STRUCTURE}: ... and leaves at most this share of the first cause's structure")
 ''')
@@ -570,10 +571,11 @@ split, false seconds kept *more* than their gain alone: a candidate that gained 
 model gained more once the first cause was in. `SECOND_RETAIN` names those, and no value of it
 separates the groups on 158 sessions. What separates them better is the structure
 (`structure kept`: the second cause's `structure_left` over the first cause's; recorded only for
-the candidates that passed the gain tests, hence the smaller counts). A true second removed at
-least half of what the first cause left in all but one of the calibration sessions; most false
-seconds removed far less, or added to it. `SECOND_STRUCTURE` = 0.5 was chosen there (the table of
-the frozen rules below counts what it changes), and the two rules are applied together.
+the candidates that passed the gain tests, hence the smaller counts). On the two calibration
+splits, nine of the twelve true seconds kept at most 0.42 of the structure the first cause left;
+the six false seconds of single-effect sessions that passed the gain tests kept at least 0.63.
+`SECOND_STRUCTURE` = 0.5 lies in that gap (the table of the frozen rules below counts what it
+changes); the two rules are applied together, and the three true seconds above the gap are missed.
 ''')
 
 md(r"""
@@ -637,7 +639,7 @@ for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70
                                "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
                                "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
                                "inside flagged": fmt(s_["unexplained_inside"])}
-pd.DataFrame(rows).T
+pd.DataFrame(rows)
 """)
 
 code(r'''
@@ -734,10 +736,12 @@ md(r'''
 - It can only **name** what it has a candidate for. Outside the vocabulary, the best it can do is
   "unexplained", and only when the missing effect leaves structure the null does not explain: a
   small elbow give that looks like a shoulder pull is named as one (the sweep's `outside` rows).
-  A knee that bends is caught by the legs' rigidity test; hands that slip along the bar are not
-  caught at all: the base model's nuisances absorb nearly all of a slip (in the table above, most
-  slips leave a residual signature below a tenth of the noise, even where the signature is five
-  times it), so no test on these four markers can see it.
+  A knee that bends is caught by the legs' rigidity test. Hands that slip round the bar leave no
+  structure at all: the fitted friction coefficient absorbs nearly all of a slip (in the table
+  above, most slips leave a residual signature below a tenth of the noise, even where the signature
+  is five times it). Only the friction check sees them, and only when the slip needs the coefficient
+  more than `FRICTION_DEFICIT` standard errors below its measurement: a mild slip, or a grip whose
+  friction was measured loosely (a large standard error), passes unseen.
 - The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
   starts just before the handstand) it is too narrow; `NULL_SCALE` widens it by a factor chosen on
   the calibration sweep, which is an empirical patch, not a derivation.
@@ -746,14 +750,21 @@ md(r'''
   structure tests may then call the session unexplained even though the cause was named.
 - The spine is seen through the shoulder–hip marker distance and the legs' orientation; a small bend
   that keeps the chord length is below what five trials resolve.
-- Below the detection limit a verdict can still be **wrong rather than empty**: on
-  `swing_torque_spine` (residual signature about 0.2 x the noise) a stiffening shoulder gains a
-  few tenths of a percent, just beyond its null, and is named although the truth is a spine. The
-  null makes such a name rare when *nothing* is missing; it cannot say *which* effect a barely
-  visible remainder belongs to. A gain of a few tenths of a percent deserves that caution.
+- Below the detection limit the verdict is "nothing the candidates describe is missing" although
+  something is: on `swing_torque_spine` (residual signature about 0.2 x the noise) every gain stays
+  below its threshold, and the spine goes unnamed. That is the honest answer at that level, and the
+  detection table says how rare a detection there is. With the earlier `NULL_SCALE` of 1 the verdict
+  was worse, not emptier: a stiffening shoulder gained a few tenths of a percent, just beyond its
+  narrower null, and was named. The null makes such a name rare when *nothing* is missing; it cannot
+  say *which* effect a barely visible remainder belongs to.
 - Two effects at once are its weakest case: the second cause must pass a stricter test, and a
   first cause that partly mimics the second (a stiffening shoulder and a pull at the bottom) can
-  hide it.
+  hide it. Three of the twelve true seconds of the calibration sweeps left more than half of the
+  first cause's structure, and `SECOND_STRUCTURE` misses them.
+- A pull at the shoulder together with a bending spine, each set to 2–6 times the noise alone, made
+  swings that the base model cannot follow at all (signatures of 100 to 400 times the noise, in
+  every such pair of the sweeps): the fit fails, the result says so and names nothing. Whether the
+  lab's pairs are realistic there is an open question; the diagnosis's answer is at least honest.
 - The sweep measures the rule on the lab, not on the world (see above).
 
 ## Exercises
@@ -763,12 +774,11 @@ md(r'''
 2. Make a session with a knee that bends (`gymbar lab --out /tmp/K --truth /tmp/K.json --effect
    knee_bend --seed 3`) and diagnose it. Which structure test fires, and what happens to the
    candidates?
-3. How low could `NULL_SCALE` go before the test sweep's `none` sessions give two false alarms
-   (use `margins(test)`)? How many single-effect sessions that the frozen value missed would that
-   lower value have caught?
-4. Run `seconds(test)`: does the test sweep keep the gap that `SECOND_RETAIN` was placed in? Which
-   two-effect sessions lost their second cause to a different test (its null's 99.9 % threshold, or
-   not being significant alone)?
+3. How low could `NULL_SCALE` go before the calibration sweeps' `none` sessions give two false
+   alarms (use `margins(pooled)`)? Replay the rules at that value (`dg.replay(rec, null_scale=...)`
+   for every record of `pooled`): how many single-effect sessions does it gain?
+4. Run `seconds(former)`: does the former test split keep the gap that `SECOND_RETAIN` was placed
+   in? Does `structure kept` separate its groups better?
 
 ```{admonition} Solutions
 :class: dropdown
@@ -778,18 +788,17 @@ md(r'''
 2. The legs' rigidity test: the hip–ankle distance varies beyond the noise. The verdict is
    `unexplained: true`; a candidate may still gain (the bend changes the dynamics), but the report
    warns that the extended model is not adequate.
-3. Sort `margins(test)["largest margin"]` in descending order: below its second value, two `none`
-   sessions are named. For the single-effect misses, compute the margin of the *hidden* effect's own
-   candidate in each record (the same formula, on the candidate whose `cause` is the hidden one) and
-   count those between that value and the frozen `NULL_SCALE`. Lowering the scale trades false
-   alarms for detections; the calibration sweep, not the test sweep, is where that trade may be
-   made.
-4. The table's groups on the test sweep show whether a false second kept more than 0.47 of its
-   gain alone (it would have been named), or a true second less (it was missed). For the two-effect
-   sessions the table leaves out, read their `second_round` records: `passes_second` is false, and
-   `second_threshold` and `gain_alone` show which test failed. A gap seen on 54 calibration sessions
-   is not a law: if the test sweep closes it, the rule needs a larger calibration set, not a new
-   number read off the test sweep.
+3. Sort `margins(pooled)["largest margin"]` in descending order: below its second value, two `none`
+   sessions are named. Replaying at a lower scale names more causes; count, with
+   `lab_sweep.summarize`, what the single-effect rows gain and the `none` rows lose. Lowering the
+   scale trades false alarms for detections, and the calibration sweeps, not the test sweep, are
+   where that trade may be made. (`replay` returns None where the lower scale would make a candidate
+   significant whose structure was never tested: those cases cannot be replayed.)
+4. No: on the former test split false seconds kept up to 1.85 of their gain alone, above the
+   threshold. Their `structure kept` is not recorded for all of them (only the candidates that
+   passed the gain tests have it); where it is, compare the groups. A gap seen on 54 calibration
+   sessions was not a law; a larger calibration set, not a number read off a test split, is where a
+   rule is chosen.
 ```
 ''')
 
