@@ -5,9 +5,10 @@ scipy's integrator: ``gymbar.lab.truth``) with a real lab's errors: ``model.json
 their measurement errors, skin markers (offsets and slides), noise, some of them filtered.  Only
 the session is written where the diagnosis can see it; ``gymbar diagnose`` runs as a user runs it.
 The blind cases: nothing missing (raw and filtered, which must not be blamed on anything), a clear
-effect of each kind that must be named, a knee that bends (outside the vocabulary: the honest answer
-is "unexplained"), and a session the base model cannot fit at all (labels swapped by a typo), which
-must be reported as a failed fit, never as "nothing missing".  ``make sweep`` measures the rates
+effect of each kind that must be named, two at once, a knee that bends and a grip that slips
+(outside the vocabulary: the honest answer is "unexplained"), and a session the base model cannot
+fit at all (labels swapped by a typo), which must be reported as a failed fit, never as "nothing
+missing".  ``make sweep`` measures the rates
 over a hundred sessions; these are the fast guarantees.
 """
 import json
@@ -101,6 +102,20 @@ def test_a_bent_knee_is_unexplained(tmp_path):
     r, report = diagnose(session, tmp_path)
     assert r["unexplained"] is True, report
     assert any("legs are not rigid" in w for w in r["warnings"]), report
+    assert "unexplained: yes" in report
+
+
+@pytest.mark.slow
+def test_a_slipping_grip_is_unexplained(tmp_path):
+    """Hands that slip round the bar under load (outside the vocabulary; 5x the noise): the fitted
+    friction coefficient absorbs the slip and no residual test sees it, but the final model needs the
+    grip's friction far below its measurement, which no candidate explains."""
+    session, truth = blind(tmp_path, 151, [effect("hand_slip", 151)], [5.0], noise=0.002)
+    r, report = diagnose(session, tmp_path)
+    check_contract(r)
+    assert r["unexplained"] is True, report
+    assert r["friction_check"]["flag"] and r["friction_check"]["shift_se"] < r["friction_check"]["limit_se"]
+    assert any("less energy on the bar than their measured friction allows" in w for w in r["warnings"]), report
     assert "unexplained: yes" in report
 
 
