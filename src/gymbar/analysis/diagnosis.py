@@ -28,11 +28,13 @@ The method (the book's diagnosis chapter explains each step and measures it):
    candidate with the largest gain is a cause -- but a winner must also explain the residual's
    structure (step 5's tests on its extended model), so the significant candidates that leave no
    unexplained structure come first (if none does, the one whose extended model leaves the least
-   structure is named: :func:`_left_excess`); then the same test is repeated for a second cause on top of
-   the first, with the null recomputed around the extended fit, beyond its
+   structure is named: :func:`_left_excess`); then the same test is repeated for a second cause on
+   top of the first, with the null recomputed around the extended fit, beyond its
    :data:`SECOND_QUANTILE` quantile (a second cause must also have been significant on its own, on
-   the base model, and keep on top of the first at least :data:`SECOND_RETAIN` of the gain it had
-   alone).  A candidate whose fitted
+   the base model, keep on top of the first at least :data:`SECOND_RETAIN` of the gain it had
+   alone, and leave at most :data:`SECOND_STRUCTURE` of the structure the first cause left).  The
+   same rules re-applied to a recorded result, with other thresholds: :func:`replay`.  A candidate
+   whose fitted
    parameters are unphysical (a bar damping negative by more than two standard errors, or none
    positive by more than two) is never significant.
 5. **Is anything left?**  The extended (or base) model's residual is tested for structure the null
@@ -41,10 +43,10 @@ The method (the book's diagnosis chapter explains each step and measures it):
    each against its own null.  If structure remains, ``unexplained`` is true, and any named cause
    carries the warning that the extended model is still not adequate -- unless the named causes
    removed all but :data:`REMAIN_SHARE` of the base model's excess in that test (their law is then
-   inexact, and the report says so, but nothing outside the vocabulary is indicated).  The final model is
-   also not adequate if it needs the hands' friction coefficient more than :data:`FRICTION_DEFICIT`
-   standard errors below its measurement: the grip then loses less energy than measured, which no
-   candidate explains (``friction_check``).
+   inexact, and the report says so, but nothing outside the vocabulary is indicated).  The final
+   model is also not adequate if it needs the hands' friction coefficient more than
+   :data:`FRICTION_DEFICIT` standard errors below its measurement: the grip then loses less energy
+   than measured, which no candidate explains (``friction_check``).
 
 Nothing here reads anything but the session (``model.json`` and ``trials/*.csv``).  Units: SI; the
 statistics are in units of the noise's white level unless stated.
@@ -124,12 +126,12 @@ FIT_MAX_ITER = 40
 #: then lose less energy on the bar than the friction measured for this grip allows, and no candidate
 #: of the vocabulary accounts for it (a named cause that did would have returned the coefficient to
 #: its measurement: in one calibration session an active pull that feeds the swing moved it by
-#: -14.2 SE on the base model, by -1.4 SE once named).  A grip that slips round the bar under load does so: the friction
-#: coefficient absorbs the slip, and no residual test sees it (chapter 7).  Only the low side is
+#: -14.2 SE on the base model, by -1.4 SE once named).  A grip that slips round the bar under load
+#: does so: the friction coefficient absorbs the slip, and no residual test sees it (chapter 7).  Only the low side is
 #: tested: an extended model whose law is inexact compensates with *more* friction.  On the two
 #: calibration sweeps no ``none`` or vocabulary session's final model needed more than 5.2 SE less
-#: friction; the slipping grips with a signature of 2 or more needed 3.8, 7.1, 13.0, 15.5 and 17.3 SE less
-#: (chapter 7).  The threshold lies in the gap above 5.2; frozen before the test sweep
+#: friction; the slipping grips with a signature of 2 or more needed 3.8, 7.1, 13.0, 15.5 and 17.3
+#: SE less (chapter 7).  The threshold lies in the gap above 5.2; frozen before the test sweep
 FRICTION_DEFICIT = 6.0
 FRICTION_KEY = "hand.friction_coefficient"
 #: ... and so has a fit with no cause named that reaches the data only by moving a base value more
