@@ -1,6 +1,7 @@
 """Test-session hooks: the long tests (``@pytest.mark.slow``, each 15 s or more on the 2-core machine)
 run first, so that under pytest-xdist no worker is left with one long test at the end while the other
-idles (``make test-unit`` took 9 min 18 s with them in file order; the CPU time is the same)."""
+idles (``make test-unit`` took 9 min 18 s with them in file order, 7 min 49 s with them first; the CPU
+time is the same)."""
 
 
 def pytest_configure(config):

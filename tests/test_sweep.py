@@ -59,7 +59,7 @@ def test_the_test_split_has_the_stated_composition():
 
 def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone():
     test, calib, dev = sweep.plan("test"), sweep.plan("calibration"), sweep.plan("development")
-    calib2 = sweep.plan("calibration2")
+    calib2, dev2 = sweep.plan("calibration2"), sweep.plan("development2")
     seeds = {s: [c["seed"] for c in sweep.plan(s)] for s in sweep.SEEDS}
     assert all(len(set(v)) == len(v) for v in seeds.values())
     for a, b in itertools.combinations(seeds, 2):
@@ -67,9 +67,9 @@ def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone()
     assert min(seeds["test"]) > max(seeds["development2"]) > min(seeds["development2"]) > max(seeds["development"])
     assert max(seeds["development"]) > min(seeds["development"]) > max(seeds["calibration2"])
     assert min(seeds["calibration2"]) > max(seeds["calibration"])
-    for c in reversed(test + calib + dev + calib2):     # drawn in another order, one by one: the same cases
+    for c in reversed(test + calib + dev + calib2 + dev2):     # drawn in another order, one by one: the same cases
         assert sweep.case(c["seed"]) == c
-    keys = [sweep.case_key(c) for c in test + calib + dev + calib2]
+    keys = [sweep.case_key(c) for c in test + calib + dev + calib2 + dev2]
     assert len(set(keys)) == len(keys) and all(batch.KEY.fullmatch(k) for k in keys)
     with pytest.raises(ValueError, match="no split"):
         sweep.case(max(seeds["test"]) + 1)
