@@ -537,19 +537,20 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 left[cause] = (_structure(m.problem, m.fit, e_c, rate), e_c)
             explains = [c for c in significant if not any(v["flag"] for v in left[c][0].values())]
             leftover = {c: _left_excess(left[c][0]) for c in left}
+            # a second cause must also remove structure the first cause left: a genuine second
+            # effect leaves its own; a candidate that mends the first's inexact law shrinks the RMS
+            # but leaves the structure (SECOND_STRUCTURE)
+            removes = {c for c in left if round_ > 0 and _removes_structure(leftover[c], first_left)}
             for rec in rounds[round_]:
                 if rec["cause"] in left:
                     rec["explains_structure"] = rec["cause"] in explains
                     rec["structure"] = left[rec["cause"]][0]
                     rec["structure_left"] = leftover[rec["cause"]]
                     if round_ > 0:
-                        # a second cause must also remove structure the first cause left: a genuine
-                        # second effect leaves its own; a candidate that mends the first's inexact
-                        # law shrinks the RMS but leaves the structure (SECOND_STRUCTURE)
                         rec["structure_kept"] = (leftover[rec["cause"]] / first_left if first_left > 0 else None)
-                        rec["passes_second"] = _removes_structure(leftover[rec["cause"]], first_left)
+                        rec["passes_second"] = bool(rec["passes_second"] and rec["cause"] in removes)
             if round_ > 0:
-                significant = {c: v for c, v in significant.items() if _removes_structure(leftover[c], first_left)}
+                significant = {c: v for c, v in significant.items() if c in removes}
                 explains = [c for c in explains if c in significant]
                 if not significant:
                     _say(f"    no second cause: no candidate that passes the gain tests removes "
