@@ -234,6 +234,9 @@ def build_truth(model_json: dict, effects, t_bottom: float, weight: float) -> Tr
     body = model.body
     prescribed, x0, described = {}, {}, {}
     tb = t_bottom
+    rest_shift = None
+    # every law below binds its own magnitude (``a=a``): a late-bound ``a`` would take the last
+    # effect's magnitude, and a pair's first effect would act at its partner's size
     for eff in effects:
         a, sh = eff.magnitude, eff.shape
         described[eff.name] = {"law": eff.law, "magnitude": a, "shape": dict(sh)}
@@ -252,28 +255,28 @@ def build_truth(model_json: dict, effects, t_bottom: float, weight: float) -> Tr
         elif eff.name == "active_shoulder":
             c, w, skew = tb + sh["delay"], sh["width"], sh["skew"]
             if eff.law == "pulse":
-                f = lambda t, c=c, w=w, s=skew: -a * _skewed_bump(t, c, w, s)
+                f = lambda t, a=a, c=c, w=w, s=skew: -a * _skewed_bump(t, c, w, s)
             elif eff.law == "two_pulses":
-                f = lambda t, c=c, w=w, s=skew, r=sh["second"], g=sh["gap"]: -a * (
+                f = lambda t, a=a, c=c, w=w, s=skew, r=sh["second"], g=sh["gap"]: -a * (
                     _skewed_bump(t, c - 0.5 * g, w, s) + r * _skewed_bump(t, c + 0.5 * g, w, -s))
             else:
-                f = lambda t, c=c, w=w: -a * 0.5 * (1 + math.tanh((t - c) / w))
-            model = active_shoulder(model, _profile(f))
+                f = lambda t, a=a, c=c, w=w: -a * 0.5 * (1 + math.tanh((t - c) / w))
+            rest_shift = _profile(f)      # applied after the loop, to whatever law the shoulder has
         elif eff.name == "two_segment_torso":
             torso = body.torso[0]
             c, w = tb + sh["delay"], sh["width"]
             if eff.law == "offline":
                 upper, lower, rest = _consistent(lambda mf: _offline_torso(torso, sh["length_fraction"], mf,
                                                                            sh["offset"]), sh["mass_fraction"])
-                bend = lambda t, c=c, w=w, s=sh["sign"]: s * a * _bump(t, c, w)
+                bend = lambda t, a=a, c=c, w=w, s=sh["sign"]: s * a * _bump(t, c, w)
             else:
                 upper, lower = _consistent(lambda mf: split_segment(torso, ("upper_torso", "lower_torso"),
                                                                     sh["length_fraction"], mf), sh["mass_fraction"])
                 rest = 0.0
                 if eff.law == "arch_hollow":
-                    bend = lambda t, c=c, w=w: a * (-0.5 * _bump(t, c - 0.45, 1.2 * w) + _bump(t, c + 0.1, w))
+                    bend = lambda t, a=a, c=c, w=w: a * (-0.5 * _bump(t, c - 0.45, 1.2 * w) + _bump(t, c + 0.1, w))
                 else:
-                    bend = lambda t, c=c, w=w, s=sh["sign"]: s * a * _bump(t, c, w)
+                    bend = lambda t, a=a, c=c, w=w, s=sh["sign"]: s * a * _bump(t, c, w)
             body = replace(body, torso=(upper, lower))
             prescribed["phi_p"] = _profile(lambda t, r=rest, f=bend: r + f(t))
         elif eff.name == "knee_bend":
@@ -282,7 +285,7 @@ def build_truth(model_json: dict, effects, t_bottom: float, weight: float) -> Tr
             c, w = tb + sh["delay"], sh["width"]
             # the knee flexes: the shank turns back relative to the thigh (clockwise for a gymnast
             # whose front faces the counter-clockwise side, as the lab's technique has it)
-            prescribed["phi_k"] = _profile(lambda t, c=c, w=w: -a * _bump(t, c, w))
+            prescribed["phi_k"] = _profile(lambda t, a=a, c=c, w=w: -a * _bump(t, c, w))
         elif eff.name == "elbow":
             fore, upper_arm = split_segment(body.arms[0], ("forearm", "upper_arm"), sh["length_fraction"], 0.45)
             body = replace(body, arms=(fore, upper_arm))
@@ -305,5 +308,7 @@ def build_truth(model_json: dict, effects, t_bottom: float, weight: float) -> Tr
                 slip = 0.5 * (1.0 + math.tanh((N - n_s) / width))
                 return -mu * (1.0 - drop * slip) * r * N * math.tanh(rate / eps)
             model = replace(model, friction=friction)
+    if rest_shift is not None:
+        model = active_shoulder(model, rest_shift)
     model = replace(model, body=TruthBody(body.arms, body.torso, body.legs, dict(body.joints)))
     return Truth(model, prescribed, x0, described)

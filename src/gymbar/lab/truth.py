@@ -307,16 +307,18 @@ def split_segment(seg: Segment, names=("proximal", "distal"), length_fraction=0.
 
 
 def active_shoulder(model: TruthModel, u_s: Callable) -> TruthModel:
-    """``model`` with the shoulder's rest point moved by ``u_s(t) -> (u, u', u'')`` (m, m/s, m/s^2):
-    tension ``k_s (e - u) + b_s (e' - u')``, elastic energy ``k_s (e - u)^2 / 2``."""
-    k, b = model.shoulder_stiffness, model.shoulder_damping
+    """``model`` with the shoulder's rest point moved by ``u_s(t) -> (u, u', u'')`` (m, m/s, m/s^2),
+    whatever law the shoulder already has: tension ``T(e - u, e' - u', t)`` and elastic energy
+    ``V(e - u, t)``, where ``T`` and ``V`` are the model's own (for the linear shoulder
+    ``k_s (e - u) + b_s (e' - u')`` and ``k_s (e - u)^2 / 2``; a nonlinear law keeps its shape)."""
+    base = model
 
     def tension(e, e_dot, t):
         u, ud, _ = u_s(t)
-        return k * (e - u) + b * (e_dot - ud)
+        return base.tension(e - u, e_dot - ud, t)
 
     def potential(e, t):
-        return 0.5 * k * (e - u_s(t)[0]) ** 2
+        return base.shoulder_energy(e - u_s(t)[0], t)
 
     return replace(model, shoulder_tension=tension, shoulder_potential=potential)
 
