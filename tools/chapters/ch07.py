@@ -409,8 +409,25 @@ seeds no version of the rules was chosen on, measures them. `make sweep` makes a
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
 30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 90000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
-commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded). Every fit there runs to convergence on frozen integrator steps, so that no verdict
-depends on the CPU.
+commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
+test split's from `ec3377d` (the rules frozen in `e2d370c`, and the lab mended as told next). Every
+fit there runs to convergence on frozen integrator steps, so that no verdict depends on the CPU.
+
+**A fault in the lab, found before the test split was read.** Every pair of an active shoulder with
+a bending spine in the sweeps had a signature of 100 to 400 times the noise, although each effect
+had been set to 2–6 times the noise alone, and its base fit failed. The lab was wrong, not the
+diagnosis: its laws are Python closures, and two of them read the effect's magnitude late, when
+the loop over the session's effects had moved on. The shoulder's rest point then moved by the
+spine's bend (0.37 m instead of 9 mm), with bar forces of 8 body weights. A second fault of the
+same code: an active shoulder paired with a stiffening shoulder replaced the stiffening law, so
+those sessions held one effect, not two (their signatures were the active shoulder's alone). Both
+are mended in `ec3377d` (`gymbar.lab.effects.build_truth`; `tests/test_lab_effects.py` builds every
+pair, in both orders, and checks that each effect acts as it does alone). The calibration splits'
+six such pairs were made again with the mended lab and diagnosed by the code of `ec3377d` (the
+frozen rules: their "as run" rows below mix two versions of the rules for these six sessions; the
+replayed rows apply one); the former test split's four (`development2`) were not, and still carry
+the fault. The test split ran on the
+mended lab from its first pair.
 
 **Why the test seeds are new.** Until 2026-12-20 the test split was seeds 50000 and up. Its records
 were read case by case while the diagnosis was being changed. The last two changes were chosen on
@@ -429,10 +446,10 @@ rules gave three false alarms in 20 `none` sessions, where the first calibration
 10, and false second causes came back. Three thresholds were then chosen again, on the 158
 calibration sessions alone: `NULL_SCALE` (1 to 1.8), the new `SECOND_STRUCTURE` and the new
 `FRICTION_DEFICIT`. The records of seeds 70000 and up had been read by then, so they became
-`development2`, and the test split moved once more, to seeds 90000 and up. Until `make sweep` has
-run it, this chapter shows the former test split's records (made by the earlier rules) and, for
-every split, what the frozen rules give when they are replayed on its records
-(`gymbar.analysis.diagnosis.replay`). On the former test split that replay is **not** a blind
+`development2`, and the test split moved once more, to seeds 90000 and up. It has been run once,
+on the frozen rules: its figures below are their blind measurement. For every other split the
+chapter also shows what the frozen rules give when they are replayed on its records
+(`gymbar.analysis.diagnosis.replay`); on the former test split that replay is **not** a blind
 measurement.
 ''')
 
@@ -611,7 +628,8 @@ combined effect on every split's records, without refitting anything
 frozen rules). A case whose outcome would need a fit the diagnosis never ran is counted apart
 (`not replayable`): another first cause, for instance, would have had another second round. On the
 calibration splits this is where the values were chosen; on the former test split it is a
-replay on records that were read, **not** a blind measurement. The blind one is the test sweep.
+replay on records that were read, **not** a blind measurement. The blind one is the test sweep,
+run on the frozen rules: its two rows agree, since the replay applies the rules that ran it.
 """)
 
 code(r"""
@@ -630,7 +648,8 @@ def replayed(sw):
     return lab_sweep.summarize(recs), lost
 
 rows = {}
-for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former)]:
+for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
+                 ("test (90000+), blind", test)]:
     if sw is None:
         continue
     for rules, (s_, lost) in (("as run", (lab_sweep.summarize(sw["cases"]), 0)), ("frozen rules, replayed", replayed(sw))):
@@ -759,12 +778,14 @@ md(r'''
   say *which* effect a barely visible remainder belongs to.
 - Two effects at once are its weakest case: the second cause must pass a stricter test, and a
   first cause that partly mimics the second (a stiffening shoulder and a pull at the bottom) can
-  hide it. Three of the twelve true seconds of the calibration sweeps left more than half of the
-  first cause's structure, and `SECOND_STRUCTURE` misses them.
-- A pull at the shoulder together with a bending spine, each set to 2–6 times the noise alone, made
-  swings that the base model cannot follow at all (signatures of 100 to 400 times the noise, in
-  every such pair of the sweeps): the fit fails, the result says so and names nothing. Whether the
-  lab's pairs are realistic there is an open question; the diagnosis's answer is at least honest.
+  hide it. On the blind test split it named one of the two hidden effects in all twelve two-effect
+  sessions, and missed the other in seven: most of its errors at a signature of twice the noise or
+  more (eight of 60) are these. Its second round is where the next calibration should look.
+- The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
+  the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
+  pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only
+  as well as the lab makes its sessions; the lab's own tests (energy, statics, the independent
+  derivations, every pair against its parts) are what make the figures worth reading.
 - The sweep measures the rule on the lab, not on the world (see above).
 
 ## Exercises
