@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from gymbar.core.parameters import example_model
-from gymbar.lab.effects import VOCABULARY, build_truth, draw_effect
+from gymbar.lab.effects import VOCABULARY, build_truth
+from gymbar.lab.sweep import _buildable_effect
 
 MODEL = example_model()
 WEIGHT = MODEL["subject"]["mass"] * MODEL["gravity"]
@@ -21,16 +22,9 @@ STRETCH = np.linspace(-0.02, 0.06, 9)             # m, shoulder elongations of a
 
 
 def _effect(name, k):
-    """A buildable effect of family ``name`` at a clearly non-zero magnitude (its family's own
-    draw), from a fixed stream ``k``."""
-    for attempt in range(50):
-        e = draw_effect(name, np.random.default_rng([2026, k, attempt]))
-        try:
-            build_truth(MODEL, [e], T_BOTTOM, WEIGHT)
-            return e
-        except ValueError:
-            continue
-    raise RuntimeError(name)
+    """A buildable effect of family ``name`` at its family's own drawn magnitude, the ``k``-th of
+    a fixed case seed (the sweep's own draw, :func:`gymbar.lab.sweep._buildable_effect`)."""
+    return _buildable_effect(name, 2026, k)
 
 
 def _rest_shift(truth_alone, t, d=1e-3):
