@@ -210,3 +210,35 @@ def test_every_candidate_at_zero_is_the_base_model_at_any_nuisance_values(tmp_pa
         r1 = p.residual(_embed(base, z, p))                  # data, priors, then the cause's priors
         assert np.max(np.abs(r1[:len(r0)] - r0)) < 1e-3, cause   # noise units: 2 micrometres
         assert np.all(r1[len(r0):] == 0.0), cause
+
+
+@pytest.mark.slow
+def test_a_jacobian_is_a_smooth_function_of_the_point(tmp_path):
+    """The null pushes noise through the Jacobian at the fit's end point, and a flat direction lets
+    that point move (by 1.3e-4 between two BLAS thread counts, on the imported session of chapter
+    10).  The Jacobian must then move smoothly with the point: its columns are differences of the
+    residual with the integrator's steps frozen, not of the adaptive integration, whose step
+    sequence jumps as the point moves (a candidate column then jumped by 2e-3 relative, and a
+    printed null threshold with it).  Along a line through parameter space, the second differences
+    of the candidates' columns stay at the smooth function's level: 2e-8 here, where the adaptive
+    differences jumped by 2e-5 (1e-3 on the imported session)."""
+    from gymbar.analysis.diagnosis import _cause_columns, _embed
+    from gymbar.analysis.noise import NoiseModel
+
+    make_session(SessionSpec(seed=172, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    base = Problem(s.model, prepare_trials(s), (), nm)
+    rng = np.random.default_rng(3)
+    line = rng.normal(0.0, 1.0, base.n)
+    line *= 1e-2 / np.max(np.abs(line))
+    for cause in ("nonlinear_shoulder", "bar_damping"):
+        C = []
+        for s_ in np.linspace(0.0, 1.0, 21):
+            p = Problem(s.model, prepare_trials(s), (cause,), nm)
+            zp = _embed(base, base.z0() + s_ * line, p)
+            cols = _cause_columns(p, cause)
+            C.append(p.jacobian(zp, columns=cols)[:, cols])
+        C = np.array(C)
+        second = np.linalg.norm(C[2:] - 2 * C[1:-1] + C[:-2], axis=1) / np.linalg.norm(C[1:-1], axis=1)
+        assert np.max(second) < 1e-6, (cause, np.max(second, axis=1))

@@ -549,10 +549,17 @@ class Problem:
         if given, the others zero), exploiting the structure: a trial's initial state touches only
         its rows; the shared parameters (nuisance base values, skin markers -- which move the markers
         and, through the corrected marker lines, the prescribed angles -- and the causes'
-        parameters) touch every trial.  The columns are shared out over :func:`workers` processes."""
+        parameters) touch every trial.  The columns are shared out over :func:`workers` processes.
+
+        The differences are those of a smooth function: of the residual with the integrator's step
+        sizes frozen (:meth:`freeze`).  Without ``r``, the steps are frozen at ``z`` first; with
+        ``r``, it must be the residual at ``z`` under the steps frozen now.  (Differences of the
+        adaptive integration would jump with every change of its step sequence: a column then
+        depends on where, to the last bit, the fit ended -- measured: 2e-3 relative in a candidate
+        column for a 1.3e-4 move of the end point along a flat direction.)"""
         z = np.asarray(z, float)
         if r is None:
-            r = self.residual(z)
+            r = self.residual(z, known=self.freeze(z))
         wanted = list(range(self.n)) if columns is None else sorted(int(c) for c in columns)
         n_workers = workers()
         # shared columns cost a simulation per trial, state columns one
@@ -709,6 +716,9 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
             converged = True
             break
     if final_jacobian and not fresh:
+        # frozen afresh at the end point: the returned Jacobian is that of the residual there, not
+        # of the step sizes of wherever the last fresh Jacobian was made
+        r = problem.residual(z, known=problem.freeze(z, touched))
         J = problem.jacobian(z, r)
     blocks = problem.row_blocks()
     ss = {tr.name: float(np.sum(r[blocks[k]] ** 2)) for k, tr in enumerate(problem.trials)}
