@@ -33,7 +33,7 @@ help:
 	@echo "                 modules or data changed since their last run (FORCE=1: all of them), then build"
 	@echo "                 the HTML with jupyter-book -W; result: book/_build/html/index.html"
 	@echo "  make test      layers and lint, unit tests (pytest tests), nbval: every toc notebook must reproduce its outputs"
-	@echo "  make test-cross-cpu  the same with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic)"
+	@echo "  make test-cross-cpu  the same with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic, 1 BLAS thread)"
 	@echo "  make chapter NB=book/01_model.ipynb P=\"model_file /path/to/model.json\" [OUT=_run]"
 	@echo "                 run one notebook with papermill parameters; the executed copy goes to OUT/"
 	@echo "  make bench     benchmarks (bench/run_all.py)"
