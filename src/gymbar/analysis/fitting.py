@@ -47,7 +47,7 @@ from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import default_split_offline, model_parameters, parameter_vector, split_torso_offline
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "spine_offset", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -103,8 +103,11 @@ SKIN_FRAME = {"shoulder": ("torso", "phi_s"), "hip": ("legs", "phi_h"), "ankle":
 #: from the bottom of the swing (s), their amplitudes shared by every trial
 SHIFT_CENTRES = (-0.4, -0.2, 0.0, 0.2, 0.4)
 SHIFT_WIDTH = 0.12
-#: the spine candidate's joint lies this far (m) off the shoulder-hip line, behind it (the lumbar
-#: spine): the chord then changes to first order with the bend, and grows as well as shrinks
+#: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
+#: spine): the chord then changes to first order with the bend, and grows as well as shrinks.  The
+#: offset is fitted (the candidate's last parameter, ``spine_offset``, its change from this start):
+#: one fixed offset cannot be both a spine on the line (the chord shrinks either way) and one behind
+#: it, and a wrong one leaves a chord misfit the torso's rigidity test flags
 SPINE_OFFSET = -0.02
 
 
@@ -131,9 +134,19 @@ CANDIDATES = {
                                      tuple(f"shift_{c:+.1f}s" for c in SHIFT_CENTRES) + ("shift_held",),
                                      (0.003,) * (len(SHIFT_CENTRES) + 1), ("m",) * (len(SHIFT_CENTRES) + 1)),
     "two_segment_torso": CandidateSpec("two_segment_torso", "spine",
-                                       tuple(f"bend_{c:+.1f}s" for c in SHIFT_CENTRES) + ("bend_held",),
-                                       (0.05,) * (len(SHIFT_CENTRES) + 1), ("rad",) * (len(SHIFT_CENTRES) + 1)),
+                                       tuple(f"bend_{c:+.1f}s" for c in SHIFT_CENTRES) + ("bend_held", "spine_offset"),
+                                       (0.05,) * (len(SHIFT_CENTRES) + 1) + (0.01,),
+                                       ("rad",) * (len(SHIFT_CENTRES) + 1) + ("m",)),
 }
+
+
+def spine_offset(values) -> float:
+    """The spine candidate's joint offset (m, along the upper torso's lateral vector; negative:
+    behind the shoulder-hip line) from its parameter values (physical units, :data:`CANDIDATES`
+    order): :data:`SPINE_OFFSET` plus the fitted change.  At zero bend any offset is the straight
+    torso (:func:`gymbar.core.parameters.split_torso_offline`), so the candidate at zero is the base
+    model whatever it is."""
+    return SPINE_OFFSET + float(values[-1])
 
 
 def facing(M) -> int:
@@ -314,10 +327,10 @@ class Problem:
         self.cm = compiled_model(self.options)
         self.noise = noise
         self.weight = 1.0 / (noise.white_sd if noise is not None else 0.002)
-        extra, self.spine_rest = {}, 0.0
+        extra = {}
         if "two_segment_torso" in self.causes:
             extra = default_split_offline(model["segments"]["torso"], SPINE_OFFSET)
-            self.spine_rest = extra.pop("rest")
+            extra.pop("rest")
             self.torso_mass_fraction = extra["m_u"] / float(model["segments"]["torso"]["mass"])
         self.reported = model_parameters(model, **extra)
         unc = model.get("uncertainty", {}) or {}
@@ -389,17 +402,17 @@ class Problem:
         nuis, _, cause, _ = self.split(z)
         values = dict(self.reported)
         values.update(self.nuisance_values(z))
-        if "two_segment_torso" in self.causes:
-            # the torso's fitted values, split the way the reported ones were
-            torso = {"length": values["L_t"], "mass": values["m_t"], "com": values["c_t"], "inertia": values["I_t"]}
-            split = split_torso_offline(torso, SPINE_OFFSET, mass_fraction=self.torso_mass_fraction, strict=False)
-            split.pop("rest")
-            values.update(split)
         i = 0
         for c in self.cand:
             v = cause[i:i + len(c.names)]
             i += len(c.names)
-            if c.cause == "bar_damping":
+            if c.cause == "two_segment_torso":
+                # the torso's fitted values, split the way the reported ones were, at the fitted offset
+                torso = {"length": values["L_t"], "mass": values["m_t"], "com": values["c_t"], "inertia": values["I_t"]}
+                split = split_torso_offline(torso, spine_offset(v), mass_fraction=self.torso_mass_fraction, strict=False)
+                split.pop("rest")
+                values.update(split)
+            elif c.cause == "bar_damping":
                 values["bar_damping"], values["bar_damping_y"] = v
             elif c.cause == "nonlinear_shoulder":
                 values["shoulder_k2"] = v[0] * values["k_s"] / E_REF
@@ -430,11 +443,15 @@ class Problem:
                 v = cause[i:i + len(c.names)]
                 i += len(c.names)
                 if c.cause == "two_segment_torso":
-                    # the spine bends from its rest angle; the measured (chord) joint angles become the
-                    # model's relative angles through the chord's angle beta to the upper torso's axis
-                    P = self.reported
-                    phi_p = self.spine_rest + shift_basis(t - trial.t_ref) @ v
-                    beta = np.arctan2(P["spine_offset"] + P["L_w"] * np.sin(phi_p), P["L_u"] + P["L_w"] * np.cos(phi_p))
+                    # the spine bends from its rest angle (the straight torso's, at the fitted offset);
+                    # the measured (chord) joint angles become the model's relative angles through the
+                    # chord's angle beta to the upper torso's axis
+                    off = spine_offset(v)
+                    L_u = self.reported["L_u"]
+                    L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
+                    L_w, rest = np.hypot(L_lower, off), np.arctan2(-off, L_lower)
+                    phi_p = rest + shift_basis(t - trial.t_ref) @ v[:-1]
+                    beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta
                     add["phi_p"] = phi_p
                     add["phi_h"] = beta - phi_p
