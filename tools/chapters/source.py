@@ -4,6 +4,7 @@ in order, then written as ``book/<name>.ipynb``.
 A chapter is written from such a file so that its cells can be reviewed as code; the executed
 outputs are made by ``tools/run_notebooks.py`` like every other chapter's.  A source uses the
 module-level ``md``, ``code`` and ``write`` (one chapter per process)."""
+import hashlib
 from pathlib import Path
 
 import nbformat
@@ -25,6 +26,10 @@ class Chapter:
         self.cells.append(new_code_cell(source.strip("\n"), metadata={"tags": list(tags)}))
 
     def write(self, name: str) -> Path:
+        for i, cell in enumerate(self.cells):
+            # ids from the cell's place and text, not random: the same source makes the same notebook
+            digest = hashlib.sha1(f"{i}\n{cell.cell_type}\n{cell.source}".encode()).hexdigest()[:8]
+            cell["id"] = f"c{i:03d}-{digest}"
         nb = new_notebook(cells=self.cells, metadata={
             "kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
             "language_info": {"name": "python"}})
