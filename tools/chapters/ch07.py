@@ -39,6 +39,7 @@ committed = "../data/diagnosis"               # `make diagnoses`: the book sessi
 calibration_file = "../data/sweep/calibration.json"   # `make sweep`: the calibration sweep
 calibration2_file = "../data/sweep/calibration2.json" # `make sweep`: the second calibration sweep
 sweep_file = "../data/sweep/sweep.json"               # `make sweep`: the test sweep
+current_dir = "../data/sweep/current"                # the calibration re-run on the current code (data/README.md)
 ''', tags=["parameters"])
 
 code(r'''
@@ -131,7 +132,7 @@ trials:
 | `bar_damping` | viscous damping of the bar, horizontal and vertical apart | two damping coefficients (N s/m) |
 | `nonlinear_shoulder` | the shoulder spring stiffens: $k_2 e\lvert e\rvert + k_3 e^3$ on top of $k_s e$ | extra tension at 5 cm, as fractions of the linear spring's |
 | `active_shoulder` | the spring's rest length is pulled in or let out over the swing | 5 pulses (around the bottom, ±0.2 s, ±0.4 s) and a held step, m |
-| `two_segment_torso` | a spine joint 2 cm behind the shoulder–hip line bends over the swing | the same 6 time functions, rad |
+| `two_segment_torso` | a spine joint off the shoulder–hip line bends over the swing | the same 6 time functions, rad; the joint's offset from the line (m, from 2 cm behind it) |
 
 Only what changes the dynamics may be named: a skin marker's slide is a nuisance, not an effect.
 
@@ -477,6 +478,92 @@ for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70
 ''')
 
 md(r'''
+**The code has moved on since these sweeps ran.** Two changes came after the test split, and
+neither touches a threshold:
+
+* the null's Jacobian columns are now differences of the residual with the integrator's steps
+  frozen, as the fit's always were (`gymbar.analysis.fitting.Problem.jacobian`). Differences of the
+  adaptive integration jumped with its step sequence, so that where a fit ended, to the last bit,
+  moved a printed null threshold: chapter 10's `nonlinear_shoulder` threshold read +2.08 % with one
+  BLAS thread and +2.20 % with two;
+* the spine candidate fits its joint's offset from the shoulder–hip line (`spine_offset`, from its
+  start 2 cm behind). One fixed offset cannot be both a spine on the line, whose chord shrinks
+  whichever way it bends, and one behind it, whose chord grows as well. With the wrong one the
+  torso's rigidity test kept its flag after the spine was named (five of the test split's nine
+  in-vocabulary sessions flagged `unexplained` were spine sessions named right).
+
+What the changes do is measured here on calibration seeds only: the first calibration split (54
+sessions), run again on the current code and compared, seed by seed, with its records above (the
+second split, 104 sessions, has not been run again yet). The test split has **not** been run on
+the current code, so the figures above measure the code that ran it; the next blind measurement
+needs new seeds.
+''')
+
+code(r'''
+def compare(old, new_file):
+    """Seed by seed: the frozen rules replayed on the old record (its verdict as run where the
+    replay cannot decide), against the verdict of the current code."""
+    from gymbar.lab.sweep import judge
+
+    new = load(new_file)
+    if old is None or new is None:
+        return None
+    before = {r["seed"]: r for r in old["cases"]}
+    verdict = lambda v: (", ".join(v["causes"]) or "-") + (" (unexplained)" if v["unexplained"] else "")
+    rows = []
+    for r in new["cases"]:
+        o = before[r["seed"]]
+        rp = dg.replay(o)
+        b = rp if rp is not None else o
+        jb = judge(o["kind"], o["hidden"], b["causes"], b["unexplained"])
+        rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"]) or r["kind"], "kind": r["kind"],
+                     "before": verdict(b), "before is": "replayed" if rp is not None else "as run",
+                     "now": verdict(r), "right before": jb["correct"], "right now": r["correct"],
+                     "flagged before": jb["flagged_unexplained"], "flagged now": r["flagged_unexplained"]})
+    return pd.DataFrame(rows).set_index("seed")
+
+cmp_ = [c for c in (compare(cal, Path(current_dir) / "calibration.json"),
+                    compare(cal2, Path(current_dir) / "calibration2.json")) if c is not None]
+if cmp_:
+    cmp_ = pd.concat(cmp_)
+    inside = cmp_["kind"].isin(["none", "single", "two"])
+    none = cmp_["kind"] == "none"
+    alarms = lambda col: int((none & ~cmp_[col].str.startswith("-")).sum())
+    print(f"{len(cmp_)} calibration sessions re-run on the current code (before: the frozen rules replayed on "
+          f"the old records, {int((cmp_['before is'] == 'as run').sum())} of them as run, the replay needing a "
+          f"test the old code never ran; -> now):")
+    print(f"  right:           {int(cmp_['right before'].sum())} -> {int(cmp_['right now'].sum())}")
+    print(f"  false alarms:    {alarms('before')} -> {alarms('now')}, in {int(none.sum())} 'none' sessions")
+    print(f"  inside flagged:  {int(cmp_.loc[inside, 'flagged before'].sum())} -> "
+          f"{int(cmp_.loc[inside, 'flagged now'].sum())}, of {int(inside.sum())} none/vocabulary sessions")
+    print(f"  outside flagged: {int(cmp_.loc[~inside, 'flagged before'].sum())} -> "
+          f"{int(cmp_.loc[~inside, 'flagged now'].sum())}, of {int((~inside).sum())}")
+    changed = cmp_[cmp_["before"] != cmp_["now"]]
+    print(f"verdicts that changed: {len(changed)}")
+    display(changed.drop(columns=["kind", "flagged before", "flagged now"]))
+else:
+    print("the calibration re-run on the current code is not there (data/README.md names its commands)")
+''')
+
+md(r'''
+Seed by seed, on the committed re-run: the fitted offset names the spine in 10034 (signature 1.4),
+which the fixed offset left to `active_shoulder`. 10036, a spine named right before and now, is now
+`unexplained`: its extended model needs the hands' friction 10.4 standard errors above its
+measurement, just beyond `FAIL_SHIFT` (10). 10046 loses its second cause, the stiffening shoulder,
+to the second round's structure test, which the code that first ran it did not have. 10053, a
+slipping grip, is `unexplained` either way. No count moved on this split; whether the offset is
+worth its parameter is for the next test split to say.
+''')
+
+md(r'''
+The fitted offset serves the spine's law; it is not a measurement of where the joint is. On
+`swing_mystery`, diagnosed at the top of this chapter, it comes out about 3 cm *in front of* the
+line (`spine_offset` in the report), where the lab's joint lies on the line (the appendix opens the
+truth): the candidate's other choices (the joint halfway down the torso, the mass split) differ
+from the truth's, and the offset takes up some of that.
+''')
+
+md(r'''
 How `NULL_SCALE` was chosen. For every candidate of every calibration session with nothing hidden,
 the margin $(g - m)/(q_{99} - m)$ of its held-out gain $g$ over the null's median $m$, in units of
 the distance to the null's 99 % quantile: a candidate is named when its margin exceeds
@@ -744,6 +831,13 @@ if truth_file.exists():
     truth = json.loads(truth_file.read_text())
     print("hidden:", [f"{e['name']} ({e['law']} law, magnitude {e['magnitude']:.3g})" for e in truth["spec"]["effects"]] or "nothing")
     print("signature / noise:", round(truth["signature_over_noise"], 1))
+    for e in truth["spec"]["effects"]:
+        if e["name"] == "two_segment_torso":      # where the lab's spine joint is (its law "offline": behind the line)
+            sh = e["shape"]
+            where = (f"{100 * sh['offset']:.1f} cm behind the shoulder-hip line" if e["law"] == "offline"
+                     else "on the shoulder-hip line")
+            print(f"the spine joint: {where}; the split drawn at {sh['length_fraction']:.2f} of the torso's "
+                  f"length and {sh['mass_fraction']:.2f} of its mass above the joint")
     print(f"diagnosis named: {r['causes'] or 'nothing'}; unexplained: {r['unexplained']}")
 else:
     print("no truth file: this is a reader's own session")
