@@ -221,7 +221,8 @@ def test_a_jacobian_is_a_smooth_function_of_the_point(tmp_path):
     sequence jumps as the point moves (a candidate column then jumped by 2e-3 relative, and a
     printed null threshold with it).  Along a line through parameter space, the second differences
     of the candidates' columns stay at the smooth function's level: 2e-8 here, where the adaptive
-    differences jumped by 2e-5 (1e-3 on the imported session)."""
+    differences jumped by 2e-5 (1e-3 on the imported session); with the code before the fix this
+    test fails."""
     from gymbar.analysis.diagnosis import _cause_columns, _embed
     from gymbar.analysis.noise import NoiseModel
 
@@ -234,10 +235,10 @@ def test_a_jacobian_is_a_smooth_function_of_the_point(tmp_path):
     line *= 1e-2 / np.max(np.abs(line))
     for cause in ("nonlinear_shoulder", "bar_damping"):
         C = []
+        p = Problem(s.model, prepare_trials(s), (cause,), nm)    # each Jacobian freezes its own steps
+        cols = _cause_columns(p, cause)
         for s_ in np.linspace(0.0, 1.0, 21):
-            p = Problem(s.model, prepare_trials(s), (cause,), nm)
             zp = _embed(base, base.z0() + s_ * line, p)
-            cols = _cause_columns(p, cause)
             C.append(p.jacobian(zp, columns=cols)[:, cols])
         C = np.array(C)
         second = np.linalg.norm(C[2:] - 2 * C[1:-1] + C[:-2], axis=1) / np.linalg.norm(C[1:-1], axis=1)
