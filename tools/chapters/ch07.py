@@ -557,10 +557,11 @@ worth its parameter is for the next test split to say.
 
 md(r'''
 The fitted offset serves the spine's law; it is not a measurement of where the joint is. On
-`swing_mystery`, diagnosed at the top of this chapter, it comes out about 3 cm *in front of* the
-line (`spine_offset` in the report), where the lab's joint lies on the line (the appendix opens the
-truth): the candidate's other choices (the joint halfway down the torso, the mass split) differ
-from the truth's, and the offset takes up some of that.
+`swing_mystery`, diagnosed at the top of this chapter, the report's `spine_offset` (the change
+from the start 2 cm behind the line) is about +3 cm: the joint ends about 1 cm *in front of* the
+line, where the lab's joint lies on it (the appendix opens the truth). The candidate's other
+choices (the joint halfway down the torso, the mass split) differ from the truth's, and the offset
+takes up some of that.
 ''')
 
 md(r'''
