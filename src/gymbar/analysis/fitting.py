@@ -44,7 +44,8 @@ from gymbar.core.channels import Channels
 from gymbar.core.codegen import compiled_model
 from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines, smoother, spline_basis
 from gymbar.core.model import ModelOptions
-from gymbar.core.parameters import default_split_offline, model_parameters, parameter_vector, split_torso_offline
+from gymbar.core.parameters import (default_split_offline, model_parameters, parameter_vector, spine_joint,
+                                    split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
 __all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "spine_offset", "Trial", "prepare_trials",
@@ -449,7 +450,7 @@ class Problem:
                     off = spine_offset(v)
                     L_u = self.reported["L_u"]
                     L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
-                    L_w, rest = np.hypot(L_lower, off), np.arctan2(-off, L_lower)
+                    L_w, rest = spine_joint(L_lower, off)
                     phi_p = rest + shift_basis(t - trial.t_ref) @ v[:-1]
                     beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta

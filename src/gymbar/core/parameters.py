@@ -46,6 +46,16 @@ def split_torso(torso: dict, length_fraction: float = 0.5, mass_fraction: float 
             "L_w": L - L_u, "m_w": m_w, "c_w": z_w - L_u, "I_w": rest * m_w / m}
 
 
+def spine_joint(lower: float, offset: float) -> tuple:
+    """The lower torso part of a spine joint ``offset`` (m) off the shoulder-hip line (along the
+    upper part's lateral vector; negative: behind the line), whose hip end lies ``lower`` (m) along
+    the line from the joint's foot: ``(L_w, rest)``, the part's length (m, joint to hip) and the
+    spine angle (rad, the lower axis relative to the upper one) at which the two parts make the
+    straight torso.  The one formula behind :func:`split_torso_offline` and the spine candidate's
+    chord angles (:meth:`gymbar.analysis.fitting.Problem.channels`)."""
+    return float(np.hypot(lower, offset)), float(np.arctan2(-offset, lower))
+
+
 def split_torso_offline(torso: dict, offset: float, length_fraction: float = 0.5, mass_fraction: float = 0.5,
                         upper_com_fraction: float = 0.5, strict: bool = True) -> dict:
     """Split a one-segment torso into two parts with the spine joint ``offset`` (m) off the
@@ -58,8 +68,7 @@ def split_torso_offline(torso: dict, offset: float, length_fraction: float = 0.5
     L = float(torso["length"])
     L_u = base["L_u"]
     z_w = L_u + base["c_w"]                        # lower mass centre along the chord, from the shoulder
-    L_w = float(np.hypot(L - L_u, offset))
-    rest = float(np.arctan2(-offset, L - L_u))     # lower axis relative to the upper one
+    L_w, rest = spine_joint(L - L_u, offset)
     v = np.array([z_w - L_u, -offset])             # joint -> lower mass centre, upper frame (along, lateral)
     d_w = np.array([np.cos(rest), np.sin(rest)])
     n_w = np.array([-np.sin(rest), np.cos(rest)])
