@@ -32,6 +32,7 @@ Units: SI (m, s, kg, N, rad).
 from __future__ import annotations
 
 import copy
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -106,8 +107,23 @@ def _start(model: truth_sim.TruthModel, tech: Technique) -> dict:
             "e": below_shoulder * g / model.shoulder_stiffness * np.cos(tech.theta0)}
 
 
+#: bottom_time's results by (model, start): it depends on neither the effects nor their
+#: magnitudes, and :func:`calibrate` makes the same trials again at every secant step
+_BOTTOM_TIMES: dict = {}
+
+
 def bottom_time(model_json: dict, tech: Technique) -> float:
-    """Time (s) the straight-body swing passes the bottom (arm angle 0), in the truth simulator."""
+    """Time (s) the straight-body swing passes the bottom (arm angle 0), in the truth simulator
+    (remembered for the process: the same model and start give the same number)."""
+    key = (json.dumps(model_json, sort_keys=True), tech.theta0, tech.omega0)
+    if key not in _BOTTOM_TIMES:
+        if len(_BOTTOM_TIMES) > 4096:
+            _BOTTOM_TIMES.clear()
+        _BOTTOM_TIMES[key] = _bottom_time(model_json, tech)
+    return _BOTTOM_TIMES[key]
+
+
+def _bottom_time(model_json: dict, tech: Technique) -> float:
     model = truth_sim.base_model(model_json)
     t = np.linspace(0.0, SIM_SPAN, 261)
     sw = truth_sim.simulate(model, {"phi_s": 0.0, "phi_h": 0.0}, _start(model, tech), t, rtol=1e-7, atol=1e-9)
