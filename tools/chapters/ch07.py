@@ -486,8 +486,8 @@ neither touches a threshold:
   adaptive integration jumped with its step sequence, so that where a fit ended, to the last bit,
   moved a printed null threshold: chapter 10's `nonlinear_shoulder` threshold read +2.08 % with one
   BLAS thread and +2.20 % with two;
-* the spine candidate fits its joint's offset from the shoulder–hip line (`spine_offset`, from its
-  start 2 cm behind). One fixed offset cannot be both a spine on the line, whose chord shrinks
+* the spine candidate fits its joint's offset from the shoulder–hip line (`spine_offset`, reached as
+  `spine_offset_change` from its start 2 cm behind). One fixed offset cannot be both a spine on the line, whose chord shrinks
   whichever way it bends, and one behind it, whose chord grows as well. With the wrong one the
   torso's rigidity test kept its flag after the spine was named (five of the test split's nine
   in-vocabulary sessions flagged `unexplained` were spine sessions named right).
@@ -557,11 +557,20 @@ worth its parameter is for the next test split to say.
 
 md(r'''
 The fitted offset serves the spine's law; it is not a measurement of where the joint is. On
-`swing_mystery`, diagnosed at the top of this chapter, the report's `spine_offset` (the change
-from the start 2 cm behind the line) is about +3 cm: the joint ends about 1 cm *in front of* the
-line, where the lab's joint lies on it (the appendix opens the truth). The candidate's other
-choices (the joint halfway down the torso, the mass split) differ from the truth's, and the offset
-takes up some of that.
+`swing_mystery`, diagnosed at the top of this chapter, the fit puts the joint about 1 cm *in front
+of* the shoulder–hip line (printed below: the report's `spine_offset`, reached as
+`spine_offset_change` from the start 2 cm behind), where the lab's joint lies on the line (the
+appendix opens the truth). The candidate's other choices (the joint halfway down the torso, the
+mass split) differ from the truth's, and the offset takes up some of that.
+''')
+
+code(r'''
+ext = r["extension_parameters"]
+if "spine_offset" in ext:
+    print(f"the fitted spine joint: {100 * ext['spine_offset']:+.1f} cm from the shoulder-hip line (negative: behind it), "
+          f"a change of {100 * ext['spine_offset_change']:+.1f} cm from its start")
+else:
+    print("the spine is not named in this session: no fitted joint offset")
 ''')
 
 md(r'''

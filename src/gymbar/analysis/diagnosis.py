@@ -60,7 +60,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gymbar.analysis import crossval, null
-from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials
+from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials, spine_offset
 from gymbar.analysis.noise import estimate_noise
 
 __all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base",
@@ -728,10 +728,23 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool = Tru
 
 
 def _cause_values(m: Model) -> dict:
+    """The extended model's fitted cause parameters (physical units, :data:`CANDIDATE_UNITS`), by
+    name; with the spine, also ``spine_offset``: the joint's offset itself (m, negative behind the
+    shoulder-hip line), which the fit reaches as ``spine_offset_change`` from its start."""
     p = m.problem
     vals = p.split(m.fit.z)[2]
-    names = [n for c in p.cand for n in c.names]
-    return {n: float(v) for n, v in zip(names, vals)}
+    out, i = {}, 0
+    for c in p.cand:
+        v = vals[i:i + len(c.names)]
+        i += len(c.names)
+        out.update({n: float(x) for n, x in zip(c.names, v)})
+        if c.cause == "two_segment_torso":
+            out["spine_offset"] = spine_offset(v)
+    return out
+
+
+#: the unit of every name :func:`_cause_values` reports
+CANDIDATE_UNITS = {**{n: u for c in CANDIDATES.values() for n, u in zip(c.names, c.units)}, "spine_offset": "m"}
 
 
 def _parameters(m: Model) -> dict:
@@ -804,7 +817,8 @@ def report(d: Diagnosis, timing: bool = False) -> str:
         lines.append(f"verdict: missing effect(s): {', '.join(r['causes'])}")
         lines.append(f"extended model RMS: {1e3 * r['extended']['rms_m']:.2f} mm; held-out gain {100 * r['heldout_gain']:.1f} %")
         for k, v in r["extension_parameters"].items():
-            lines.append(f"  {k} = {v:.4g}")
+            unit = CANDIDATE_UNITS.get(k, "")
+            lines.append(f"  {k} = {v:.4g}" + ("" if unit in ("", "-") else f" {unit}"))
     else:
         lines.append("verdict: nothing the candidates describe is missing: no candidate's held-out gain exceeds "
                      "what it gains by chance")

@@ -37,6 +37,7 @@ import copy
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from scipy.interpolate import BSpline, PPoly
 from scipy.signal import butter, sosfiltfilt
 
@@ -106,7 +107,8 @@ SHIFT_CENTRES = (-0.4, -0.2, 0.0, 0.2, 0.4)
 SHIFT_WIDTH = 0.12
 #: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
 #: spine): the chord then changes to first order with the bend, and grows as well as shrinks.  The
-#: offset is fitted (the candidate's last parameter, ``spine_offset``, its change from this start):
+#: offset is fitted (the candidate's last parameter, ``spine_offset_change``, its change from this
+#: start; the offset itself is :func:`spine_offset`, what the diagnosis reports as ``spine_offset``):
 #: one fixed offset cannot be both a spine on the line (the chord shrinks either way) and one behind
 #: it, and a wrong one leaves a chord misfit the torso's rigidity test flags
 SPINE_OFFSET = -0.02
@@ -135,7 +137,7 @@ CANDIDATES = {
                                      tuple(f"shift_{c:+.1f}s" for c in SHIFT_CENTRES) + ("shift_held",),
                                      (0.003,) * (len(SHIFT_CENTRES) + 1), ("m",) * (len(SHIFT_CENTRES) + 1)),
     "two_segment_torso": CandidateSpec("two_segment_torso", "spine",
-                                       tuple(f"bend_{c:+.1f}s" for c in SHIFT_CENTRES) + ("bend_held", "spine_offset"),
+                                       tuple(f"bend_{c:+.1f}s" for c in SHIFT_CENTRES) + ("bend_held", "spine_offset_change"),
                                        (0.05,) * (len(SHIFT_CENTRES) + 1) + (0.01,),
                                        ("rad",) * (len(SHIFT_CENTRES) + 1) + ("m",)),
 }
@@ -257,30 +259,72 @@ def prepare_trials(session) -> list:
     return trials
 
 
-def _segment_frames(M):
-    """Unit vectors (along, lateral) of the torso and leg lines of markers ``M`` (n x 8)."""
-    out = {}
-    for part, (a, b) in (("torso", (2, 4)), ("legs", (4, 6))):
-        v = M[:, b:b + 2] - M[:, a:a + 2]
-        d = v / np.linalg.norm(v, axis=1)[:, None]
-        out[part] = (d, np.column_stack([-d[:, 1], d[:, 0]]))      # n = d turned +90 deg
-    return out
-
-
 def skin_displacement(M, phi, skin: np.ndarray) -> np.ndarray:
     """Marker displacements (n x 8, m) of the skin parameters ``skin`` (:data:`SKIN` order) for
-    marker lines ``M`` (segment frames) and joint angles ``phi`` (dict ``phi_s``, ``phi_h``)."""
-    frames = _segment_frames(M)
-    out = np.zeros_like(M)
+    marker lines ``M`` (segment frames) and joint angles ``phi`` (dict ``phi_s``, ``phi_h``).
+
+    Each marker's offset and slide live in its segment's frame (:data:`SKIN_FRAME`): the unit
+    vector along the torso line (shoulder -> hip) or the leg line (hip -> ankle) of ``M``, and that
+    vector turned +90 deg (lateral); a slide is that many m per rad of its joint angle."""
+    M = np.ascontiguousarray(M, dtype=float)
+    n = M.shape[0]
+    phi_s = np.ascontiguousarray(np.broadcast_to(np.asarray(phi["phi_s"], float), (n,)))
+    phi_h = np.ascontiguousarray(np.broadcast_to(np.asarray(phi["phi_h"], float), (n,)))
+    return _skin_kernel(M, phi_s, phi_h, np.asarray(skin, float), *_SKIN_LAYOUT)
+
+
+def _skin_layout():
+    """:data:`SKIN` as arrays for :func:`_skin_kernel`: each parameter's marker column, segment
+    (0 torso, 1 legs), component (0 along, 1 lateral) and the joint it slides with (0 none, 1 the
+    shoulder, 2 the hip)."""
     col = {"shoulder": 2, "hip": 4, "ankle": 6}
-    for (_, marker, kind, comp), value in zip(SKIN, skin):
-        if value == 0.0:
-            continue
+    cols, parts, comps, joints = [], [], [], []
+    for _, marker, kind, comp in SKIN:
         part, joint = SKIN_FRAME[marker]
-        d, n = frames[part]
-        axis = d if comp == 0 else n
-        amount = value * (phi[joint] if kind == "slide" else 1.0)
-        out[:, col[marker]:col[marker] + 2] += np.asarray(amount)[..., None] * axis
+        cols.append(col[marker])
+        parts.append(0 if part == "torso" else 1)
+        comps.append(comp)
+        joints.append(0 if kind != "slide" else (1 if joint == "phi_s" else 2))
+    return tuple(np.array(a, dtype=np.int64) for a in (cols, parts, comps, joints))
+
+
+_SKIN_LAYOUT = _skin_layout()
+
+
+@njit(cache=True)
+def _skin_kernel(M, phi_s, phi_h, skin, cols, parts, comps, joints):
+    # the operations, and their order, of the vectorised form: a unit vector by its norm
+    # sqrt(x*x + y*y), each parameter's displacement added in SKIN order
+    n = M.shape[0]
+    out = np.zeros_like(M)
+    for r in range(n):
+        tx = M[r, 4] - M[r, 2]
+        ty = M[r, 5] - M[r, 3]
+        nt = np.sqrt(tx * tx + ty * ty)
+        lx = M[r, 6] - M[r, 4]
+        ly = M[r, 7] - M[r, 5]
+        nl = np.sqrt(lx * lx + ly * ly)
+        for i in range(skin.shape[0]):
+            value = skin[i]
+            if value == 0.0:
+                continue
+            if parts[i] == 0:
+                dx, dy = tx / nt, ty / nt
+            else:
+                dx, dy = lx / nl, ly / nl
+            if comps[i] == 0:
+                ax, ay = dx, dy
+            else:
+                ax, ay = -dy, dx
+            if joints[i] == 1:
+                amount = value * phi_s[r]
+            elif joints[i] == 2:
+                amount = value * phi_h[r]
+            else:
+                amount = value * 1.0
+            c = cols[i]
+            out[r, c] += amount * ax
+            out[r, c + 1] += amount * ay
     return out
 
 
@@ -350,6 +394,7 @@ class Problem:
         self.skin = np.zeros(self.n_skin)
         self._skin_key = None
         self._channels = {}       # (trial, causes' parameters) -> prescribed channels, see channels()
+        self._ppolys = {}         # (trial, channel, spline coefficients) -> PPoly, see _ppoly()
         self.frozen = {}          # trial index -> the integrator's step sizes (s), see freeze()
         self.sos = None
         if noise is not None and noise.cutoff is not None:
@@ -464,11 +509,23 @@ class Problem:
                     coef = splines[name].c + coef
                 splines[name] = BSpline(trial.knots, coef, 5)
         names = list(self.cm.channels)
-        out = Channels.from_ppolys(names, [PPoly.from_spline(splines[n]) for n in names])
+        out = Channels.from_ppolys(names, [self._ppoly(trial, n, splines[n]) for n in names])
         if len(self._channels) > 8 * len(self.trials):
             self._channels.clear()
         self._channels[key] = out
         return out
+
+    def _ppoly(self, trial: Trial, name: str, spline: BSpline) -> PPoly:
+        """``spline`` as a piecewise polynomial, remembered by its coefficients: a Jacobian column
+        that moves one channel (an angle's spline coefficient, a cause's shift) leaves the others'
+        conversions to be reused."""
+        key = (id(trial), name, spline.k, spline.t.tobytes(), spline.c.tobytes())
+        hit = self._ppolys.get(key)
+        if hit is None:
+            if len(self._ppolys) > 32 * len(self.trials):
+                self._ppolys.clear()
+            hit = self._ppolys[key] = PPoly.from_spline(spline)
+        return hit
 
     def simulate(self, trial: Trial, z, k: int, record: bool = False):
         """(state X, outputs Y, status) of trial ``k`` for parameters ``z`` (the prescribed angles

@@ -15,6 +15,7 @@ import hashlib
 import importlib.util
 import os
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -192,10 +193,46 @@ def compiled_model(options: ModelOptions = ModelOptions()) -> CompiledModel:
     key = _cache_key(options)
     name = f"gymbar_{options.key.replace('-', '_')}_{key}"
     path = cache_dir() / f"{name}.py"
-    if not path.exists():
-        write_text_atomic(path, generate_source(build_model(options)))
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
+    with _locked(path.with_suffix(".lock")):
+        if not path.exists():
+            write_text_atomic(path, generate_source(build_model(options)))
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        # the fits' path compiled (or loaded from numba's cache) now, while this process holds the
+        # variant's lock: processes that need the same variant at once (two test workers, a
+        # sweep's diagnoses) wait for one compilation instead of each compiling it
+        for fname, sig in _FIT_SIGNATURES.items():
+            getattr(module, fname).compile(sig)
     return CompiledModel(options=options, module=module, path=path)
+
+
+def _fit_signatures() -> dict:
+    """Argument types of the fits' calls (:func:`gymbar.core.simulate.simulate_arrays`, dense):
+    C-contiguous float64 arrays, tolerances as floats, the step limit as an int64."""
+    from numba import types
+
+    a1, a2, a3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
+    return {"integrate_steps": (a1, a1, a1, a3, a1, types.float64, types.float64, types.int64, a1),
+            "evaluate": (a1, a2, a1, a3, a1)}
+
+
+_FIT_SIGNATURES = _fit_signatures()
+
+
+@contextmanager
+def _locked(path: Path):
+    """An exclusive advisory lock on ``path`` (created if missing) for the block; no lock where the
+    platform has no ``fcntl``."""
+    try:
+        import fcntl
+    except ImportError:          # pragma: no cover - not POSIX
+        yield
+        return
+    with open(path, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
