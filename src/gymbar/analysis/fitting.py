@@ -213,6 +213,7 @@ class Trial:
     smoothing: dict = None           # angle -> (penalty, hat matrix samples -> spline coefficients)
     first: int = 0                   # the simulation starts at frame ``first`` (see FIRST_SKIP)
     lsq: np.ndarray = None           # least-squares map: samples at ``ts`` -> angle-spline coefficients
+    lines: tuple = None              # (markers, marker_lines(markers)): the uncorrected lines, see Problem.set_skin
 
     @property
     def ts(self) -> np.ndarray:
@@ -268,9 +269,16 @@ def skin_displacement(M, phi, skin: np.ndarray) -> np.ndarray:
     vector turned +90 deg (lateral); a slide is that many m per rad of its joint angle."""
     M = np.ascontiguousarray(M, dtype=float)
     n = M.shape[0]
-    phi_s = np.ascontiguousarray(np.broadcast_to(np.asarray(phi["phi_s"], float), (n,)))
-    phi_h = np.ascontiguousarray(np.broadcast_to(np.asarray(phi["phi_h"], float), (n,)))
+    phi_s, phi_h = _series(phi["phi_s"], n), _series(phi["phi_h"], n)
     return _skin_kernel(M, phi_s, phi_h, np.asarray(skin, float), *_SKIN_LAYOUT)
+
+
+def _series(x, n: int) -> np.ndarray:
+    """``x`` as a C-contiguous float array of ``n`` values (a scalar is repeated)."""
+    a = np.asarray(x, float)
+    if a.shape == (n,) and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(np.broadcast_to(a, (n,)))
 
 
 def _skin_layout():
@@ -289,6 +297,8 @@ def _skin_layout():
 
 
 _SKIN_LAYOUT = _skin_layout()
+#: each skin parameter's prior SD (m, m/rad): z -> physical units
+_SKIN_SCALE = np.array([SKIN_PRIOR[k] for _, _, k, _ in SKIN])
 
 
 @njit(cache=True)
@@ -389,6 +399,7 @@ class Problem:
         self.n_skin = len(SKIN)
         self.cand = [CANDIDATES[c] for c in self.causes]
         self.n_cause = sum(len(c.names) for c in self.cand)
+        self._cause_scale = np.array([s for cs in self.cand for s in cs.scale])
         self.n_shared = self.n_nuis + self.n_skin + self.n_cause
         self.n = self.n_shared + 8 * len(self.trials)
         self.skin = np.zeros(self.n_skin)
@@ -409,13 +420,13 @@ class Problem:
         """(nuisance z, skin z, cause values (physical units), list of initial states)."""
         z = np.asarray(z, float)
         a, b, c = self.n_nuis, self.n_nuis + self.n_skin, self.n_shared
-        cause = z[b:c] * np.array([s for cs in self.cand for s in cs.scale]) if self.n_cause else np.zeros(0)
+        cause = z[b:c] * self._cause_scale if self.n_cause else np.zeros(0)
         x0s = [tr.x0 + z[c + 8 * k:c + 8 * (k + 1)] * self.STATE_SCALE for k, tr in enumerate(self.trials)]
         return z[:a], z[a:b], cause, x0s
 
     def skin_values(self, z) -> np.ndarray:
         """Skin parameters (m, m/rad) from ``z``."""
-        return np.asarray(z[self.n_nuis:self.n_nuis + self.n_skin]) * np.array([SKIN_PRIOR[k] for _, _, k, _ in SKIN])
+        return np.asarray(z[self.n_nuis:self.n_nuis + self.n_skin]) * _SKIN_SCALE
 
     def nuisance_values(self, z) -> dict:
         """Base values (parameter names) from ``z``."""
@@ -436,8 +447,9 @@ class Problem:
         self.skin = skin
         self._channels = {}        # the prescribed channels follow the angles: computed afresh
         for tr in self.trials:
-            lines = marker_lines(tr.markers)
-            Mc = tr.markers - skin_displacement(tr.markers, lines, skin)
+            if tr.lines is None or tr.lines[0] is not tr.markers:
+                tr.lines = (tr.markers, marker_lines(tr.markers))
+            Mc = tr.markers - skin_displacement(tr.markers, tr.lines[1], skin)
             lc = marker_lines(Mc)
             tr.phi_s = BSpline(tr.knots, tr.smoothing["phi_s"][1] @ lc["phi_s"], 5)
             tr.phi_h = BSpline(tr.knots, tr.smoothing["phi_h"][1] @ lc["phi_h"], 5)
