@@ -25,7 +25,7 @@ JUPYTER_BOOK := $(VENV)/bin/jupyter-book
 SANITIZE     := tools/nbval_sanitize.cfg
 
 .DEFAULT_GOAL := help
-.PHONY: help venv .venv test lint test-unit test-notebooks test-cross-cpu book notebooks html chapter bench sweep fits kip results diagnoses clean FORCE
+.PHONY: help venv .venv test lint compile test-unit test-notebooks test-cross-cpu book notebooks html chapter bench sweep fits kip results diagnoses clean FORCE
 
 help:
 	@echo "Targets (each one creates $(VENV) from environment.txt first if needed):"
@@ -36,6 +36,7 @@ help:
 	@echo "  make test-cross-cpu  the same with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic, 1 BLAS thread)"
 	@echo "  make chapter NB=book/01_model.ipynb P=\"model_file /path/to/model.json\" [OUT=_run]"
 	@echo "                 run one notebook with papermill parameters; the executed copy goes to OUT/"
+	@echo "  make compile   compile the diagnosis's model variants into the code cache (gymbar compile; make test-unit does it first)"
 	@echo "  make bench     benchmarks (bench/run_all.py)"
 	@echo "  make sweep     the blind sweep of the diagnosis (gymbar sweep)"
 	@echo "  make fits      the swing chapter's fits (gymbar fit-swing, ~20 min)"
@@ -68,7 +69,13 @@ lint: $(STAMP)
 	$(VENV)/bin/lint-imports
 	$(VENV)/bin/ruff check src tests bench tools
 
-test-unit: $(STAMP)
+# the diagnosis's model variants compiled into the code cache first, two at a time: otherwise the
+# first tests of both workers compile the same variants at once (measured in a fresh clone with an
+# empty cache: the unit tests took 810 s, 634 s with a warm cache)
+compile: $(STAMP)
+	$(PY) -m gymbar compile --jobs 2
+
+test-unit: $(STAMP) compile
 	$(PY) -m pytest tests -q $(XDIST)
 
 # nbval over exactly the notebooks of the toc (not book/_build's copies)

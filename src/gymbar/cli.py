@@ -348,6 +348,29 @@ def cmd_import(argv) -> int:
     return 0
 
 
+def cmd_compile(argv) -> int:
+    ap = _parser("compile", "Generate and compile the model variants a diagnosis uses (the base model, each "
+                            "candidate, each pair of them) into the code cache ($GYMBAR_CACHE_DIR, default "
+                            "~/.cache/gymbar), JOBS at a time, so that no diagnosis waits for a compilation.  "
+                            "Variants already there are loaded, not compiled again.",
+                 f"{PROG} compile --jobs 2")
+    ap.add_argument("--jobs", type=int, default=2, help="variants compiled at once, one process each (default 2)")
+    ap.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    a = ap.parse_args(argv)
+    if a.jobs < 1:
+        ap.error("--jobs must be at least 1")
+    import time
+
+    from gymbar.analysis.diagnosis import model_variants
+    from gymbar.core.codegen import cache_dir, compile_models
+
+    t0 = time.perf_counter()
+    names = compile_models(model_variants(), jobs=a.jobs)
+    if not a.quiet:
+        print(f"{len(names)} model variants ready in {cache_dir()} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
 def cmd_sweep(argv) -> int:
     from gymbar.lab.sweep import main as sweep_main
 
@@ -362,6 +385,7 @@ COMMANDS = {
     "kip": (cmd_kip, "identify the bar from kips (chapter 8)"),
     "import": (cmd_import, "a session from motion-capture recordings (C3D, TRC): import REC... --markers MAP --out S"),
     "sweep": (cmd_sweep, "the blind sweep of the diagnosis over virtual-lab sessions"),
+    "compile": (cmd_compile, "compile the diagnosis's model variants into the code cache ahead of use"),
 }
 
 

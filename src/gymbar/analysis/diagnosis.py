@@ -64,7 +64,7 @@ from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, pr
 from gymbar.analysis.noise import estimate_noise
 
 __all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base",
-           "replay", "report"]
+           "model_variants", "replay", "report"]
 
 #: a candidate is significant if its held-out gain exceeds its null's median plus NULL_SCALE times
 #: the distance from that median to the null's NULL_QUANTILE quantile.  The null is linearised
@@ -444,6 +444,14 @@ def _exceed(obs: float, nul: np.ndarray) -> dict:
     return {"observed": obs, "null_median": med, "null_quantile": q,
             "p": float((np.sum(nul >= obs) + 1) / (len(nul) + 1)), "excess_rms": excess,
             "flag": bool(obs > q and excess > STRUCTURE_FLOOR)}
+
+
+def model_variants(max_causes: int = 2) -> list:
+    """The model variants (:class:`gymbar.core.options.ModelOptions`) a diagnosis may need: the base
+    model and the base model with every set of at most ``max_causes`` candidates."""
+    from itertools import combinations
+
+    return [Problem.options_for(key) for n in range(max_causes + 1) for key in combinations(CANDIDATES, n)]
 
 
 def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NULL_DRAWS, seed: int = 0) -> Diagnosis:

@@ -378,7 +378,7 @@ class Problem:
         # each problem its own copies: the prescribed angles follow this problem's skin estimate
         self.trials = [copy.copy(tr) for tr in trials]
         self.causes = tuple(causes)
-        self.options = ModelOptions(**{c: CANDIDATES[c].law for c in self.causes})
+        self.options = self.options_for(self.causes)
         self.cm = compiled_model(self.options)
         self.noise = noise
         self.weight = 1.0 / (noise.white_sd if noise is not None else 0.002)
@@ -414,6 +414,11 @@ class Problem:
             for tr in self.trials:
                 tr.rows = np.flatnonzero((tr.t >= tr.t[tr.first] + edge) & (tr.t <= tr.t[-1] - max(edge, LAST_SKIP)))
         self.set_skin(self.skin)
+
+    @staticmethod
+    def options_for(causes) -> ModelOptions:
+        """The model variant of the base model with ``causes`` (names of :data:`CANDIDATES`)."""
+        return ModelOptions(**{c: CANDIDATES[c].law for c in causes})
 
     # -- layout ----------------------------------------------------------------------------------
     def split(self, z):

@@ -236,3 +236,23 @@ def _locked(path: Path):
             yield
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _compile_one(options: ModelOptions) -> str:
+    return compiled_model(options).path.name
+
+
+def compile_models(variants, jobs: int = 2) -> list:
+    """Generate and compile every model variant of ``variants`` (:class:`ModelOptions`) into the
+    cache, ``jobs`` variants at a time in separate processes (each variant is compiled once, under
+    its lock: see :func:`compiled_model`); returns the cached modules' file names, in order.
+    Later processes load the machine code instead of compiling it (``gymbar compile``)."""
+    variants = list(dict.fromkeys(variants))
+    if jobs <= 1 or len(variants) <= 1:
+        return [_compile_one(v) for v in variants]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(jobs, len(variants)), mp_context=mp.get_context("spawn")) as pool:
+        return list(pool.map(_compile_one, variants))
+
