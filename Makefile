@@ -53,7 +53,11 @@ venv .venv: $(STAMP)
 
 $(STAMP): environment.txt pyproject.toml $(if $(wildcard $(PY)),,FORCE)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -r environment.txt
+	@# the packages' bytecode compiled afterwards on both cores (pip compiles it file by file: the
+	@# install took about 115 s that way, 55 s + 27 s this way; compileall's exit status is ignored,
+	@# as pip ignores a file that does not compile)
+	$(PY) -m pip install --no-compile -r environment.txt
+	-$(PY) -m compileall -q -j 2 "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')" > /dev/null
 	$(PY) -m pip install -e . --no-deps --no-build-isolation
 	@# build matplotlib's font cache now, not inside the first notebook run (its message would be output)
 	$(PY) -c "import matplotlib.font_manager"

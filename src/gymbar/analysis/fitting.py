@@ -214,6 +214,7 @@ class Trial:
     first: int = 0                   # the simulation starts at frame ``first`` (see FIRST_SKIP)
     lsq: np.ndarray = None           # least-squares map: samples at ``ts`` -> angle-spline coefficients
     lines: tuple = None              # (markers, marker_lines(markers)): the uncorrected lines, see Problem.set_skin
+    basis: tuple = None              # ((t_ref, ts), shift_basis at ``ts``): see Problem._basis
 
     @property
     def ts(self) -> np.ndarray:
@@ -429,6 +430,11 @@ class Problem:
         x0s = [tr.x0 + z[c + 8 * k:c + 8 * (k + 1)] * self.STATE_SCALE for k, tr in enumerate(self.trials)]
         return z[:a], z[a:b], cause, x0s
 
+    def x0_of(self, z, k: int) -> np.ndarray:
+        """Trial ``k``'s initial state from ``z`` (``split(z)[3][k]``)."""
+        c = self.n_shared + 8 * k
+        return self.trials[k].x0 + np.asarray(z, float)[c:c + 8] * self.STATE_SCALE
+
     def skin_values(self, z) -> np.ndarray:
         """Skin parameters (m, m/rad) from ``z``."""
         return np.asarray(z[self.n_nuis:self.n_nuis + self.n_skin]) * _SKIN_SCALE
@@ -513,13 +519,13 @@ class Problem:
                     L_u = self.reported["L_u"]
                     L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
                     L_w, rest = spine_joint(L_lower, off)
-                    phi_p = rest + shift_basis(t - trial.t_ref) @ v[:-1]
+                    phi_p = rest + self._basis(trial) @ v[:-1]
                     beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta
                     add["phi_p"] = phi_p
                     add["phi_h"] = beta - phi_p
                 elif c.cause == "active_shoulder":
-                    add["u_s"] = shift_basis(t - trial.t_ref) @ v
+                    add["u_s"] = self._basis(trial) @ v
             for name, values in add.items():
                 coef = trial.lsq @ values
                 if name in splines:
@@ -531,6 +537,14 @@ class Problem:
             self._channels.clear()
         self._channels[key] = out
         return out
+
+    @staticmethod
+    def _basis(trial: Trial) -> np.ndarray:
+        """:func:`shift_basis` at the trial's simulated frames (computed once per trial)."""
+        key = (trial.t_ref, trial.ts.tobytes())
+        if trial.basis is None or trial.basis[0] != key:
+            trial.basis = (key, shift_basis(trial.ts - trial.t_ref))
+        return trial.basis[1]
 
     def _ppoly(self, trial: Trial, name: str, spline: BSpline) -> PPoly:
         """``spline`` as a piecewise polynomial, remembered by its coefficients: a Jacobian column
@@ -549,7 +563,7 @@ class Problem:
         follow the skin parameters in ``z``), with the trial's frozen step sizes if it has them;
         ``record``: adaptive steps instead, and their sizes returned as a fourth item."""
         self.set_skin(self.skin_values(z))
-        x0 = self.split(z)[3][k]
+        x0 = self.x0_of(z, k)
         return simulate_arrays(self.cm, self.params(z), np.asarray(x0, float), trial.ts,
                                self.channels(trial, z), RTOL, ATOL, MAX_STEPS, dense=True,
                                steps=None if record else self.frozen.get(k), record=record)

@@ -36,7 +36,7 @@ class Channels:
     def from_ppolys(cls, names, pps) -> "Channels":
         """Stack scipy PPoly objects (one per channel) that share their breakpoints."""
         x = pps[0].x
-        if any(pp.x.shape != x.shape or np.any(pp.x != x) for pp in pps):
+        if any(pp.x is not x and (pp.x.shape != x.shape or np.any(pp.x != x)) for pp in pps):
             raise ValueError("channels must share their breakpoints")
         c = np.stack([pp.c for pp in pps], axis=2)
         # from_spline pads repeated end knots with zero-length pieces; drop them
