@@ -427,8 +427,7 @@ class Problem:
         z = np.asarray(z, float)
         a, b, c = self.n_nuis, self.n_nuis + self.n_skin, self.n_shared
         cause = z[b:c] * self._cause_scale if self.n_cause else np.zeros(0)
-        x0s = [tr.x0 + z[c + 8 * k:c + 8 * (k + 1)] * self.STATE_SCALE for k, tr in enumerate(self.trials)]
-        return z[:a], z[a:b], cause, x0s
+        return z[:a], z[a:b], cause, [self.x0_of(z, k) for k in range(len(self.trials))]
 
     def x0_of(self, z, k: int) -> np.ndarray:
         """Trial ``k``'s initial state from ``z`` (``split(z)[3][k]``)."""
