@@ -740,11 +740,8 @@ def _cause_values(m: Model) -> dict:
     name; with the spine, also ``spine_offset``: the joint's offset itself (m, negative behind the
     shoulder-hip line), which the fit reaches as ``spine_offset_change`` from its start."""
     p = m.problem
-    vals = p.split(m.fit.z)[2]
-    out, i = {}, 0
-    for c in p.cand:
-        v = vals[i:i + len(c.names)]
-        i += len(c.names)
+    out = {}
+    for c, v in p.per_cause(p.split(m.fit.z)[2]):
         out.update({n: float(x) for n, x in zip(c.names, v)})
         if c.cause == "two_segment_torso":
             out["spine_offset"] = spine_offset(v)

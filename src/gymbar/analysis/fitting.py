@@ -429,6 +429,15 @@ class Problem:
         cause = z[b:c] * self._cause_scale if self.n_cause else np.zeros(0)
         return z[:a], z[a:b], cause, [self.x0_of(z, k) for k in range(len(self.trials))]
 
+    def per_cause(self, cause) -> list:
+        """``cause`` (the causes' values, :meth:`split` order) cut into each candidate's block:
+        ``[(CandidateSpec, its values), ...]`` in :attr:`causes` order."""
+        out, i = [], 0
+        for c in self.cand:
+            out.append((c, cause[i:i + len(c.names)]))
+            i += len(c.names)
+        return out
+
     def x0_of(self, z, k: int) -> np.ndarray:
         """Trial ``k``'s initial state from ``z`` (``split(z)[3][k]``)."""
         c = self.n_shared + 8 * k
@@ -470,10 +479,7 @@ class Problem:
         nuis, _, cause, _ = self.split(z)
         values = dict(self.reported)
         values.update(self.nuisance_values(z))
-        i = 0
-        for c in self.cand:
-            v = cause[i:i + len(c.names)]
-            i += len(c.names)
+        for c, v in self.per_cause(cause):
             if c.cause == "two_segment_torso":
                 # the torso's fitted values, split the way the reported ones were, at the fitted offset
                 torso = {"length": values["L_t"], "mass": values["m_t"], "com": values["c_t"], "inertia": values["I_t"]}
@@ -506,10 +512,7 @@ class Problem:
             if trial.lsq is None:
                 trial.lsq = np.linalg.pinv(BSpline.design_matrix(t, trial.knots, 5).toarray())
             add = {}
-            i = 0
-            for c in self.cand:
-                v = cause[i:i + len(c.names)]
-                i += len(c.names)
+            for c, v in self.per_cause(cause):
                 if c.cause == "two_segment_torso":
                     # the spine bends from its rest angle (the straight torso's, at the fitted offset);
                     # the measured (chord) joint angles become the model's relative angles through the
