@@ -42,7 +42,7 @@ from scipy.interpolate import BSpline, PPoly
 from scipy.signal import butter, sosfiltfilt
 
 from gymbar.core.channels import Channels
-from gymbar.core.codegen import compiled_model
+from gymbar.core.codegen import fit_model
 from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines, smoother, spline_basis
 from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import (default_split_offline, model_parameters, parameter_vector, spine_joint,
@@ -380,7 +380,7 @@ class Problem:
         self.trials = [copy.copy(tr) for tr in trials]
         self.causes = tuple(causes)
         self.options = self.options_for(self.causes)
-        self.cm = compiled_model(self.options)
+        self.cm = fit_model(self.options)
         self.noise = noise
         self.weight = 1.0 / (noise.white_sd if noise is not None else 0.002)
         extra = {}

@@ -200,12 +200,22 @@ def compiled_model(options: ModelOptions = ModelOptions()) -> CompiledModel:
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)
-        # the fits' path compiled (or loaded from numba's cache) now, while this process holds the
-        # variant's lock: processes that need the same variant at once (two test workers, a
-        # sweep's diagnoses) wait for one compilation instead of each compiling it
-        for fname, sig in _FIT_SIGNATURES.items():
-            getattr(module, fname).compile(sig)
     return CompiledModel(options=options, module=module, path=path)
+
+
+@lru_cache(maxsize=None)
+def fit_model(options: ModelOptions = ModelOptions()) -> CompiledModel:
+    """:func:`compiled_model` with the fits' path (``integrate_steps``, ``evaluate``: see
+    :func:`gymbar.core.simulate.simulate_arrays` with ``dense``) compiled, or loaded from numba's
+    cache, now, while this process holds the variant's lock: processes that need the same variant at
+    once (two test workers, a sweep's diagnoses) wait for one compilation instead of each compiling
+    it.  Only the fits take that path; a model that is only simulated compiles what it calls, when
+    it calls it (a variant's ``integrate_steps`` takes several seconds to compile)."""
+    m = compiled_model(options)
+    with _locked(m.path.with_suffix(".lock")):
+        for fname, sig in _FIT_SIGNATURES.items():
+            getattr(m.module, fname).compile(sig)
+    return m
 
 
 def _fit_signatures() -> dict:
@@ -239,13 +249,13 @@ def _locked(path: Path):
 
 
 def _compile_one(options: ModelOptions) -> str:
-    return compiled_model(options).path.name
+    return fit_model(options).path.name
 
 
 def compile_models(variants, jobs: int = 2) -> list:
     """Generate and compile every model variant of ``variants`` (:class:`ModelOptions`) into the
     cache, ``jobs`` variants at a time in separate processes (each variant is compiled once, under
-    its lock: see :func:`compiled_model`); returns the cached modules' file names, in order.
+    its lock: see :func:`fit_model`); returns the cached modules' file names, in order.
     Later processes load the machine code instead of compiling it (``gymbar compile``)."""
     variants = list(dict.fromkeys(variants))
     if jobs <= 1 or len(variants) <= 1:
