@@ -13,6 +13,10 @@ number with the digits it has, so that the book's outputs are the same on any ma
 * :func:`sig` -- a value to a number of significant digits (for a value known to a relative tolerance).
 * :func:`tiny` -- a value that should be zero and is at machine precision: ``"below 1e-10"``.
 * :func:`decimals_for` -- the decimal place the PDG rule gives, for rounding a table column.
+* :func:`pm1`, :func:`decimals_one` -- a value and its standard error to *one* significant digit:
+  for the end point of an optimiser, whose last digits move with the machine's rounding (the
+  diagnosis's fits on two CPUs agree to about 1/200 of a standard error, and a finer grid than
+  the standard error's leading digit would let one number in a few dozen flip).
 
 Rounding cannot make every output independent of the last bits (a value exactly on a rounding
 boundary flips however coarse the grid), but it makes a flip as unlikely as the ratio of the
@@ -24,7 +28,7 @@ import math
 
 import numpy as np
 
-__all__ = ["decimals_for", "round_se", "guarded", "pm", "sd", "sig", "tiny", "thousands"]
+__all__ = ["decimals_for", "decimals_one", "round_se", "guarded", "pm", "pm1", "sd", "sig", "tiny", "thousands"]
 
 
 def decimals_for(se: float) -> int:
@@ -38,10 +42,12 @@ def decimals_for(se: float) -> int:
     if not math.isfinite(se) or se == 0.0:
         return 6
     exponent = math.floor(math.log10(se))
-    lead = int(se / 10.0 ** (exponent - 2))          # three leading digits, 100..999
+    # three leading digits, 100..999 (the quotient's last bit can fall short: 0.0355 / 1e-4 is
+    # 354.99999999999994, so it is nudged up by far less than one in the third digit)
+    lead = int(se / 10.0 ** (exponent - 2) * (1.0 + 1e-12))
     if lead < 100:                                   # guard against log10 rounding
         exponent -= 1
-        lead = int(se / 10.0 ** (exponent - 2))
+        lead = int(se / 10.0 ** (exponent - 2) * (1.0 + 1e-12))
     if lead <= 354:
         digits = 2
     elif lead <= 949:
@@ -50,6 +56,26 @@ def decimals_for(se: float) -> int:
         digits = 2
         exponent += 1                                # 950-999 -> 1000 with two digits: "1.0"
     return -(exponent - digits + 1)
+
+
+def decimals_one(se: float) -> int:
+    """Decimal place (as for :func:`round`) of ``se``'s leading digit, after rounding it to that
+    digit (0.0096 -> 0.01: 2); 6 for a non-positive or non-finite ``se``."""
+    se = abs(float(se))
+    if not math.isfinite(se) or se == 0.0:
+        return 6
+    d = -math.floor(math.log10(se))
+    if round(se, d) >= 10.0 ** (1 - d):              # 0.0096 rounds up to the next decade
+        d -= 1
+    return d
+
+
+def pm1(value: float, se: float, unit: str = "") -> str:
+    """``"value ± se unit"`` with the standard error to one significant digit and the value to the
+    same decimal place (:func:`decimals_one`): ``pm1(0.006323, 0.00528, "rad") == "0.006 ± 0.005 rad"``."""
+    d = decimals_one(se)
+    text = f"{thousands(round(float(value), d), d)} ± {thousands(round(abs(float(se)), d), d)}"
+    return f"{text} {unit}".rstrip()
 
 
 def round_se(value: float, se: float) -> tuple[float, float, int]:
