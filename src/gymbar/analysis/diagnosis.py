@@ -62,6 +62,7 @@ import numpy as np
 from gymbar.analysis import crossval, null
 from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials, spine_offset
 from gymbar.analysis.noise import estimate_noise
+from gymbar.precision import pm1, sig
 
 __all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base",
            "model_variants", "replay", "report"]
@@ -612,6 +613,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "noise": noise.to_json(),
         "noise_m": noise.sd,
         "extension_parameters": _cause_values(final),
+        "extension_standard_errors": _cause_errors(final),
         "residual_rms_over_noise": final.fit.rms,
         "warnings": _warnings(causes, unexplained, failed, structure, implausible, friction),
     }
@@ -748,6 +750,25 @@ def _cause_values(m: Model) -> dict:
     return out
 
 
+def _cause_errors(m: Model) -> dict:
+    """Standard errors (physical units) of :func:`_cause_values`, by the same names: the final
+    fit's Gauss-Newton covariance (its Jacobian, prior rows included, residuals in units of the
+    noise's white level).  For a low-pass filtered session the samples are correlated and these
+    are too small by about the square root of the samples per filter period."""
+    p = m.problem
+    if not p.n_cause:
+        return {}
+    J = m.fit.jacobian
+    b = p.n_nuis + p.n_skin
+    se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(J.T @ J))[b:p.n_shared], 0.0)) * p._cause_scale
+    out = {}
+    for c, s in p.per_cause(se):
+        out.update({n: float(x) for n, x in zip(c.names, s)})
+        if c.cause == "two_segment_torso":
+            out["spine_offset"] = out["spine_offset_change"]
+    return out
+
+
 #: the unit of every name :func:`_cause_values` reports
 CANDIDATE_UNITS = {**{n: u for c in CANDIDATES.values() for n, u in zip(c.names, c.units)}, "spine_offset": "m"}
 
@@ -763,15 +784,22 @@ def _parameters(m: Model) -> dict:
     return out
 
 
+def _se_text(shift: float) -> str:
+    """A base value's shift in standard errors, as the report prints it: to the whole standard error.
+    The fit knows it to its posterior standard error (a third of a standard error or more), and
+    two CPUs agree on it to about 1/200 of one: a tenth would flip one printed shift in a few dozen."""
+    return f"{shift:+.0f} SE" if round(shift) else "0 SE"
+
+
 def _shifts_text(shifts: dict) -> str:
-    return ", ".join(f"{k} {v:+.1f} SE" for k, v in sorted(shifts.items(), key=lambda kv: -abs(kv[1])))
+    return ", ".join(f"{k} {_se_text(v)}" for k, v in sorted(shifts.items(), key=lambda kv: -abs(kv[1])))
 
 
 def _warnings(causes, unexplained, failed, structure, implausible=None, friction=None) -> list:
     w = []
     if friction and friction["flag"]:
         w.append(f"the hands lose less energy on the bar than their measured friction allows: the fit needs the "
-                 f"friction coefficient {friction['shift_se']:+.1f} SE from its reported value (more than "
+                 f"friction coefficient {_se_text(friction['shift_se'])} from its reported value (more than "
                  f"{-friction['limit_se']:g} SE below it), which no candidate explains (a grip that slips?)"
                  + (f"; the extended model ({' + '.join(causes)}) is not adequate" if causes else ""))
     if implausible and causes:
@@ -821,16 +849,19 @@ def report(d: Diagnosis, timing: bool = False) -> str:
     elif r["causes"]:
         lines.append(f"verdict: missing effect(s): {', '.join(r['causes'])}")
         lines.append(f"extended model RMS: {1e3 * r['extended']['rms_m']:.2f} mm; held-out gain {100 * r['heldout_gain']:.1f} %")
+        errors = r.get("extension_standard_errors") or {}
         for k, v in r["extension_parameters"].items():
             unit = CANDIDATE_UNITS.get(k, "")
-            lines.append(f"  {k} = {v:.4g}" + ("" if unit in ("", "-") else f" {unit}"))
+            unit = "" if unit in ("", "-") else unit
+            text = pm1(v, errors[k], unit) if k in errors else f"{sig(v, 2)} {unit}".rstrip()
+            lines.append(f"  {k} = {text}")
     else:
         lines.append("verdict: nothing the candidates describe is missing: no candidate's held-out gain exceeds "
                      "what it gains by chance")
     lines.append(f"unexplained: {'yes' if r['unexplained'] else 'no'}")
     for w in r["warnings"]:
         lines.append(f"  warning: {w}")
-    moved = [f"{k} {v['shift_se']:+.1f} SE" for k, v in r["parameters"].items() if abs(v["shift_se"]) >= 2.0]
+    moved = [f"{k} {_se_text(v['shift_se'])}" for k, v in r["parameters"].items() if abs(v["shift_se"]) >= 2.0]
     if moved:
         lines.append("base values moved by 2 SE or more: " + ", ".join(moved))
     lines.append(f"remaining RMS / noise: {r['residual_rms_over_noise']:.2f}" + (f"; time {d.seconds:.1f} s" if timing else ""))
