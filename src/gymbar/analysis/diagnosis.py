@@ -718,9 +718,7 @@ def _physical(m: Model, cause: str) -> bool:
     if not any(spec.signs):
         return True
     cols = _cause_columns(m.problem, cause)
-    J = m.fit.jacobian
-    cov = np.linalg.pinv(J.T @ J)
-    se = np.sqrt(np.maximum(np.diag(cov)[cols], 0.0))
+    se = _cause_se_scaled(m)[cols - (m.problem.n_nuis + m.problem.n_skin)]
     z = m.fit.z[cols]
     signed = [(zj, sj) for zj, sj, sign in zip(z, se, spec.signs) if sign > 0]
     return bool(all(zj >= -2.0 * sj for zj, sj in signed) and any(zj > 2.0 * sj for zj, sj in signed))
@@ -750,17 +748,24 @@ def _cause_values(m: Model) -> dict:
     return out
 
 
+def _cause_se_scaled(m: Model) -> np.ndarray:
+    """Standard errors of every cause parameter of ``m``, in the fit's scaled units (the causes' block
+    of ``z``): the fit's Gauss-Newton covariance (its Jacobian, prior rows included, residuals in
+    units of the noise's white level).  For a low-pass filtered session the samples are correlated
+    and these are too small by about the square root of the samples per filter period."""
+    p = m.problem
+    J = m.fit.jacobian
+    b = p.n_nuis + p.n_skin
+    return np.sqrt(np.maximum(np.diag(np.linalg.pinv(J.T @ J))[b:p.n_shared], 0.0))
+
+
 def _cause_errors(m: Model) -> dict:
-    """Standard errors (physical units) of :func:`_cause_values`, by the same names: the final
-    fit's Gauss-Newton covariance (its Jacobian, prior rows included, residuals in units of the
-    noise's white level).  For a low-pass filtered session the samples are correlated and these
-    are too small by about the square root of the samples per filter period."""
+    """Standard errors (physical units) of :func:`_cause_values`, by the same names
+    (:func:`_cause_se_scaled`)."""
     p = m.problem
     if not p.n_cause:
         return {}
-    J = m.fit.jacobian
-    b = p.n_nuis + p.n_skin
-    se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(J.T @ J))[b:p.n_shared], 0.0)) * p._cause_scale
+    se = _cause_se_scaled(m) * p._cause_scale
     out = {}
     for c, s in p.per_cause(se):
         out.update({n: float(x) for n, x in zip(c.names, s)})
@@ -786,7 +791,7 @@ def _parameters(m: Model) -> dict:
 
 def _se_text(shift: float) -> str:
     """A base value's shift in standard errors, as the report prints it: to the whole standard error.
-    The fit knows it to its posterior standard error (a third of a standard error or more), and
+    The fit knows it to its posterior standard error (a fifth of a standard error or more), and
     two CPUs agree on it to about 1/200 of one: a tenth would flip one printed shift in a few dozen."""
     return f"{shift:+.0f} SE" if round(shift) else "0 SE"
 
