@@ -1,7 +1,7 @@
 """gymbar.precision: numbers printed at the precision they have."""
 import numpy as np
 
-from gymbar.precision import decimals_for, decimals_one, pm, pm1, tiny
+from gymbar.precision import decimals_for, decimals_one, pm, pm1, tiny, whole
 
 
 def test_pdg_rule_keeps_two_digits_below_355_and_one_above():
@@ -39,3 +39,7 @@ def test_one_digit_rarely_flips_when_two_machines_differ_by_a_two_hundredth_of_a
 def test_tiny_says_below_the_floor():
     assert tiny(3e-13) == "below 1e-10"
     assert tiny(2e-6, unit="m") == "2e-6 m"
+
+
+def test_whole_gives_zero_no_sign_that_the_last_bits_could_flip():
+    assert [whole(x) for x in (3.4, -3.6, 0.4, -0.4, -1e-12)] == ["+3", "-4", "0", "0", "0"]

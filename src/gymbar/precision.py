@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-__all__ = ["decimals_for", "decimals_one", "round_se", "guarded", "pm", "pm1", "sd", "sig", "tiny", "thousands"]
+__all__ = ["decimals_for", "decimals_one", "round_se", "guarded", "pm", "pm1", "sd", "sig", "tiny", "thousands", "whole"]
 
 
 def decimals_for(se: float) -> int:
@@ -76,6 +76,13 @@ def pm1(value: float, se: float, unit: str = "") -> str:
     d = decimals_one(se)
     text = f"{thousands(round(float(value), d), d)} ± {thousands(round(abs(float(se)), d), d)}"
     return f"{text} {unit}".rstrip()
+
+
+def whole(x: float) -> str:
+    """``x`` signed, to the whole unit, and a value that rounds to zero as ``"0"`` (not ``"-0"`` or
+    ``"+0"``, whose sign would follow the last bits): a shift in standard errors, as the
+    diagnosis's report and chapter 7 print it."""
+    return f"{x:+.0f}" if round(x) else "0"
 
 
 def round_se(value: float, se: float) -> tuple[float, float, int]:

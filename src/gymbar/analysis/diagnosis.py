@@ -62,7 +62,7 @@ import numpy as np
 from gymbar.analysis import crossval, null
 from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials, spine_offset
 from gymbar.analysis.noise import estimate_noise
-from gymbar.precision import pm1, sig
+from gymbar.precision import pm1, sig, whole
 
 __all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base",
            "model_variants", "replay", "report"]
@@ -793,7 +793,7 @@ def _se_text(shift: float) -> str:
     """A base value's shift in standard errors, as the report prints it: to the whole standard error.
     The fit knows it to its posterior standard error (a fifth of a standard error or more), and
     two CPUs agree on it to about 1/200 of one: a tenth would flip one printed shift in a few dozen."""
-    return f"{shift:+.0f} SE" if round(shift) else "0 SE"
+    return f"{whole(shift)} SE"
 
 
 def _shifts_text(shifts: dict) -> str:
