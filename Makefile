@@ -8,6 +8,15 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
+# One BLAS thread per process: every target that computes runs two processes at once (pytest-xdist
+# workers, nbval kernels, the book's notebooks, the diagnosis's Jacobian workers, the sweep's), and
+# OpenBLAS's own threads on top of them only compete for the same two cores (measured: the unit
+# tests took 587 s with two BLAS threads per worker, 433 s with one; CPU time 1133 s -> 825 s).
+# Set it in the environment to override; tools/test_cross_cpu.sh runs its native side with the
+# machine's default.
+OPENBLAS_NUM_THREADS ?= 1
+export OPENBLAS_NUM_THREADS
+
 # pytest-xdist workers (2-core machine); `make test XDIST= NBVAL_XDIST=` runs everything serially.
 # nbval needs --dist loadfile: all cells of one notebook must run in the same worker and kernel.
 # --maxschedchunk 1: one test at a time to each worker, so the long tests (collected first,

@@ -5,7 +5,8 @@
 # processor and numba compiles for the host, so the last bits of every number differ.  This script
 # gives another machine's rounding on this one (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic,
 # with empty model and numba caches, and one BLAS thread where this machine has two: a threaded
-# product sums in another order) and checks, in a copy of the working tree:
+# product sums in another order; the native side runs with OpenBLAS's default thread count, not the
+# Makefile's one thread) and checks, in a copy of the working tree:
 #   1. every chapter executes that way (tools/run_notebooks.py), then nbval re-runs it natively and
 #      compares with those outputs;
 #   2. the unit tests pass that way (they compare regenerated data with the committed data);
@@ -26,7 +27,7 @@ cp -r "$COPY/data" "$WORK/data.before"
 
 generic=(env OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic OPENBLAS_NUM_THREADS=1 PYTHONPATH="$COPY/src"
          GYMBAR_CACHE_DIR="$WORK/cache-generic" NUMBA_CACHE_DIR="$WORK/numba-generic")
-native=(env PYTHONPATH="$COPY/src" GYMBAR_CACHE_DIR="$WORK/cache-native" NUMBA_CACHE_DIR="$WORK/numba-native")
+native=(env -u OPENBLAS_NUM_THREADS PYTHONPATH="$COPY/src" GYMBAR_CACHE_DIR="$WORK/cache-native" NUMBA_CACHE_DIR="$WORK/numba-native")
 cd "$COPY"
 
 echo "== 1/3 the book executed with another CPU's rounding (OPENBLAS_CORETYPE=Prescott NUMBA_CPU_NAME=generic OPENBLAS_NUM_THREADS=1)"

@@ -8,8 +8,16 @@ naming the file, the column or key and what was expected, and a non-zero exit st
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
+
+# One BLAS thread unless the environment says otherwise (read by OpenBLAS when numpy is first
+# imported, which no command has done yet): the commands' parallelism is processes (the diagnosis's
+# Jacobian workers, the sweep's), and OpenBLAS's threads on top of them compete for the same cores.
+# Measured on the 2-core machine, one diagnosis with two Jacobian workers: 41.7 s with one BLAS
+# thread, 58.5 s with OpenBLAS's default (CPU time 56 s against 100 s).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 PROG = "gymbar"
 
