@@ -8,8 +8,8 @@ virtual-lab session: it diagnoses the session, then for the base model and the m
 states on the other trials, from the all-trial fit; then the held-out trial's initial state alone)
 and prints, per model, ``crossval_<model>_gain_linear`` and ``crossval_<model>_gain_refit``
 (held-out gain over the base model, %), the largest relative difference of a fold's held-out sum
-of squares (``crossval_<model>_fold_max_rel``), and the trial whose fold is worst
-(``crossval_<model>_worst_fold``: its held-out SS over the model's mean).
+of squares (``crossval_<model>_fold_max_rel``), and the worst fold's refitted held-out sum of
+squares over the mean of the model's folds (``crossval_<model>_worst_fold``).
 
 The session is read test case 90085 (a two-pulse active shoulder and a spine bend, both about 4x
 the noise; one of its five trials starts 0.9 s before the bottom, the others 0.3-0.55 s): there
@@ -17,7 +17,7 @@ the shoulder candidate on top of the spine gains -6 % because the fold without t
 shift's held step and the markers' offsets along the body by about 4 mm each, and the refits show
 that this is what the refitted folds do too, not an artefact of the linearisation.
 
-About 3 minutes on two cores.  Run: ``.venv/bin/python bench/bench_crossval.py``.
+About 2 minutes on two cores.  Run: ``.venv/bin/python bench/bench_crossval.py``.
 """
 from __future__ import annotations
 
@@ -28,9 +28,8 @@ import numpy as np
 
 from gymbar.analysis import diagnosis as dg
 from gymbar.analysis.fitting import Problem, fit
-from gymbar.lab.effects import REFERENCE, Effect
-from gymbar.lab.sessions import SessionSpec, calibrate, make_session
-from gymbar.lab.sweep import case
+from gymbar.lab.sessions import make_session
+from gymbar.lab.sweep import case, session_spec
 from gymbar.session import read_session
 
 SEED = 90085
@@ -38,13 +37,7 @@ MODELS = [("two_segment_torso",), ("two_segment_torso", "active_shoulder")]
 
 
 def make(seed: int, folder: Path):
-    c = case(seed)
-    effects = tuple(Effect(e["name"], e["law"], REFERENCE[e["name"]], e["shape"]) for e in c["effects"])
-    spec = SessionSpec(seed=c["seed"], effects=effects, n_trials=c["n_trials"], rate=c["rate"], noise=c["noise"],
-                       cutoff=c["cutoff"], duration=c["duration"], real_lab=c["real_lab"],
-                       uncertainty=c["uncertainty"])
-    spec = calibrate(spec, [e["ratio"] for e in c["effects"]])
-    make_session(spec, folder / "session", folder / "truth.json", overwrite=True)
+    make_session(session_spec(case(seed)), folder / "session", folder / "truth.json", overwrite=True)
     return read_session(folder / "session")
 
 

@@ -205,10 +205,22 @@ def judge(kind: str, hidden, causes, unexplained: bool) -> dict:
             "flagged_unexplained": bool(unexplained)}
 
 
+def session_spec(c: dict):
+    """The :class:`gymbar.lab.sessions.SessionSpec` of case ``c``, each effect's magnitude set on the
+    session's own trials (:func:`gymbar.lab.sessions.calibrate`)."""
+    from gymbar.lab.sessions import SessionSpec, calibrate
+
+    effects = tuple(Effect(e["name"], e["law"], REFERENCE[e["name"]], e["shape"]) for e in c["effects"])
+    spec = SessionSpec(seed=c["seed"], effects=effects, n_trials=c["n_trials"], rate=c["rate"], noise=c["noise"],
+                       cutoff=c["cutoff"], duration=c["duration"], real_lab=c["real_lab"],
+                       uncertainty=c["uncertainty"])
+    return calibrate(spec, [e["ratio"] for e in c["effects"]])
+
+
 def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     """Make case ``c`` (session under ``workdir/sessions``, truth under ``workdir/truth``), diagnose
     it as a user would, and return its record."""
-    from gymbar.lab.sessions import SessionSpec, calibrate, make_session, residual_signature
+    from gymbar.lab.sessions import make_session, residual_signature
 
     workdir = Path(workdir)
     key = case_key(c)
@@ -216,12 +228,8 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     truth_file = workdir / "truth" / f"{key}.json"
     result_file = workdir / "results" / f"{key}.json"
     t0 = time.perf_counter()
-    effects = tuple(Effect(e["name"], e["law"], REFERENCE[e["name"]], e["shape"]) for e in c["effects"])
-    spec = SessionSpec(seed=c["seed"], effects=effects, n_trials=c["n_trials"], rate=c["rate"], noise=c["noise"],
-                       cutoff=c["cutoff"], duration=c["duration"], real_lab=c["real_lab"],
-                       uncertainty=c["uncertainty"])
-    # each effect's magnitude set on the session's own trials
-    spec = calibrate(spec, [e["ratio"] for e in c["effects"]])
+    spec = session_spec(c)
+    effects = spec.effects
     truth = make_session(spec, session, truth_file, overwrite=True)
     # how much of the effects no base-model fit can absorb (noise-free; see residual_signature)
     residual = residual_signature(spec) / spec.noise if spec.effects else 0.0
