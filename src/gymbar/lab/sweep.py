@@ -229,7 +229,6 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     result_file = workdir / "results" / f"{key}.json"
     t0 = time.perf_counter()
     spec = session_spec(c)
-    effects = spec.effects
     truth = make_session(spec, session, truth_file, overwrite=True)
     # how much of the effects no base-model fit can absorb (noise-free; see residual_signature)
     residual = residual_signature(spec) / spec.noise if spec.effects else 0.0
@@ -248,8 +247,8 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     return {
         "key": key, "split": c["split"], "seed": c["seed"], "kind": c["kind"], "effect": label(c),
         "hidden": c["hidden"], "outside": c["outside"],
-        "effects": [e.name for e in effects],
-        "laws": {e.name: e.law for e in effects},
+        "effects": [e.name for e in spec.effects],
+        "laws": {e.name: e.law for e in spec.effects},
         "magnitudes": {e.name: e.magnitude for e in spec.effects},
         "target_ratios": {e["name"]: e["ratio"] for e in c["effects"]},
         "signature_over_noise": truth["signature_over_noise"],
