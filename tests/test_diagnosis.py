@@ -19,6 +19,7 @@ import sys
 import numpy as np
 import pytest
 
+from gymbar.analysis import crossval
 from gymbar.analysis import diagnosis as dg
 from gymbar.analysis.fitting import CANDIDATES, Problem, facing, prepare_trials
 from gymbar.analysis.noise import estimate_noise
@@ -53,6 +54,15 @@ def check_contract(r):
     assert all(set(c) >= {"cause", "rms_m", "score", "null_quantile"} for c in r["candidates"])
     for key, p in r["parameters"].items():
         assert set(p) >= {"reported", "fitted", "shift_se"}, key
+    # each candidate's held-out errors by trial add up to its held-out RMS (every trial has its own
+    # number of frames), and a fold is called diverged exactly where its error exceeds the base
+    # model's on that trial by the factor, in sums of squares
+    base = r["baseline"]["heldout_rms_by_trial_m"]
+    for c in r["candidates"]:
+        by_trial = c["heldout_rms_by_trial_m"]
+        assert set(by_trial) == set(base)
+        assert min(by_trial.values()) <= c["heldout_rms_m"] <= max(by_trial.values())
+        assert set(c["diverged_folds"]) == {k for k, v in by_trial.items() if v ** 2 > crossval.DIVERGED * base[k] ** 2}
     # the decision rules replayed on the recorded numbers (the sweep's sensitivity tables use this)
     # give the verdict the diagnosis reached while fitting
     assert dg.replay(r) == {k: r[k] for k in ("causes", "unexplained", "fit_failed")}

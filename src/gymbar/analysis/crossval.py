@@ -20,7 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CrossValidation", "heldout_ss", "cross_validate", "gain"]
+__all__ = ["CrossValidation", "DIVERGED", "heldout_ss", "cross_validate", "gain", "diverged_folds"]
+
+#: a fold *diverged* when its held-out sum of squares exceeds this many times the reference model's
+#: on the same trial (:func:`diverged_folds`)
+DIVERGED = 10.0
 
 
 @dataclass
@@ -34,6 +38,10 @@ class CrossValidation:
     @property
     def heldout_rms(self) -> float:
         return float(np.sqrt(sum(self.heldout_ss.values()) / sum(self.n.values())))
+
+    def heldout_rms_by_trial(self) -> dict:
+        """Held-out RMS (noise units) of each trial, by name."""
+        return {k: float(np.sqrt(v / self.n[k])) for k, v in self.heldout_ss.items()}
 
 
 def heldout_ss(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, e: np.ndarray) -> np.ndarray:
@@ -96,3 +104,14 @@ def cross_validate(problem, fit) -> CrossValidation:
 def gain(ext: CrossValidation, base: CrossValidation) -> float:
     """Held-out gain ``1 - RMS_heldout(ext) / RMS_heldout(base)`` (same trials, same rows)."""
     return 1.0 - float(np.sqrt(sum(ext.heldout_ss.values()) / sum(base.heldout_ss.values())))
+
+
+def diverged_folds(ext: CrossValidation, ref: CrossValidation, factor: float = DIVERGED) -> dict:
+    """The folds of ``ext`` whose held-out sum of squares exceeds ``factor`` (:data:`DIVERGED`) times
+    ``ref``'s on the same trial: trial name -> the ratio.  Such a fold predicts its trial far worse
+    than the model it is compared with: typically a trial that swings up towards the handstand, whose
+    prediction from the other trials' parameters goes over the top or falls back.  One such fold
+    dominates :func:`gain` (a sum over the trials), which then measures that trial's sensitivity,
+    not the candidate."""
+    return {k: float(v / ref.heldout_ss[k]) for k, v in ext.heldout_ss.items()
+            if ref.heldout_ss.get(k, 0.0) > 0.0 and v > factor * ref.heldout_ss[k]}

@@ -508,8 +508,9 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 round_res[cause] = (g, q, gains0, phys)
                 _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q and phys else 'not significant'}"
-                     + ("" if phys else " (unphysical: a damping that is negative, or not above zero)"), quiet)
-                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys))
+                     + ("" if phys else " (unphysical: a damping that is negative, or not above zero)")
+                     + _diverged_text(crossval.diverged_folds(cv, current.cv), current.causes), quiet)
+                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, current.cv))
                 if round_ > 0:
                     # the second round's own tests, recorded (alone: the first round's significant gains)
                     q2 = _threshold(gains0, SECOND_QUANTILE, SECOND_SCALE)
@@ -598,7 +599,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     sd = noise.white_sd
     result = {
         "causes": list(causes),
-        "baseline": {"rms_m": base_f.rms * sd, "parameters": _parameters(base)},
+        "baseline": {"rms_m": base_f.rms * sd, "parameters": _parameters(base),
+                     "heldout_rms_by_trial_m": {k: v * sd for k, v in base_cv.heldout_rms_by_trial().items()}},
         "extended": {"rms_m": final.fit.rms * sd},
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
@@ -724,9 +726,24 @@ def _physical(m: Model, cause: str) -> bool:
     return bool(all(zj >= -2.0 * sj for zj, sj in signed) and any(zj > 2.0 * sj for zj, sj in signed))
 
 
-def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool = True) -> dict:
+def _diverged_text(diverged: dict, reference: tuple) -> str:
+    """What a message says of a candidate's diverged folds (:func:`gymbar.analysis.crossval.diverged_folds`):
+    the trials, not their ratios (a diverged prediction's error is as sensitive as the trial is: it
+    moves by factors with the rounding)."""
+    if not diverged:
+        return ""
+    ref = "the base model" if not reference else " + ".join(reference)
+    return (f" (held-out prediction diverged on {', '.join(diverged)}: squared error over "
+            f"{crossval.DIVERGED:g}x {ref}'s; the gain is dominated by {'that trial' if len(diverged) == 1 else 'those trials'})")
+
+
+def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool = True, ref_cv=None) -> dict:
+    """A candidate's entry in ``candidates`` (or ``second_round.candidates``) of the result; ``ref_cv``
+    the cross-validation of the model it extends (its ``diverged_folds`` are judged against it)."""
     return {"cause": cause, "rms_m": m.fit.rms * noise.white_sd, "score": 100.0 * g,
             "heldout_gain": g, "heldout_rms_m": m.cv.heldout_rms * noise.white_sd,
+            "heldout_rms_by_trial_m": {k: v * noise.white_sd for k, v in m.cv.heldout_rms_by_trial().items()},
+            "diverged_folds": crossval.diverged_folds(m.cv, ref_cv) if ref_cv is not None else {},
             "null_quantile": q, "null_median": float(np.median(gains0)), "significant": bool(g > q and physical),
             "physical": bool(physical),
             "null_quantiles": {str(p): float(np.quantile(gains0, p)) for p in (0.9, 0.95, 0.99, 0.995, 0.999)},
@@ -848,7 +865,8 @@ def report(d: Diagnosis, timing: bool = False) -> str:
     for c in r["candidates"]:
         lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  held-out gain {c['score']:+6.2f} %  "
                      f"null {100 * c['null_quantile']:+6.2f} %  {'significant' if c['significant'] else '-'}"
-                     + {True: ", explains the structure", False: ", leaves structure"}.get(c.get("explains_structure"), ""))
+                     + {True: ", explains the structure", False: ", leaves structure"}.get(c.get("explains_structure"), "")
+                     + _diverged_text(c.get("diverged_folds") or {}, ()))
     if r["fit_failed"]:
         lines.append("verdict: the fit failed (see the warning); no cause is named")
     elif r["causes"]:
