@@ -110,8 +110,8 @@ def diverged_folds(ext: CrossValidation, ref: CrossValidation, factor: float = D
     """The folds of ``ext`` whose held-out sum of squares exceeds ``factor`` (:data:`DIVERGED`) times
     ``ref``'s on the same trial: trial name -> the ratio.  Such a fold predicts its trial far worse
     than the model it is compared with: typically a trial that swings up towards the handstand, whose
-    prediction from the other trials' parameters goes over the top or falls back.  One such fold
-    dominates :func:`gain` (a sum over the trials), which then measures that trial's sensitivity,
-    not the candidate."""
+    prediction from the other trials' parameters goes over the top or falls back (calibration case
+    10045: a true refit of that fold diverged too).  One such fold dominates :func:`gain` (a sum over
+    the trials).  Reported, not acted on: the decision rules use the gain as it is."""
     return {k: float(v / ref.heldout_ss[k]) for k, v in ext.heldout_ss.items()
             if ref.heldout_ss.get(k, 0.0) > 0.0 and v > factor * ref.heldout_ss[k]}
