@@ -506,11 +506,11 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 models[key] = Model(p, f, cv)
                 phys = _physical(models[key], cause)
                 round_res[cause] = (g, q, gains0, phys)
+                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, current.cv))
                 _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q and phys else 'not significant'}"
                      + ("" if phys else " (unphysical: a damping that is negative, or not above zero)")
-                     + _diverged_text(crossval.diverged_folds(cv, current.cv), current.causes), quiet)
-                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, current.cv))
+                     + _diverged_text(rounds[round_][-1]["diverged_folds"], current.causes), quiet)
                 if round_ > 0:
                     # the second round's own tests, recorded (alone: the first round's significant gains)
                     q2 = _threshold(gains0, SECOND_QUANTILE, SECOND_SCALE)
