@@ -506,7 +506,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 models[key] = Model(p, f, cv)
                 phys = _physical(models[key], cause)
                 round_res[cause] = (g, q, gains0, phys)
-                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, current.cv))
+                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, ref_cv=current.cv))
                 _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q and phys else 'not significant'}"
                      + ("" if phys else " (unphysical: a damping that is negative, or not above zero)")
@@ -737,13 +737,13 @@ def _diverged_text(diverged: dict, reference: tuple) -> str:
             f"{crossval.DIVERGED:g}x {ref}'s; the gain is dominated by {'that trial' if len(diverged) == 1 else 'those trials'})")
 
 
-def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool = True, ref_cv=None) -> dict:
+def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, ref_cv) -> dict:
     """A candidate's entry in ``candidates`` (or ``second_round.candidates``) of the result; ``ref_cv``
     the cross-validation of the model it extends (its ``diverged_folds`` are judged against it)."""
     return {"cause": cause, "rms_m": m.fit.rms * noise.white_sd, "score": 100.0 * g,
             "heldout_gain": g, "heldout_rms_m": m.cv.heldout_rms * noise.white_sd,
             "heldout_rms_by_trial_m": {k: v * noise.white_sd for k, v in m.cv.heldout_rms_by_trial().items()},
-            "diverged_folds": crossval.diverged_folds(m.cv, ref_cv) if ref_cv is not None else {},
+            "diverged_folds": crossval.diverged_folds(m.cv, ref_cv),
             "null_quantile": q, "null_median": float(np.median(gains0)), "significant": bool(g > q and physical),
             "physical": bool(physical),
             "null_quantiles": {str(p): float(np.quantile(gains0, p)) for p in (0.9, 0.95, 0.99, 0.995, 0.999)},
