@@ -7,7 +7,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BENCHMARKS = ["bench_swing.py", "bench_diagnosis.py", "bench_null.py", "bench_integration.py", "bench_swing_fit.py",
-              "bench_sweep.py", "bench_crossval.py"]
+              "bench_sweep.py", "bench_crossval.py", "bench_basis.py"]
 
 
 def main() -> int:
