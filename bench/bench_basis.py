@@ -23,13 +23,13 @@ Seconds on one core.  Run: ``.venv/bin/python bench/bench_basis.py``.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from gymbar.analysis.fitting import SHIFT_CENTRES, SHIFT_WIDTH, shift_basis
 from gymbar.lab.effects import EFFECTS, build_truth, draw_effect
+from gymbar.session import read_session
 
 DRAWS = 200
 WINDOW = (-0.6, 0.6)
@@ -38,8 +38,7 @@ SEED = 20261221
 
 
 def _model_json() -> dict:
-    return json.loads((Path(__file__).resolve().parents[1] / "data" / "sessions" / "swing_none" / "model.json")
-                      .read_text(encoding="utf-8"))
+    return read_session(Path(__file__).resolve().parents[1] / "data" / "sessions" / "swing_none").model
 
 
 def _profile(effect, model_json, t) -> np.ndarray:
