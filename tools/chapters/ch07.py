@@ -53,7 +53,7 @@ from gymbar.session import read_session
 from gymbar.analysis import diagnosis as dg
 from gymbar.analysis import fitting, plots
 from gymbar.core.markers import MARKER_COLUMNS
-from gymbar.precision import decimals_for, sd
+from gymbar.precision import decimals_one, sd, whole
 
 plt.rcParams.update({"figure.dpi": 110})
 S = read_session(session)
@@ -150,19 +150,21 @@ print(f"base model: RMS {1e3 * r['baseline']['rms_m']:.2f} mm = {base.fit.rms:.2
 md(r'''
 What the fit did with the nuisances. A base value that moved by two standard errors or more is worth
 a second look in the lab (the report lists them); the skin markers are estimated to about a
-millimetre. Values are shown one digit finer than their standard error's rounding: the digits
-beyond carry only the CPU's rounding.
+millimetre. Values are shown to their standard error's leading digit, and shifts to a whole standard
+error: the fit knows a value to about its posterior standard error (a third of the reported one or
+more), and two machines' fits of this session agree to about 1/200 of a standard error, so a finer
+digit would carry only the CPU's rounding (`gymbar.precision.pm1`).
 ''')
 
 code(r'''
 def quoted(x, se):
-    """x to one digit finer than its standard error's rounding (gymbar.precision.decimals_for)"""
-    return f"{x:.{max(decimals_for(se) + 1, 0)}f}"
+    """x to its standard error's leading digit (gymbar.precision.decimals_one)"""
+    return f"{round(x, decimals_one(se)):.{max(decimals_one(se), 0)}f}"
 
 params = pd.DataFrame({name: {"reported": quoted(v["reported"], v["standard_error"]),
                               "fitted": quoted(v["fitted"], v["standard_error"]),
                               "standard error": sd(v["standard_error"]),
-                              "shift (SE)": f"{v['shift_se']:+.1f}"}
+                              "shift (SE)": whole(v["shift_se"])}
                        for name, v in r["parameters"].items()}).T
 skin = pd.Series(r["skin_markers_m"], name="fitted (mm or mm/rad)") * 1e3
 display(params)
