@@ -131,8 +131,18 @@ trials:
 | --- | --- | --- |
 | `bar_damping` | viscous damping of the bar, horizontal and vertical apart | two damping coefficients (N s/m) |
 | `nonlinear_shoulder` | the shoulder spring stiffens: $k_2 e\lvert e\rvert + k_3 e^3$ on top of $k_s e$ | extra tension at 5 cm, as fractions of the linear spring's |
-| `active_shoulder` | the spring's rest length is pulled in or let out over the swing | 5 pulses (around the bottom, ±0.2 s, ±0.4 s) and a held step, m |
-| `two_segment_torso` | a spine joint off the shoulder–hip line bends over the swing | the same 6 time functions, rad; the joint's offset from the line (m, from 2 cm behind it) |
+| `active_shoulder` | the spring's rest length is pulled in or let out over the swing | 5 pulses (0.12 s wide, at the bottom, ±0.2 s, ±0.4 s) and a held step, m |
+| `two_segment_torso` | a spine joint off the shoulder–hip line bends over the swing | 13 narrower pulses (0.08 s wide, every 0.1 s from −0.6 s to +0.6 s) and a held step, rad; the joint's offset from the line (m, from 2 cm behind it) |
+
+The pulses are what a candidate can represent. `bench/bench_basis.py` (`make bench`) fits each lab
+law's profile with its candidate's basis: the shoulder's five pulses leave a largest error of
+about a quarter of the peak on a lab pulse (median over 200 draws; a tenth on a ramp), the spine's
+thirteen about 1.5 % of an arch-and-hollow. The spine's basis was five pulses too; with it one
+calibration session's arch-and-hollow could only be fitted by moving the hands' friction 22
+standard errors, and the session was flagged unexplained. The shoulder keeps five: thirteen for it
+as well cost correct verdicts on the calibration sweep (43 of 47, against 46): a freer pulse also
+gains more on the null draws (in one session its threshold rose to its gain), and in cross-validation
+it gains less on held-out trials (in another, 0.036 alone instead of 0.087).
 
 Only what changes the dynamics may be named: a skin marker's slide is a nuisance, not an effect.
 
@@ -480,8 +490,8 @@ for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70
 ''')
 
 md(r'''
-**The code has moved on since these sweeps ran.** Two changes came after the test split, and
-neither touches a threshold:
+**The code has moved on since these sweeps ran.** Three changes came after the test split, and
+none touches a threshold:
 
 * the null's Jacobian columns are now differences of the residual with the integrator's steps
   frozen, as the fit's always were (`gymbar.analysis.fitting.Problem.jacobian`). Differences of the
@@ -492,13 +502,14 @@ neither touches a threshold:
   `spine_offset_change` from its start 2 cm behind). One fixed offset cannot be both a spine on the line, whose chord shrinks
   whichever way it bends, and one behind it, whose chord grows as well. With the wrong one the
   torso's rigidity test kept its flag after the spine was named (five of the test split's nine
-  in-vocabulary sessions flagged `unexplained` were spine sessions named right).
+  in-vocabulary sessions flagged `unexplained` were spine sessions named right);
+* the spine's bend is a sum of 13 pulses 0.08 s wide, every 0.1 s, instead of the shoulder's five
+  0.12 s wide (`fitting.SPINE_CENTRES`, `SPINE_WIDTH`; the candidate table above says why).
 
-What the changes do is measured here on calibration seeds only: the first calibration split (54
-sessions), run again on the current code and compared, seed by seed, with its records above (the
-second split, 104 sessions, has not been run again yet). The test split has **not** been run on
-the current code, so the figures above measure the code that ran it; the next blind measurement
-needs new seeds.
+What the changes do is measured here on calibration seeds only: both calibration splits (54 and
+104 sessions), run again on the current code and compared, seed by seed, with their records above.
+The test split has **not** been run on the current code, so the figures above measure the code that
+ran it; the next blind measurement needs new seeds.
 ''')
 
 code(r'''
@@ -548,19 +559,46 @@ else:
 ''')
 
 md(r'''
-Seed by seed, on the committed re-run: the fitted offset names the spine in 10034 (signature 1.4),
-which the fixed offset left to `active_shoulder`. 10036, a spine named right before and now, is now
-`unexplained`: its extended model needs the hands' friction 10.4 standard errors above its
-measurement, just beyond `FAIL_SHIFT` (10). 10046 loses its second cause, the stiffening shoulder,
-to the second round's structure test, which the code that first ran it did not have. 10053, a
-slipping grip, is `unexplained` either way. No count moved on this split; whether the offset is
-worth its parameter is for the next test split to say.
+Seed by seed, on the committed re-runs. Right: 49 of 54 on the first split either way, 93 of 104
+on the second against 90; flagged `unexplained` inside the vocabulary: 3 of 48 against 5, and 3 of
+92 against 7; outside it, 4 of 6 either way and 10 of 12 against 9; no false alarm in 30 `none`
+sessions either way. Two code changes lie between the records and the re-runs, the fitted offset
+and the spine's denser basis. On the first split an earlier re-run with the offset alone tells them
+apart; on the second, records of the offset alone exist for seeds 30000-30064, and there the
+denser basis changed no verdict. What moved:
+
+* **Spine sessions named right and no longer flagged**: 10041, 30072, 30073 and 30077. 10041 is the
+  denser basis's doing (with five pulses its arch-and-hollow could only be followed by moving the
+  hands' friction 21.7 standard errors, and what was left looked like structure); the three others
+  are seeds the offset-alone run did not reach.
+* **Two-effect sessions now named in full and not flagged**: 30090 (a stiffening and a spine) and
+  30091 (a pull and a spine), each of which named one cause and was flagged.
+* **One spine session broke**: 30076 (an offline bend, signature 4.6) is now `active_shoulder`,
+  flagged. The spine's held-out gain fell from 20 % to -77 %, all of it on one fold: its fifth trial,
+  which starts 0.24 s before the bottom and runs 1.15 s past it (the other four end 0.76-0.95 s
+  after it), was predicted with a held-out RMS of 12.9 mm, against 2.6-2.9 mm on the others
+  (`diverged_folds` in its record). Thirteen pulses and a held step, fitted on four trials that end
+  earlier, leave the late bend less determined than five did.
+* **A false second**: 10036 (a spine, signature 2.7) now also names the stiffening shoulder, which
+  gains 5.5 % on top of the spine against a threshold of 2.4 %, though it gained 0.7 % alone. A rule
+  against it was looked for and not found: the true seconds of the calibration two-effect sessions
+  gain more on top than alone as well (10043's pull: 34 % against 9 %), and their margins alone
+  overlap 10036's.
+* **The spine named at a signature below 2**: 10034 (by the fitted offset) and 30066 (1.3), which
+  the records left to `active_shoulder`.
+* **Outside the vocabulary**: 30098, an elbow named `active_shoulder`, is now flagged (it names the
+  stiffening, with the warning); 10053, 30097 and 30103 are flagged either way.
+* 10045 (a stiffening and a pull) now names one of its causes, the stiffening, where it named the
+  spine; it is still a miss and still flagged. 30051 and 30054 (pulls at signatures 1.5 and 2.4) are
+  missed either way.
+
+Whether the denser basis holds on sessions nobody has looked at is for the next test split to say.
 ''')
 
 md(r'''
 The fitted offset serves the spine's law; it is not a measurement of where the joint is. On
-`swing_mystery`, diagnosed at the top of this chapter, the fit puts the joint about 1 cm *in front
-of* the shoulder–hip line (printed below: the report's `spine_offset`, reached as
+`swing_mystery`, diagnosed at the top of this chapter, the fit puts the joint about half a centimetre
+*in front of* the shoulder–hip line (printed below: the report's `spine_offset`, reached as
 `spine_offset_change` from the start 2 cm behind), where the lab's joint lies on the line (the
 appendix opens the truth). The candidate's other choices (the joint halfway down the torso, the
 mass split) differ from the truth's, and the offset takes up some of that.

@@ -105,6 +105,18 @@ SKIN_FRAME = {"shoulder": ("torso", "phi_s"), "hip": ("legs", "phi_h"), "ankle":
 #: from the bottom of the swing (s), their amplitudes shared by every trial
 SHIFT_CENTRES = (-0.4, -0.2, 0.0, 0.2, 0.4)
 SHIFT_WIDTH = 0.12
+#: ... except the spine's bend, which is a sum of these narrower, denser pulses (13, every 0.1 s,
+#: 0.08 s wide).  The five pulses above follow a lab spine profile (an arch then a hollow, one bend,
+#: an offline bend) with a median largest error of 18-28 % of its peak, and the misfit then goes
+#: into the base values (one arch-and-hollow session needed the hands' friction 21.7 SE off, and was
+#: flagged "unexplained"); these follow it within 1.2-1.5 % (median; 5.7-5.9 % when one set of
+#: amplitudes serves trials whose bottoms are 10 ms apart; ``make bench``, ``bench/bench_basis.py``).
+#: The shoulder's shift keeps the coarser basis: with the dense one as well, its extra freedom cost
+#: detection, alone and in cross-validation, on the calibration sweep (43 of 47 correct against 46
+#: of 47); with the spine's alone, 49 of 54 correct, as before, and 3 of 48 in-vocabulary sessions
+#: flagged against 5 (chapter 7)
+SPINE_CENTRES = tuple(i / 10 for i in range(-6, 7))
+SPINE_WIDTH = 0.08
 #: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
 #: spine): the chord then changes to first order with the bend, and grows as well as shrinks.  The
 #: offset is fitted (the candidate's last parameter, ``spine_offset_change``, its change from this
@@ -137,9 +149,9 @@ CANDIDATES = {
                                      tuple(f"shift_{c:+.1f}s" for c in SHIFT_CENTRES) + ("shift_held",),
                                      (0.003,) * (len(SHIFT_CENTRES) + 1), ("m",) * (len(SHIFT_CENTRES) + 1)),
     "two_segment_torso": CandidateSpec("two_segment_torso", "spine",
-                                       tuple(f"bend_{c:+.1f}s" for c in SHIFT_CENTRES) + ("bend_held", "spine_offset_change"),
-                                       (0.05,) * (len(SHIFT_CENTRES) + 1) + (0.01,),
-                                       ("rad",) * (len(SHIFT_CENTRES) + 1) + ("m",)),
+                                       tuple(f"bend_{c:+.1f}s" for c in SPINE_CENTRES) + ("bend_held", "spine_offset_change"),
+                                       (0.05,) * (len(SPINE_CENTRES) + 1) + (0.01,),
+                                       ("rad",) * (len(SPINE_CENTRES) + 1) + ("m",)),
 }
 
 
@@ -214,7 +226,7 @@ class Trial:
     first: int = 0                   # the simulation starts at frame ``first`` (see FIRST_SKIP)
     lsq: np.ndarray = None           # least-squares map: samples at ``ts`` -> angle-spline coefficients
     lines: tuple = None              # (markers, marker_lines(markers)): the uncorrected lines, see Problem.set_skin
-    basis: tuple = None              # ((t_ref, ts), shift_basis at ``ts``): see Problem._basis
+    basis: dict = None               # {(t_ref, ts, centres, width): shift_basis at ``ts``}: see Problem._basis
 
     @property
     def ts(self) -> np.ndarray:
@@ -521,13 +533,13 @@ class Problem:
                     L_u = self.reported["L_u"]
                     L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
                     L_w, rest = spine_joint(L_lower, off)
-                    phi_p = rest + self._basis(trial) @ v[:-1]
+                    phi_p = rest + self._basis(trial, SPINE_CENTRES, SPINE_WIDTH) @ v[:-1]
                     beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta
                     add["phi_p"] = phi_p
                     add["phi_h"] = beta - phi_p
                 elif c.cause == "active_shoulder":
-                    add["u_s"] = self._basis(trial) @ v
+                    add["u_s"] = self._basis(trial, SHIFT_CENTRES, SHIFT_WIDTH) @ v
             for name, values in add.items():
                 coef = trial.lsq @ values
                 if name in splines:
@@ -541,12 +553,13 @@ class Problem:
         return out
 
     @staticmethod
-    def _basis(trial: Trial) -> np.ndarray:
-        """:func:`shift_basis` at the trial's simulated frames (computed once per trial)."""
-        key = (trial.t_ref, trial.ts.tobytes())
-        if trial.basis is None or trial.basis[0] != key:
-            trial.basis = (key, shift_basis(trial.ts - trial.t_ref))
-        return trial.basis[1]
+    def _basis(trial: Trial, centres: tuple, width: float) -> np.ndarray:
+        """:func:`shift_basis` with ``centres`` and ``width`` at the trial's simulated frames
+        (computed once per trial and basis)."""
+        key = (trial.t_ref, trial.ts.tobytes(), centres, width)
+        if trial.basis is None or key not in trial.basis:
+            trial.basis = {**(trial.basis or {}), key: shift_basis(trial.ts - trial.t_ref, centres, width)}
+        return trial.basis[key]
 
     def _ppoly(self, trial: Trial, name: str, spline: BSpline) -> PPoly:
         """``spline`` as a piecewise polynomial, remembered by its coefficients: a Jacobian column
@@ -742,12 +755,15 @@ def workers() -> int:
     return max(1, int(value)) if value else max(1, min(2, os.cpu_count() or 1))
 
 
-def shift_basis(tau) -> np.ndarray:
-    """The active shoulder's basis functions at times ``tau`` (s from the bottom): Gaussian pulses at
-    :data:`SHIFT_CENTRES` of width :data:`SHIFT_WIDTH`, then a smooth step at the bottom (a shift
-    that is held)."""
+def shift_basis(tau, centres: tuple | None = None, width: float | None = None) -> np.ndarray:
+    """The candidates' basis functions of time at ``tau`` (s from the bottom): Gaussian pulses at
+    ``centres`` (s) of width ``width`` (s; default :data:`SHIFT_CENTRES` and :data:`SHIFT_WIDTH`, the
+    active shoulder's; the spine's are :data:`SPINE_CENTRES` and :data:`SPINE_WIDTH`), then a smooth
+    step at the bottom (a shift or bend that is held)."""
     tau = np.asarray(tau, float)
-    cols = [np.exp(-((tau - c) / SHIFT_WIDTH) ** 2) for c in SHIFT_CENTRES]
+    centres = SHIFT_CENTRES if centres is None else centres
+    width = SHIFT_WIDTH if width is None else width
+    cols = [np.exp(-((tau - c) / width) ** 2) for c in centres]
     cols.append(0.5 * (1.0 + np.tanh(tau / 0.1)))
     return np.column_stack(cols)
 
