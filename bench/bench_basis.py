@@ -2,8 +2,8 @@
 
 The active shoulder's shift and the spine's bend are sums of the basis functions of
 ``gymbar.analysis.fitting.shift_basis`` (Gaussian pulses and a held step, in time from the bottom of
-the swing): the shift's at ``SHIFT_CENTRES`` of width ``SHIFT_WIDTH``, the bend's at
-``SPINE_CENTRES`` of width ``SPINE_WIDTH``.  The lab's laws are wider
+the swing), each candidate's centres and width in ``fitting.BASIS`` (the shift's ``SHIFT_CENTRES``
+and ``SHIFT_WIDTH``, the bend's ``SPINE_CENTRES`` and ``SPINE_WIDTH``).  The lab's laws are wider
 families (``gymbar.lab.effects``: skewed pulses at any delay, two pulses, ramps; a spine's single
 bend or arch-then-hollow).  However well a fit goes, a candidate cannot follow what its basis cannot
 represent: the remainder is a misfit of the candidate's *law*, which the structure tests may then
@@ -11,8 +11,8 @@ flag although the cause is named (chapter 7).
 
 For ``DRAWS`` shapes of each law drawn from the lab's own distributions (seeded), this takes the
 lab's profile as built for the truth simulator (``build_truth``, the bottom at t = 0, magnitude 1),
-fits it by least squares with its candidate's basis over ``WINDOW`` (s from the bottom) and prints, per law,
-``basis_<effect>_<law>_max_error_median`` and ``..._p90``: the largest error over the window, as a
+fits it by least squares with its candidate's basis over ``WINDOW`` (s from the bottom) and prints,
+per law, ``basis_<effect>_<law>_max_error_median`` and ``..._p90``: the largest error over the window, as a
 fraction of the profile's peak (median and 90th percentile over the draws).  No timing error is
 included: the basis is placed at the true bottom.  The ``..._jitter_...`` figures fit one set of
 amplitudes to three trials whose bottoms, as the diagnosis finds them in the markers, are off the
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gymbar.analysis.fitting import SHIFT_CENTRES, SHIFT_WIDTH, SPINE_CENTRES, SPINE_WIDTH, shift_basis
+from gymbar.analysis.fitting import BASIS, shift_basis
 from gymbar.lab.effects import EFFECTS, build_truth, draw_effect
 from gymbar.session import read_session
 
@@ -70,8 +70,7 @@ def main() -> dict:
     model_json = _model_json()
     t = np.linspace(WINDOW[0], WINDOW[1], 241)
     figures = {}
-    for name, centres, width in (("active_shoulder", SHIFT_CENTRES, SHIFT_WIDTH),
-                                 ("two_segment_torso", SPINE_CENTRES, SPINE_WIDTH)):
+    for name, (centres, width) in BASIS.items():
         B = shift_basis(t, centres, width)
         Bj = np.vstack([shift_basis(t - d, centres, width) for d in (-JITTER, 0.0, JITTER)])
         figures[f"basis_{name}_pulses"] = len(centres)

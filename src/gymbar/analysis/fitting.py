@@ -117,6 +117,8 @@ SHIFT_WIDTH = 0.12
 #: flagged against 5 (chapter 7)
 SPINE_CENTRES = tuple(i / 10 for i in range(-6, 7))
 SPINE_WIDTH = 0.08
+#: each time-profiled candidate's basis: (centres, width) for :func:`shift_basis`
+BASIS = {"active_shoulder": (SHIFT_CENTRES, SHIFT_WIDTH), "two_segment_torso": (SPINE_CENTRES, SPINE_WIDTH)}
 #: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
 #: spine): the chord then changes to first order with the bend, and grows as well as shrinks.  The
 #: offset is fitted (the candidate's last parameter, ``spine_offset_change``, its change from this
@@ -533,13 +535,13 @@ class Problem:
                     L_u = self.reported["L_u"]
                     L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
                     L_w, rest = spine_joint(L_lower, off)
-                    phi_p = rest + self._basis(trial, SPINE_CENTRES, SPINE_WIDTH) @ v[:-1]
+                    phi_p = rest + self._basis(trial, *BASIS["two_segment_torso"]) @ v[:-1]
                     beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta
                     add["phi_p"] = phi_p
                     add["phi_h"] = beta - phi_p
                 elif c.cause == "active_shoulder":
-                    add["u_s"] = self._basis(trial, SHIFT_CENTRES, SHIFT_WIDTH) @ v
+                    add["u_s"] = self._basis(trial, *BASIS["active_shoulder"]) @ v
             for name, values in add.items():
                 coef = trial.lsq @ values
                 if name in splines:
