@@ -420,10 +420,11 @@ The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE
 `FRICTION_DEFICIT`) are chosen on the **calibration** sweeps, then frozen; a **test** sweep, with
 seeds no version of the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 90000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 110000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
-test split's from `ec3377d` (the rules frozen in `e2d370c`, and the lab mended as told next). Every
+test split's from `1c059f3` (the rules frozen in `e2d370c`, the lab mended as told next, and the
+three changes told further below). Every
 fit there runs to convergence on frozen integrator steps, so that no verdict depends on the CPU.
 
 **A fault in the lab, found before the test split was read.** Every pair of an active shoulder with
@@ -459,11 +460,20 @@ rules gave three false alarms in 20 `none` sessions, where the first calibration
 10, and false second causes came back. Three thresholds were then chosen again, on the 158
 calibration sessions alone: `NULL_SCALE` (1 to 1.8), the new `SECOND_STRUCTURE` and the new
 `FRICTION_DEFICIT`. The records of seeds 70000 and up had been read by then, so they became
-`development2`, and the test split moved once more, to seeds 90000 and up. It has been run once,
-on the frozen rules: its figures below are their blind measurement. For every other split the
-chapter also shows what the frozen rules give when they are replayed on its records
-(`gymbar.analysis.diagnosis.replay`); on the former test split that replay is **not** a blind
-measurement.
+`development2`, and the test split moved once more, to seeds 90000 and up. It was run once, on the
+code of `ec3377d` (the frozen rules): right on 89 of 104, no false alarm in 20, 52 of 60 right at a
+signature of at least twice the noise.
+
+**And a third time.** Those records were then read case by case: nine of their in-vocabulary
+sessions were flagged `unexplained`, five of them spine sessions named right, and the fifteen it
+got wrong or flagged were run again on changed code (`data/sweep/current/development3_rerun.json`). What they
+showed led to the spine candidate's fitted joint offset and its denser basis (both told below). A
+split that has been read can no longer measure the code it shaped, so it became `development3`
+(`gymbar sweep --split development3`), and the test split moved to seeds 110000 and up. It was run
+once, on the code of `1c059f3`, with no threshold changed: its figures below are the blind
+measurement of the current diagnosis. For every other split the chapter also shows what the frozen
+rules give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`); on the former
+test splits that replay is **not** a blind measurement.
 ''')
 
 code(r'''
@@ -472,7 +482,8 @@ def load(path):
     return json.loads(p.read_text()) if p.exists() else None
 
 cal, cal2, test = load(calibration_file), load(calibration2_file), load(sweep_file)
-former = load(Path(sweep_file).with_name("development2.json"))   # the former test split (seeds 70000+)
+former = load(Path(sweep_file).with_name("development2.json"))   # a former test split (seeds 70000+)
+former3 = load(Path(sweep_file).with_name("development3.json"))  # the last former test split (seeds 90000+)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -480,7 +491,8 @@ view, view_name = ((test, "test sweep") if test is not None else
 def fmt(w):
     return "n/a" if not w or not w["n"] else f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
 print("the verdicts of the code that ran each sweep:")
-for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former), ("test (90000+)", test)]:
+for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former),
+                 ("former test (90000+)", former3), ("test (110000+)", test)]:
     if sw is None:
         print(f"{name}: not run (make sweep)")
         continue
@@ -490,8 +502,8 @@ for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70
 ''')
 
 md(r'''
-**The code has moved on since these sweeps ran.** Three changes came after the test split, and
-none touches a threshold:
+**What changed between the last two test splits.** Three changes came after the split of seeds
+90000 and up was run, and none touches a threshold:
 
 * the null's Jacobian columns are now differences of the residual with the integrator's steps
   frozen, as the fit's always were (`gymbar.analysis.fitting.Problem.jacobian`). Differences of the
@@ -501,15 +513,15 @@ none touches a threshold:
 * the spine candidate fits its joint's offset from the shoulder–hip line (`spine_offset`, reached as
   `spine_offset_change` from its start 2 cm behind). One fixed offset cannot be both a spine on the line, whose chord shrinks
   whichever way it bends, and one behind it, whose chord grows as well. With the wrong one the
-  torso's rigidity test kept its flag after the spine was named (five of the test split's nine
+  torso's rigidity test kept its flag after the spine was named (five of that split's nine
   in-vocabulary sessions flagged `unexplained` were spine sessions named right);
 * the spine's bend is a sum of 13 pulses 0.08 s wide, every 0.1 s, instead of the shoulder's five
   0.12 s wide (`fitting.SPINE_CENTRES`, `SPINE_WIDTH`; the candidate table above says why).
 
-What the changes do is measured here on calibration seeds only: both calibration splits (54 and
-104 sessions), run again on the current code and compared, seed by seed, with their records above.
-The test split has **not** been run on the current code, so the figures above measure the code that
-ran it; the next blind measurement needs new seeds.
+What the changes do is measured twice. On calibration seeds: both calibration splits (54 and 104
+sessions), run again on the current code and compared, seed by seed, with their records above.
+And blind: the test split of seeds 110000 and up ran on the current code, and its figures above are
+that measurement.
 ''')
 
 code(r'''
@@ -592,7 +604,15 @@ denser basis changed no verdict. What moved:
   spine; it is still a miss and still flagged. 30051 and 30054 (pulls at signatures 1.5 and 2.4) are
   missed either way.
 
-Whether the denser basis holds on sessions nobody has looked at is for the next test split to say.
+**And on sessions nobody had looked at.** The test split of seeds 110000 and up ran once on this
+code. It was right on 91 of its 104 sessions and on 53 of the 60 at a signature of at least twice
+the noise, against 89 and 52 of 60 for the code of `ec3377d` on seeds 90000 and up. It flagged 4 of
+its 92 `none` and vocabulary sessions `unexplained`, against 9 of 92, and none of its 15 spine
+sessions, where five spine sessions named right had been flagged on seeds 90000 and up. It named
+the spine in 14 of 15; the miss, 110065, has a signature of 1.2. No false alarm came in 20 `none`
+sessions, either time. Outside the vocabulary it did worse: 6 of the 9 sessions at a signature of
+at least twice the noise were flagged, against 7 of 9. It missed two elbows, 110097 (nothing named)
+and 110099 (named `active_shoulder`), and a hand slip, 110102.
 ''')
 
 md(r'''
@@ -711,7 +731,8 @@ def seconds(sweep):
                          "retained": c["retained"], "structure kept": kept, "named": c["cause"] in rec["causes"]})
     return pd.DataFrame(rows)
 
-for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former)]:
+for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former),
+                 ("former test (90000+)", former3)]:
     if sw is not None:
         print(f"{name} sweep:")
         display(seconds(sw).groupby("group")[["retained", "structure kept"]].agg(["count", "min", "max"]).round(2))
@@ -764,7 +785,7 @@ combined effect on every split's records, without refitting anything
 (`gymbar.analysis.diagnosis.replay`: the recorded gains, nulls and structure tests through the
 frozen rules). A case whose outcome would need a fit the diagnosis never ran is counted apart
 (`not replayable`): another first cause, for instance, would have had another second round. On the
-calibration splits this is where the values were chosen; on the former test split it is a
+calibration splits this is where the values were chosen; on the former test splits it is a
 replay on records that were read, **not** a blind measurement. The blind one is the test sweep,
 run on the frozen rules: its two rows agree, since the replay applies the rules that ran it.
 """)
@@ -786,7 +807,7 @@ def replayed(sw):
 
 rows = {}
 for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
-                 ("test (90000+), blind", test)]:
+                 ("former test (90000+), read", former3), ("test (110000+), blind", test)]:
     if sw is None:
         continue
     for rules, (s_, lost) in (("as run", (lab_sweep.summarize(sw["cases"]), 0)), ("frozen rules, replayed", replayed(sw))):
@@ -901,8 +922,8 @@ md(r'''
   small elbow give that looks like a shoulder pull is named as one (the sweep's `outside` rows).
   A knee that bends is caught by the legs' rigidity test. Hands that slip round the bar leave no
   structure at all: the fitted friction coefficient absorbs nearly all of a slip (in the table
-  above, most slips leave a residual signature below a tenth of the noise, even where the signature
-  is five times it). Only the friction check sees them, and only when the slip needs the coefficient
+  above, the test split's four slips leave residual signatures of 0.05-0.27 of the noise, where
+  their signatures are 1.8-5.5 times it). Only the friction check sees them, and only when the slip needs the coefficient
   more than `FRICTION_DEFICIT` standard errors below its measurement: a mild slip, or a grip whose
   friction was measured loosely (a large standard error), passes unseen.
 - The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
@@ -923,8 +944,11 @@ md(r'''
 - Two effects at once are its weakest case: the second cause must pass a stricter test, and a
   first cause that partly mimics the second (a stiffening shoulder and a pull at the bottom) can
   hide it. On the blind test split it named one of the two hidden effects in all twelve two-effect
-  sessions, and missed the other in seven: most of its errors at a signature of twice the noise or
-  more (eight of 60) are these. Its second round is where the next calibration should look.
+  sessions, and missed the other in six: six of its seven errors at a signature of twice the noise
+  or more are these (on the single-effect sessions there it was right on 47 of 48). A stiffening
+  together with a pull named as the pull alone (110089) is the commonest such miss, on every split:
+  the stiffening on top of the pull keeps too little of its gain alone to pass `SECOND_RETAIN`, as
+  false seconds do. Its second round is where the next calibration should look.
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only
