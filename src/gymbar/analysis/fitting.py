@@ -560,6 +560,7 @@ class Problem:
         (computed once per trial and basis)."""
         key = (trial.t_ref, trial.ts.tobytes(), centres, width)
         if trial.basis is None or key not in trial.basis:
+            # a new dict, not an update: Problem's trials are shallow copies that share it
             trial.basis = {**(trial.basis or {}), key: shift_basis(trial.ts - trial.t_ref, centres, width)}
         return trial.basis[key]
 
@@ -757,14 +758,11 @@ def workers() -> int:
     return max(1, int(value)) if value else max(1, min(2, os.cpu_count() or 1))
 
 
-def shift_basis(tau, centres: tuple | None = None, width: float | None = None) -> np.ndarray:
+def shift_basis(tau, centres: tuple, width: float) -> np.ndarray:
     """The candidates' basis functions of time at ``tau`` (s from the bottom): Gaussian pulses at
-    ``centres`` (s) of width ``width`` (s; default :data:`SHIFT_CENTRES` and :data:`SHIFT_WIDTH`, the
-    active shoulder's; the spine's are :data:`SPINE_CENTRES` and :data:`SPINE_WIDTH`), then a smooth
+    ``centres`` (s) of width ``width`` (s; each candidate's pair is in :data:`BASIS`), then a smooth
     step at the bottom (a shift or bend that is held)."""
     tau = np.asarray(tau, float)
-    centres = SHIFT_CENTRES if centres is None else centres
-    width = SHIFT_WIDTH if width is None else width
     cols = [np.exp(-((tau - c) / width) ** 2) for c in centres]
     cols.append(0.5 * (1.0 + np.tanh(tau / 0.1)))
     return np.column_stack(cols)
