@@ -112,6 +112,15 @@ SECOND_SHARE = 0.0
 #: seconds of single-effect sessions that passed the gain tests kept at least 0.63 (chapter 7).
 #: Frozen before the test sweep
 SECOND_STRUCTURE = 0.5
+#: a candidate that was *not* significant alone on the base model may still be a second cause if it
+#: passes the second round's null (:data:`SECOND_QUANTILE`) and its extended model leaves at most this
+#: share of the structure the first cause's left (None: such a candidate is never named).  An effect
+#: the first cause's candidate mimics on the base model (a spine taken for a pull, a damping for a
+#: stiffening) can be masked there and show only once the first is in the model; the structure test,
+#: not the gain alone, then tells it from a candidate that mends the first's law.  Its structure is
+#: computed, with its own null draws (a generator of its own, so that the other tests' draws are
+#: those they would be without it), and recorded whatever this value
+SECOND_UNSEEN = None
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
@@ -394,6 +403,13 @@ def _removes_structure(left_second: float, left_first: float, kept: float | None
     return bool(left_second <= kept * left_first)
 
 
+def _unseen_second(gain: float, threshold: float, gain_alone, physical: bool) -> bool:
+    """Whether a second-round candidate is one for :data:`SECOND_UNSEEN`'s test: physical, its
+    held-out ``gain`` beyond its null's ``threshold``, and not significant alone on the base model
+    (``gain_alone`` None)."""
+    return bool(physical and gain > threshold and gain_alone is None)
+
+
 def _name(gains: dict, explains, leftover: dict) -> str:
     """The cause named among the significant candidates (``gains``: cause -> held-out gain): the
     largest gain among those that explain the residual's structure (``explains``); if none does, the
@@ -459,6 +475,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     """Run the whole diagnosis on a :class:`gymbar.session.Session`."""
     t_start = time.perf_counter()
     rng = np.random.default_rng(seed)
+    rng_unseen = np.random.default_rng([seed, 1])     # the null draws of SECOND_UNSEEN's candidates
     model = session.model
     trials = prepare_trials(session)
     noise = estimate_noise(trials)
@@ -473,9 +490,9 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 
     # the null's noise: marker noise and its path through the joint angles, around the base fit
     maps = [null.angle_noise_map(tr) for tr in base_p.trials]
-    def noise_around(m_problem, m_fit):
+    def noise_around(m_problem, m_fit, gen=rng):
         """``draws`` of the session's noise through the model around a fit (the null's residuals)."""
-        return null.draw_noise(m_problem, noise, rng, draws, maps,
+        return null.draw_noise(m_problem, noise, gen, draws, maps,
                                [null.angle_jacobian(m_problem, m_fit.z, k) for k in range(len(trials))])
 
     e = noise_around(base_p, base_f)
@@ -518,9 +535,11 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     rounds[round_][-1].update({
                         "second_threshold": q2, "gain_alone": alone.get(cause), "retained": kept,
                         "share_of_first": g / first_gain if first_gain > 0 else None,
-                        "passes_second": _passes_second(g, q2, alone.get(cause), first_gain, phys)})
+                        "passes_second": _passes_second(g, q2, alone.get(cause), first_gain, phys),
+                        "unseen_second": _unseen_second(g, q2, alone.get(cause), phys)})
                 if round_ == 0:
                     nulls[cause], thresholds[cause] = gains0, q
+            unseen: set = set()
             if round_ == 0:
                 significant = {c: v for c, v in round_res.items() if v[0] > v[1] and v[3]}
                 alone = {c: v[0] for c, v in significant.items()}
@@ -532,8 +551,10 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 # the first effect loses most of it)
                 # (the tests are those recorded with each candidate, ``passes_second``)
                 passed = {rec["cause"] for rec in rounds[round_] if rec["passes_second"]}
+                # ... or, not significant alone, beyond the null and removing structure (SECOND_UNSEEN)
+                unseen = {rec["cause"] for rec in rounds[round_] if rec["unseen_second"]}
                 significant = {c: v for c, v in round_res.items() if c in passed}
-            if not significant:
+            if not significant and not unseen:
                 break
             # a winner must explain the residual's structure, not just shrink its RMS: of the
             # significant candidates, those whose extended model leaves no structure the null does
@@ -541,16 +562,18 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
             # does, the one whose extended model leaves the least structure is named (a candidate
             # that gains by bending the model where the data do not bend leaves more of it)
             left = {}
-            for cause in significant:
+            for cause in [*significant, *sorted(unseen - set(significant))]:
                 m = models[causes + (cause,)]
-                e_c = noise_around(m.problem, m.fit)
+                e_c = noise_around(m.problem, m.fit, rng if cause in significant else rng_unseen)
                 left[cause] = (_structure(m.problem, m.fit, e_c, rate), e_c)
-            explains = [c for c in significant if not any(v["flag"] for v in left[c][0].values())]
+            explains = [c for c in left if not any(v["flag"] for v in left[c][0].values())]
             leftover = {c: _left_excess(left[c][0]) for c in left}
             # a second cause must also remove structure the first cause left: a genuine second
             # effect leaves its own; a candidate that mends the first's inexact law shrinks the RMS
             # but leaves the structure (SECOND_STRUCTURE)
             removes = {c for c in left if round_ > 0 and _removes_structure(leftover[c], first_left)}
+            removes_unseen = {c for c in unseen if SECOND_UNSEEN is not None
+                              and _removes_structure(leftover[c], first_left, SECOND_UNSEEN)}
             for rec in rounds[round_]:
                 if rec["cause"] in left:
                     rec["explains_structure"] = rec["cause"] in explains
@@ -558,13 +581,19 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     rec["structure_left"] = leftover[rec["cause"]]
                     if round_ > 0:
                         rec["structure_kept"] = (leftover[rec["cause"]] / first_left if first_left > 0 else None)
-                        rec["passes_second"] = bool(rec["passes_second"] and rec["cause"] in removes)
+                        rec["passes_second"] = bool((rec["passes_second"] and rec["cause"] in removes)
+                                                    or rec["cause"] in removes_unseen)
             if round_ > 0:
-                significant = {c: v for c, v in significant.items() if c in removes}
+                significant = {c: round_res[c] for c in left if c in removes_unseen
+                               or (c in significant and c in removes)}
                 explains = [c for c in explains if c in significant]
                 if not significant:
-                    _say(f"    no second cause: no candidate that passes the gain tests removes "
-                         f"{100 * (1 - SECOND_STRUCTURE):.0f} % of the structure the first cause left", quiet)
+                    if passed:
+                        _say(f"    no second cause: no candidate that passes the gain tests removes "
+                             f"{100 * (1 - SECOND_STRUCTURE):.0f} % of the structure the first cause left", quiet)
+                    if unseen and SECOND_UNSEEN is not None:
+                        _say(f"    no second cause among those not significant alone: none removes "
+                             f"{100 * (1 - SECOND_UNSEEN):.0f} % of the structure the first cause left", quiet)
                     break
             best = _name({c: v[0] for c, v in significant.items()}, explains, leftover)
             if round_ == 0:
@@ -627,12 +656,13 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 def replay(result: dict, null_scale: float | None = None, second_retain: float | None = None,
            second_share: float | None = None, friction_deficit: float | None = None,
            fail_shift: float | None = None, remain_share: float | None = None,
-           second_structure: float | None = None) -> dict | None:
+           second_structure: float | None = None, second_unseen: float | None | str = "module") -> dict | None:
     """What the decision rules give on a diagnosis ``result`` (``RESULT.json``'s content, or a sweep
     record, which has the same keys) with other thresholds, without fitting anything again: the
     thresholds' sensitivity, read off recorded cases.  Each keyword that is None takes the module's
     value (:data:`NULL_SCALE`, :data:`SECOND_RETAIN`, :data:`SECOND_SHARE`,
-    :data:`FRICTION_DEFICIT`, :data:`FAIL_SHIFT`, :data:`REMAIN_SHARE`, :data:`SECOND_STRUCTURE`).
+    :data:`FRICTION_DEFICIT`, :data:`FAIL_SHIFT`, :data:`REMAIN_SHARE`, :data:`SECOND_STRUCTURE`);
+    ``second_unseen`` is :data:`SECOND_UNSEEN` unless given (None there too: the rule not applied).
 
     Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
     or a structure test the diagnosis never ran (another first cause, whose second round was not
@@ -669,6 +699,14 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
                 return None
             passed = [r for r in passed if _removes_structure(r["structure_left"], sig[first]["structure_left"],
                                                               second_structure)]
+        unseen_share = SECOND_UNSEEN if second_unseen == "module" else second_unseen
+        unseen = [r for r in ((result.get("second_round") or {}).get("candidates") or [])
+                  if _unseen_second(r["heldout_gain"], r["second_threshold"], alone.get(r["cause"]), r["physical"])]
+        if unseen and unseen_share is not None:
+            if any("structure" not in r for r in unseen):
+                return None
+            passed += [r for r in unseen if _removes_structure(r["structure_left"], sig[first]["structure_left"],
+                                                               unseen_share)]
         if passed:
             second = _name({r["cause"]: r["heldout_gain"] for r in passed},
                            [r["cause"] for r in passed if r["explains_structure"]],
