@@ -253,3 +253,33 @@ def test_a_jacobian_is_a_smooth_function_of_the_point(tmp_path):
         C = np.array(C)
         second = np.linalg.norm(C[2:] - 2 * C[1:-1] + C[:-2], axis=1) / np.linalg.norm(C[1:-1], axis=1)
         assert np.max(second) < 1e-6, (cause, np.max(second, axis=1))
+
+
+def test_a_second_cause_not_significant_alone_is_named_only_if_it_removes_structure():
+    """``SECOND_UNSEEN``, replayed on recorded sweep sessions (``data/sweep/current/second_unseen.json``:
+    every calibration and ``development4`` session in which a second-round candidate passed its null
+    without being significant alone, run on the code that records its structure test).  Such a
+    candidate is named second with a share just above the structure it kept, never with one just
+    below it; without the rule, the verdict is the one the code reached while fitting (it ran
+    without it)."""
+    from pathlib import Path
+
+    recs = json.loads((Path(__file__).parents[1] / "data/sweep/current/second_unseen.json").read_text())["cases"]
+    tried = 0
+    for rec in recs:
+        assert dg.replay(rec, second_unseen=None)["causes"] == rec["causes"]
+        for c in rec["second_round"]["candidates"]:
+            if not c["unseen_second"]:
+                continue
+            assert c["gain_alone"] is None and c["heldout_gain"] > c["second_threshold"] and c["physical"]
+            kept = c["structure_kept"]
+            below = dg.replay(rec, second_unseen=kept * (1 - 1e-9))["causes"]
+            above = dg.replay(rec, second_unseen=kept * (1 + 1e-9))["causes"]
+            assert c["cause"] not in below
+            assert below[:1] == above[:1] == rec["second_round"]["given"]
+            # named, unless another candidate passes as well and is preferred (_name)
+            others = below[1:] + [o["cause"] for o in rec["second_round"]["candidates"]
+                                  if o is not c and o["unseen_second"] and o["structure_kept"] <= kept * (1 + 1e-9)]
+            assert len(above) == 2 and (above[1] == c["cause"] or above[1] in others)
+            tried += 1
+    assert tried >= 10

@@ -87,8 +87,12 @@ STRUCTURE_FLOOR = 0.15
 #: all but this share of the base model's excess in it (the excess slow RMS over the null's median):
 #: on the calibration sweep the correctly named causes left at most half of it in their worst
 #: flagged test (0.50; 0.41 in the re-run with converged fits), the effects outside the vocabulary
-#: more than all of it (1.08 and up; 1.05 in the re-run; chapter 7)
-REMAIN_SHARE = 0.7
+#: more than all of it (1.08 and up; 1.05 in the re-run; chapter 7).  It was 0.7, in the middle of
+#: the two calibration splits' gap (0.41-0.75), until the former test split of seeds 110000+
+#: (``development4``, the same code's fits) narrowed it: there a correctly named pull left 0.48 of
+#: its slow test, and an elbow named as a pull 0.56 and 0.63 of two tests.  0.52 lies in the middle
+#: of the gap the three splits leave (0.48-0.56); frozen before the test split of seeds 130000+
+REMAIN_SHARE = 0.52
 #: a second cause must exceed this quantile of its null (it is the best of three, after a first) ...
 SECOND_QUANTILE = 0.999
 SECOND_SCALE = 1.0
@@ -119,8 +123,13 @@ SECOND_STRUCTURE = 0.5
 #: stiffening) can be masked there and show only once the first is in the model; the structure test,
 #: not the gain alone, then tells it from a candidate that mends the first's law.  Its structure is
 #: computed, with its own null draws (a generator of its own, so that the other tests' draws are
-#: those they would be without it), and recorded whatever this value
-SECOND_UNSEEN = None
+#: those they would be without it), and recorded whatever this value.  On the two calibration
+#: splits and the former test split of seeds 110000+ (``development4``), run again on the code that
+#: records it (``data/sweep/current/second_unseen.json``), the 19 such candidates that were no hidden
+#: effect kept at least 0.59 of the first cause's structure; the three that were a hidden second
+#: effect (all on ``development4``) kept 0.12, 0.41 and 0.49.  0.54 lies in the middle of that gap;
+#: frozen before the test split of seeds 130000+
+SECOND_UNSEEN = 0.54
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: a base fit whose residual RMS exceeds this many times the noise has failed
