@@ -261,6 +261,15 @@ candidate that gains on top of the first only by mending the first's inexact law
 bends the profile of a pull that was not quite a candidate's pulse) shrinks the RMS but leaves the
 structure where it was.
 
+And, since 2026-12-21, a second way in. A candidate that was **not** significant on its own may
+still be named second, if it exceeds the null's 99.9 % threshold on top of the first cause and its
+extended model leaves at most `SECOND_UNSEEN` (0.54) of the structure the first cause's model left.
+An effect that the first cause's candidate mimics on the base model can be masked there, and show
+only once the first cause is in the model: a damping taken up by a pull, a spine by a damping.
+What tells it apart from a candidate that mends the first's law is the structure it removes, not
+its gain. Such a candidate's structure is tested with null draws of its own (`unseen_second` in its
+record), so that every other test draws what it drew before.
+
 ## Step 4: is anything left?
 
 Naming the best candidate is not the end: the extended model may still be wrong (the true law is
@@ -275,10 +284,10 @@ that mimics it best.
 
 One refinement keeps "unexplained" for what it means. A named cause's law is never exactly the
 truth's (a spine joint a centimetre elsewhere, a pulse of another shape), so its extended model
-often leaves *some* structure. If the named causes removed all but `REMAIN_SHARE` (0.7) of the
+often leaves *some* structure. If the named causes removed all but `REMAIN_SHARE` (0.52) of the
 base model's excess in a test, the remainder is reported as the named law's inexactness, not as an
 effect outside the vocabulary; a test no candidate touches (a bending knee's hip–ankle distance)
-keeps its flag. `REMAIN_SHARE` was chosen on the calibration sweep, below.
+keeps its flag. `REMAIN_SHARE` was chosen on the calibration sweeps and a former test split, below.
 
 One effect outside the vocabulary leaves no structure at all: hands that slip round the bar under
 load. The slip removes less energy than the grip's friction would, and the fitted friction
@@ -417,14 +426,15 @@ planar and symmetric, its noise is Gaussian, and its effects, however varied, we
 same people who wrote the candidates. A real session can fail in ways no sweep here measures.
 
 The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE`,
-`FRICTION_DEFICIT`) are chosen on the **calibration** sweeps, then frozen; a **test** sweep, with
-seeds no version of the rules was chosen on, measures them. `make sweep` makes all three (about
+`SECOND_UNSEEN`, `FRICTION_DEFICIT`) are chosen on the **calibration** sweeps (the last two changes
+also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
+the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 110000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 130000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
-test split's from `1c059f3` (the rules frozen in `e2d370c`, the lab mended as told next, and the
-three changes told further below). Every
+test split's from `73e8783` (the rules frozen in `e2d370c`, the lab mended as told next, the three
+changes told further below, and the two thresholds chosen last). Every
 fit there runs to convergence on frozen integrator steps, so that no verdict depends on the CPU.
 
 **A fault in the lab, found before the test split was read.** Every pair of an active shoulder with
@@ -470,7 +480,15 @@ got wrong or flagged were run again on changed code (`data/sweep/current/develop
 showed led to the spine candidate's fitted joint offset and its denser basis (both told below). A
 split that has been read can no longer measure the code it shaped, so it became `development3`
 (`gymbar sweep --split development3`), and the test split moved to seeds 110000 and up. It was run
-once, on the code of `1c059f3`, with no threshold changed: its figures below are the blind
+once, on the code of `1c059f3`, with no threshold changed.
+
+**And a fourth time.** Those records were read in turn (their misses are listed further below), and
+two thresholds were then chosen on them together with the two calibration splits' records, all
+three made by the same fits: the new `SECOND_UNSEEN`, and `REMAIN_SHARE`, lowered from 0.7 to 0.52.
+Twenty of their sessions were run again first, on code that records what the old code never
+tested (`data/sweep/current/second_unseen.json`). Having shaped the rules, the split of seeds
+110000 and up became `development4` (`gymbar sweep --split development4`), and the test split moved
+to seeds 130000 and up. It was run once, on the code of `73e8783`: its figures below are the blind
 measurement of the current diagnosis. For every other split the chapter also shows what the frozen
 rules give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`); on the former
 test splits that replay is **not** a blind measurement.
@@ -483,7 +501,8 @@ def load(path):
 
 cal, cal2, test = load(calibration_file), load(calibration2_file), load(sweep_file)
 former = load(Path(sweep_file).with_name("development2.json"))   # a former test split (seeds 70000+)
-former3 = load(Path(sweep_file).with_name("development3.json"))  # the last former test split (seeds 90000+)
+former3 = load(Path(sweep_file).with_name("development3.json"))  # a former test split (seeds 90000+)
+former4 = load(Path(sweep_file).with_name("development4.json"))  # the last former test split (seeds 110000+)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -491,8 +510,11 @@ view, view_name = ((test, "test sweep") if test is not None else
 def fmt(w):
     return "n/a" if not w or not w["n"] else f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
 print("the verdicts of the code that ran each sweep:")
-for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former),
-                 ("former test (90000+)", former3), ("test (110000+)", test)]:
+# every split, in the order they were made (the former test splits were read: not blind)
+splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
+          ("former test (90000+), read", former3), ("former test (110000+), read", former4),
+          ("test (130000+), blind", test)]
+for name, sw in splits:
     if sw is None:
         print(f"{name}: not run (make sweep)")
         continue
@@ -502,8 +524,8 @@ for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70
 ''')
 
 md(r'''
-**What changed between the last two test splits.** Three changes came after the split of seeds
-90000 and up was run, and none touches a threshold:
+**What changed between the test splits of seeds 90000+ and 110000+.** Three changes came after the
+split of seeds 90000 and up was run, and none touches a threshold:
 
 * the null's Jacobian columns are now differences of the residual with the integrator's steps
   frozen, as the fit's always were (`gymbar.analysis.fitting.Problem.jacobian`). Differences of the
@@ -519,15 +541,18 @@ md(r'''
   0.12 s wide (`fitting.SPINE_CENTRES`, `SPINE_WIDTH`; the candidate table above says why).
 
 What the changes do is measured twice. On calibration seeds: both calibration splits (54 and 104
-sessions), run again on the current code and compared, seed by seed, with their records above.
-And blind: the test split of seeds 110000 and up ran on the current code, and its figures above are
-that measurement.
+sessions), run again on that code (`b3f89d9`, whose fits are still today's) and compared, seed by
+seed, with their records above.
+And blind: the test split of seeds 110000 and up (now `development4`) ran on that code.
 ''')
 
 code(r'''
+# the rules of the code that made the re-runs (1c059f3's; the last two thresholds came after them)
+RERUN_RULES = {"remain_share": 0.7, "second_unseen": None}
+
 def compare(old, new_file):
-    """Seed by seed: the frozen rules replayed on the old record (its verdict as run where the
-    replay cannot decide), against the verdict of the current code."""
+    """Seed by seed: the re-runs' rules replayed on the old record (its verdict as run where the
+    replay cannot decide), against the verdict of the re-run."""
     from gymbar.lab.sweep import judge
 
     new = load(new_file)
@@ -538,7 +563,7 @@ def compare(old, new_file):
     rows = []
     for r in new["cases"]:
         o = before[r["seed"]]
-        rp = dg.replay(o)
+        rp = dg.replay(o, **RERUN_RULES)
         b = rp if rp is not None else o
         jb = judge(o["kind"], o["hidden"], b["causes"], b["unexplained"])
         rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"]) or r["kind"], "kind": r["kind"],
@@ -554,7 +579,7 @@ if cmp_:
     inside = cmp_["kind"].isin(["none", "single", "two"])
     none = cmp_["kind"] == "none"
     alarms = lambda col: int((none & ~cmp_[col].str.startswith("-")).sum())
-    print(f"{len(cmp_)} calibration sessions re-run on the current code (before: the frozen rules replayed on "
+    print(f"{len(cmp_)} calibration sessions re-run on the code of b3f89d9 (before: its rules replayed on "
           f"the old records, {int((cmp_['before is'] == 'as run').sum())} of them as run, the replay needing a "
           f"test the old code never ran; -> now):")
     print(f"  right:           {int(cmp_['right before'].sum())} -> {int(cmp_['right now'].sum())}")
@@ -604,8 +629,8 @@ denser basis changed no verdict. What moved:
   spine; it is still a miss and still flagged. 30051 and 30054 (pulls at signatures 1.5 and 2.4) are
   missed either way.
 
-**And on sessions nobody had looked at.** The test split of seeds 110000 and up ran once on this
-code. It was right on 91 of its 104 sessions and on 53 of the 60 at a signature of at least twice
+**And on sessions nobody had looked at.** The split of seeds 110000 and up (now `development4`)
+ran once on this code, as the test split, before any of its records was read. It was right on 91 of its 104 sessions and on 53 of the 60 at a signature of at least twice
 the noise, against 89 and 52 of 60 for the code of `ec3377d` on seeds 90000 and up. It flagged 4 of
 its 92 `none` and vocabulary sessions `unexplained`, against 9 of 92, and none of its 15 spine
 sessions, where five spine sessions named right had been flagged on seeds 90000 and up. It named
@@ -669,7 +694,11 @@ How `REMAIN_SHARE` was chosen. A named cause whose law is not exactly the truth'
 structure behind; an effect outside the vocabulary leaves structure that no candidate removes. For
 every calibration session in which a cause was named, the share of the base model's excess that
 the extended model still shows, in its worst flagged test (a session is "unexplained" if any
-flagged test keeps more than `REMAIN_SHARE`):
+flagged test keeps more than `REMAIN_SHARE`). On the two calibration splits the groups lay far
+apart, and `REMAIN_SHARE` was 0.7. The former test split of seeds 110000 and up (second table)
+narrowed the gap: a pull named right left 0.48 of its slow test, and an elbow named as a pull
+(110099) 0.56 and 0.63 of two tests, so that at 0.7 it counted as the pull law's inexactness.
+`REMAIN_SHARE` is now 0.52, in the gap that the three splits leave test by test (0.48–0.56):
 ''')
 
 code(r'''
@@ -687,9 +716,12 @@ def remaining(sweep):
                              "remaining share": v["excess_rms"] / b})
     return pd.DataFrame(rows).groupby(["group", "seed"])["remaining share"].max().reset_index()
 
+for name, sw in (("calibration splits", pooled), ("former test (110000+)", former4)):
+    if sw is not None and sw["cases"]:
+        print(f"{name}:")
+        rem = remaining(sw)
+        display(rem.groupby("group")["remaining share"].describe()[["count", "min", "max"]].round(2))
 if pooled["cases"]:
-    rem = remaining(pooled)
-    display(rem.groupby("group")["remaining share"].describe()[["count", "min", "max"]].round(2))
     print(f"REMAIN_SHARE = {dg.REMAIN_SHARE}: a flagged test whose remaining share is at most this is the named "
           "law's inexactness (reported), not 'unexplained'")
 ''')
@@ -731,9 +763,8 @@ def seconds(sweep):
                          "retained": c["retained"], "structure kept": kept, "named": c["cause"] in rec["causes"]})
     return pd.DataFrame(rows)
 
-for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+)", former),
-                 ("former test (90000+)", former3)]:
-    if sw is not None:
+for name, sw in splits:
+    if sw is not None and sw is not test:          # the rules were chosen on these; the test split is apart
         print(f"{name} sweep:")
         display(seconds(sw).groupby("group")[["retained", "structure kept"]].agg(["count", "min", "max"]).round(2))
 print(f"SECOND_RETAIN = {dg.SECOND_RETAIN}: a second cause keeps at least this share of its gain alone")
@@ -751,6 +782,48 @@ splits, nine of the twelve true seconds kept at most 0.42 of the structure the f
 the six false seconds of single-effect sessions that passed the gain tests kept at least 0.63.
 `SECOND_STRUCTURE` = 0.5 lies in that gap (the table of the frozen rules below counts what it
 changes); the two rules are applied together, and the three true seconds above the gap are missed.
+''')
+
+md(r'''
+How `SECOND_UNSEEN` was chosen. The table above leaves out every second-round candidate that was
+not significant alone (`gain_alone` is None): the rules never named one, and the code never tested
+its structure. On the test split of seeds 110000 and up, three two-effect sessions were missed that
+way: 110087 (a damping and a pull, named the pull alone), 110088 (a damping and a spine, the damping
+alone) and 110090 (a stiffening and a spine, the spine alone). In each, the second hidden effect
+gained well beyond its null on top of the first, although it had not been significant on the base
+model. The first cause had taken it up there. Every session of the two calibration splits and of
+that split in which such a candidate appeared was run again (20 sessions), on code that tests and
+records its structure, with null draws of its own so that nothing else moved (the verdicts came out
+as before, seed by seed). The candidates, with the share of the first cause's structure that each
+extended model kept:
+''')
+
+code(r'''
+unseen_runs = load(Path(current_dir) / "second_unseen.json")
+if unseen_runs is not None:
+    rows = []
+    for rec in unseen_runs["cases"]:
+        for c in rec["second_round"]["candidates"]:
+            if c.get("unseen_second"):
+                rows.append({"seed": rec["seed"], "split": rec["split"], "hidden": " + ".join(rec["hidden"]),
+                             "first cause": rec["second_round"]["given"][0], "candidate": c["cause"],
+                             "a hidden effect": c["cause"] in rec["hidden"],
+                             "gain on top (%)": 100 * c["heldout_gain"],
+                             "its null (%)": 100 * c["second_threshold"], "structure kept": c["structure_kept"],
+                             "named now": c["cause"] in dg.replay(rec)["causes"]})
+    unseen_tab = pd.DataFrame(rows).set_index("seed")
+    display(unseen_tab.sort_values("structure kept").round(2))
+    print(f"SECOND_UNSEEN = {dg.SECOND_UNSEEN}: such a candidate is named second if its structure kept is at most this")
+else:
+    print("data/sweep/current/second_unseen.json is not there (data/README.md names its commands)")
+''')
+
+md(r'''
+The 19 candidates that were no hidden effect kept 0.59 or more of the first cause's structure; the
+three hidden ones kept 0.12–0.49. `SECOND_UNSEEN` = 0.54 lies in the middle of that gap. On the
+calibration splits it changes no verdict: all their such candidates were false, and none kept less
+than 0.59. The three true ones all come from the split of seeds 110000 and up, which had been read,
+so the test split moved once more (above); how the rule does on unseen seeds is its blind figure.
 ''')
 
 md(r"""
@@ -806,8 +879,7 @@ def replayed(sw):
     return lab_sweep.summarize(recs), lost
 
 rows = {}
-for name, sw in [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
-                 ("former test (90000+), read", former3), ("test (110000+), blind", test)]:
+for name, sw in splits:
     if sw is None:
         continue
     for rules, (s_, lost) in (("as run", (lab_sweep.summarize(sw["cases"]), 0)), ("frozen rules, replayed", replayed(sw))):

@@ -91,7 +91,8 @@ STRUCTURE_FLOOR = 0.15
 #: the two calibration splits' gap (0.41-0.75), until the former test split of seeds 110000+
 #: (``development4``, the same code's fits) narrowed it: there a correctly named pull left 0.48 of
 #: its slow test, and an elbow named as a pull 0.56 and 0.63 of two tests.  0.52 lies in the middle
-#: of the gap the three splits leave (0.48-0.56); frozen before the test split of seeds 130000+
+#: of the gap the three splits leave test by test (0.48-0.56; by each session's worst flagged test,
+#: which decides, 0.48-0.63); frozen before the test split of seeds 130000+
 REMAIN_SHARE = 0.52
 #: a second cause must exceed this quantile of its null (it is the best of three, after a first) ...
 SECOND_QUANTILE = 0.999

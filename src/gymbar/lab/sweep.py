@@ -89,11 +89,8 @@ COMPOSITION["development2"] = dict(COMPOSITION["test"])
 COMPOSITION["development3"] = dict(COMPOSITION["test"])
 COMPOSITION["development4"] = dict(COMPOSITION["test"])
 COMPOSITION["calibration2"] = dict(COMPOSITION["test"])        # the second calibration split
-#: where each split's results go by default
-OUT = {"test": "data/sweep/sweep.json", "calibration": "data/sweep/calibration.json",
-       "calibration2": "data/sweep/calibration2.json", "development": "data/sweep/development.json",
-       "development2": "data/sweep/development2.json", "development3": "data/sweep/development3.json",
-       "development4": "data/sweep/development4.json"}
+#: where each split's results go by default: data/sweep/<split>.json, the test split's data/sweep/sweep.json
+OUT = {split: f"data/sweep/{'sweep' if split == 'test' else split}.json" for split in SEEDS}
 PAIRS = tuple(itertools.combinations(VOCABULARY, 2))
 RATIO_SINGLE = (1.0, 6.0)      # signature / noise of one vocabulary or outside effect
 RATIO_TWO = (2.0, 6.0)         # of each effect of a two-effect case
