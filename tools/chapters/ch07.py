@@ -824,6 +824,49 @@ three hidden ones kept 0.12–0.49. `SECOND_UNSEEN` = 0.54 lies in the middle of
 calibration splits it changes no verdict: all their such candidates were false, and none kept less
 than 0.59. The three true ones all come from the split of seeds 110000 and up, which had been read,
 so the test split moved once more (above); how the rule does on unseen seeds is its blind figure.
+
+**Blind, on seeds 130000 and up.** The test split ran once on the code of `73e8783`, with both
+thresholds frozen (its rows in the tables above and below). It did worse than the split before it,
+and mostly not where the two new rules act:
+
+* no false alarm in 20 `none` sessions, again;
+* single effects: 52 of 60 right, against 58. Five pulls were named a stiffening shoulder or nothing
+  (130051, 130053, 130057, 130062 and 130064, at signatures 1.6–5.8): the first round's choice
+  between two candidates that both act at the shoulder, which neither new rule touches. Two spines
+  got a false second cause. In 130068 that was the new rule's doing: a damping not significant alone
+  that kept 0.09 of the spine's structure, below every false candidate of the three splits it was
+  chosen on. A third spine, 130076, was named a stiffening and flagged;
+* two effects: 5 of 12 right, against 6. One of the five, 130088 (a damping and a spine), was
+  found by the new rule: its damping had not been significant alone. The seven misses each named
+  one cause; in 130081 (a damping and a pull) it was neither hidden effect;
+* outside the vocabulary: by kind in the cell below.
+
+The cell also replays the same records with the rules before these two changes (`REMAIN_SHARE`
+0.7, no `SECOND_UNSEEN`): what the two rules changed on these seeds, apart from what the seeds
+themselves did. Two splits of 104 sessions drawn the same way can differ by as much as these two
+do; their intervals, wide as they are, say so.
+''')
+
+code(r'''
+from gymbar.lab import sweep as lab_sweep
+
+if test is not None:
+    out_rows = [rec for rec in test["cases"] if rec["kind"] == "outside" and "error" not in rec]
+    for kind in sorted({rec["outside"][0] for rec in out_rows}):
+        rs = [rec for rec in out_rows if rec["outside"][0] == kind]
+        print(f"{kind}: flagged {sum(rec['unexplained'] for rec in rs)} of {len(rs)}; named instead: "
+              + (", ".join(f"{rec['seed']} {'+'.join(rec['causes'])}" for rec in rs if not rec["unexplained"]) or "-"))
+    before, lost = [], 0
+    for rec in test["cases"]:
+        rp = dg.replay(rec, remain_share=0.7, second_unseen=None) if "error" not in rec else None
+        if rp is None:
+            lost += 1
+        else:
+            before.append({**rec, "causes": rp["causes"], "unexplained": rp["unexplained"]})
+    sb = lab_sweep.summarize(before)
+    print(f"the rules before the two changes, replayed ({lost} not replayable): accuracy {fmt(sb['accuracy'])}; "
+          f"false alarms {fmt(sb['false_alarm_rate'])}; right at signature >= 2 {fmt(sb['accuracy_signature_ge_2'])}; "
+          f"outside flagged (sig >= 2) {fmt(sb['unexplained_outside_ge_2'])}; inside flagged {fmt(sb['unexplained_inside'])}")
 ''')
 
 md(r"""
@@ -993,9 +1036,9 @@ md(r'''
   "unexplained", and only when the missing effect leaves structure the null does not explain: a
   small elbow give that looks like a shoulder pull is named as one (the sweep's `outside` rows).
   A knee that bends is caught by the legs' rigidity test. Hands that slip round the bar leave no
-  structure at all: the fitted friction coefficient absorbs nearly all of a slip (in the table
-  above, the test split's four slips leave residual signatures of 0.05-0.27 of the noise, where
-  their signatures are 1.8-5.5 times it). Only the friction check sees them, and only when the slip needs the coefficient
+  structure at all: the fitted friction coefficient absorbs nearly all of a slip (the four slips
+  of the test split of seeds 110000 and up left residual signatures of 0.05-0.27 of the noise, where
+  their signatures were 1.8-5.5 times it). Only the friction check sees them, and only when the slip needs the coefficient
   more than `FRICTION_DEFICIT` standard errors below its measurement: a mild slip, or a grip whose
   friction was measured loosely (a large standard error), passes unseen.
 - The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
@@ -1015,8 +1058,8 @@ md(r'''
   say *which* effect a barely visible remainder belongs to.
 - Two effects at once are its weakest case: the second cause must pass a stricter test, and a
   first cause that partly mimics the second (a stiffening shoulder and a pull at the bottom) can
-  hide it. On the blind test split it named one of the two hidden effects in all twelve two-effect
-  sessions, and missed the other in six: six of its seven errors at a signature of twice the noise
+  hide it. On the test split of seeds 110000 and up it named one of the two hidden effects in all
+  twelve two-effect sessions, and missed the other in six (on seeds 130000 and up, in seven): six of its seven errors at a signature of twice the noise
   or more are these (on the single-effect sessions there it was right on 47 of 48). A stiffening
   together with a pull named as the pull alone (110089) is the commonest such miss, on every split:
   the stiffening on top of the pull keeps too little of its gain alone to pass `SECOND_RETAIN`, as
