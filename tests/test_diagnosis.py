@@ -63,6 +63,11 @@ def check_contract(r):
         assert set(by_trial) == set(base)
         assert min(by_trial.values()) <= c["heldout_rms_m"] <= max(by_trial.values())
         assert set(c["diverged_folds"]) == {k for k, v in by_trial.items() if v ** 2 > crossval.DIVERGED * base[k] ** 2}
+        # the trimmed gain leaves out the one fold the candidate predicts worst relative to the base
+        # model, so it is at least the pooled gain (a weighted mean of the folds' ratios, less its largest)
+        t = c["trimmed"]["heldout_gain"]
+        assert t >= c["heldout_gain"] - 1e-12
+        assert set(c["trimmed"]["null_quantiles"]) == set(c["null_quantiles"])
     # the decision rules replayed on the recorded numbers (the sweep's sensitivity tables use this)
     # give the verdict the diagnosis reached while fitting
     assert dg.replay(r) == {k: r[k] for k in ("causes", "unexplained", "fit_failed")}

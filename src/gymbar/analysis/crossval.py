@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CrossValidation", "DIVERGED", "heldout_ss", "cross_validate", "gain", "diverged_folds"]
+__all__ = ["CrossValidation", "DIVERGED", "heldout_ss", "cross_validate", "gain", "trimmed_gain", "trimmed_gain_ss",
+           "diverged_folds"]
 
 #: a fold *diverged* when its held-out sum of squares exceeds this many times the reference model's
 #: on the same trial (:func:`diverged_folds`)
@@ -104,6 +105,38 @@ def cross_validate(problem, fit) -> CrossValidation:
 def gain(ext: CrossValidation, base: CrossValidation) -> float:
     """Held-out gain ``1 - RMS_heldout(ext) / RMS_heldout(base)`` (same trials, same rows)."""
     return 1.0 - float(np.sqrt(sum(ext.heldout_ss.values()) / sum(base.heldout_ss.values())))
+
+
+def trimmed_gain_ss(ext_ss: np.ndarray, base_ss: np.ndarray) -> np.ndarray:
+    """The held-out gain with the fold that the extension predicts worst, relative to the base, left
+    out: ``1 - sqrt(sum SS_ext / sum SS_base)`` over the other trials.  ``ext_ss``, ``base_ss``: the
+    per-trial held-out sums of squares, shape (trials,) or (trials, draws) (a null's draws,
+    :func:`gymbar.analysis.null.heldout_ss_pair`); returns a float or one gain per draw.
+
+    Recorded beside :func:`gain`, not used by the decision rules: a trial that swings up towards the
+    handstand is predicted from the other trials' parameters with an error that can exceed the base
+    model's tenfold (:func:`diverged_folds`; an exact refit of the fold diverges too), and one such
+    fold decides the pooled gain.  Left out for observed gain and null alike, it is a statistic
+    whose threshold is its own null's quantile; one lone fold cannot decide it.  Sessions of fewer
+    than three trials keep every fold."""
+    ext = np.asarray(ext_ss, float)
+    base = np.asarray(base_ss, float)
+    if ext.shape[0] < 3:
+        return 1.0 - np.sqrt(ext.sum(axis=0) / base.sum(axis=0))
+    worst = np.argmax(ext / base, axis=0)
+    keep = np.ones(ext.shape, bool)
+    if ext.ndim == 1:
+        keep[worst] = False
+    else:
+        keep[worst, np.arange(ext.shape[1])] = False
+    return 1.0 - np.sqrt(np.where(keep, ext, 0.0).sum(axis=0) / np.where(keep, base, 0.0).sum(axis=0))
+
+
+def trimmed_gain(ext: CrossValidation, base: CrossValidation) -> float:
+    """:func:`trimmed_gain_ss` of two cross-validations on the same trials."""
+    names = list(base.heldout_ss)
+    return float(trimmed_gain_ss(np.array([ext.heldout_ss[k] for k in names]),
+                                 np.array([base.heldout_ss[k] for k in names])))
 
 
 def diverged_folds(ext: CrossValidation, ref: CrossValidation, factor: float = DIVERGED) -> dict:

@@ -319,12 +319,16 @@ def fit_base(problem: Problem, quiet: bool = True):
     return f, bool(failed)
 
 
-def _null_gains(problem: Problem, J: np.ndarray, cand_cols, e: np.ndarray) -> np.ndarray:
+def _null_gains(problem: Problem, J: np.ndarray, cand_cols, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The null's held-out gains of a candidate (columns ``cand_cols`` of ``problem``) for the noise
+    draws ``e``: the pooled gain the rules use (:func:`gymbar.analysis.crossval.gain`) and the
+    trimmed one that is recorded beside it (:func:`gymbar.analysis.crossval.trimmed_gain_ss`)."""
     blocks = problem.row_blocks()
     n_tr = len(problem.trials)
     shared = np.array([j for j in range(problem.n_shared) if j not in set(cand_cols)])
     states = [np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1)) for k in range(n_tr)]
-    return null.heldout_gain(J, blocks, shared, states, np.asarray(cand_cols), e)
+    base, ext = null.heldout_ss_pair(J, blocks, shared, states, np.asarray(cand_cols), e)
+    return 1.0 - np.sqrt(ext.sum(axis=0) / base.sum(axis=0)), crossval.trimmed_gain_ss(ext, base)
 
 
 def _threshold(gains0: np.ndarray, quantile: float, scale: float) -> float:
@@ -486,6 +490,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     t_start = time.perf_counter()
     rng = np.random.default_rng(seed)
     rng_unseen = np.random.default_rng([seed, 1])     # the null draws of SECOND_UNSEEN's candidates
+    rng_trimmed = np.random.default_rng([seed, 2])    # ... and of those significant by the trimmed gain only
     model = session.model
     trials = prepare_trials(session)
     noise = estimate_noise(trials)
@@ -525,7 +530,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 z0 = _embed(current.problem, current.fit.z, p)
                 cols = _cause_columns(p, cause)
                 J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, cols, p.jacobian(z0, columns=cols))
-                gains0 = _null_gains(p, J0, cols, _embed_rows(current.problem, e, p))
+                gains0, trimmed0 = _null_gains(p, J0, cols, _embed_rows(current.problem, e, p))
                 f = fit(p, z0, max_iter=FIT_MAX_ITER, jacobian=J0, refresh=4, tol=FIT_TOL)
                 cv = crossval.cross_validate(p, f)
                 g = crossval.gain(cv, current.cv)
@@ -533,7 +538,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 models[key] = Model(p, f, cv)
                 phys = _physical(models[key], cause)
                 round_res[cause] = (g, q, gains0, phys)
-                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, ref_cv=current.cv))
+                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, ref_cv=current.cv,
+                                                        trimmed0=trimmed0))
                 _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
                      f"quantile {100 * q:+6.2f} % -> {'significant' if g > q and phys else 'not significant'}"
                      + ("" if phys else " (unphysical: a damping that is negative, or not above zero)")
@@ -553,6 +559,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
             if round_ == 0:
                 significant = {c: v for c, v in round_res.items() if v[0] > v[1] and v[3]}
                 alone = {c: v[0] for c, v in significant.items()}
+                _record_trimmed_structure(rounds[0], models, noise_around, rng_trimmed, rate)
             else:
                 # a second cause: beyond the null's SECOND_QUANTILE; significant on its own, on the
                 # base model (round one: a genuine second effect shows by itself, a candidate that
@@ -785,10 +792,44 @@ def _diverged_text(diverged: dict, reference: tuple) -> str:
             f"{crossval.DIVERGED:g}x {ref}'s; the gain is dominated by {'that trial' if len(diverged) == 1 else 'those trials'})")
 
 
-def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, ref_cv) -> dict:
+def _trimmed_significant(rec: dict, scale: float | None = None) -> bool:
+    """Whether a first-round candidate's record is beyond its trimmed gain's threshold (the null's
+    median plus ``scale``, :data:`NULL_SCALE` unless given, times its distance to the null's
+    :data:`NULL_QUANTILE` quantile, as for the pooled gain) and physical."""
+    t = rec.get("trimmed")
+    if t is None:
+        return False
+    scale = NULL_SCALE if scale is None else scale
+    med = t["null_median"]
+    return bool(rec["physical"] and t["heldout_gain"] > med + scale * (t["null_quantiles"][str(NULL_QUANTILE)] - med))
+
+
+#: the first round records the structure of the candidates beyond this scale of their trimmed gain's
+#: null (:func:`_record_trimmed_structure`): any rule of a scale from this up can be replayed
+TRIMMED_RECORD_SCALE = 1.0
+
+
+def _record_trimmed_structure(records: list, models: dict, noise_around, gen, rate: float) -> None:
+    """Test and record the structure of the first-round candidates that are significant by their
+    trimmed gain (:func:`_trimmed_significant` at :data:`TRIMMED_RECORD_SCALE`) but not by the
+    pooled one, whose structure the rules never test: ``trimmed.structure``,
+    ``trimmed.structure_left``, ``trimmed.explains_structure``, from null draws of ``gen``, a
+    generator of their own (every other test draws what it drew before).  Recorded for choosing a
+    rule on calibration; no rule reads them."""
+    for rec in records:
+        if rec["significant"] or not _trimmed_significant(rec, TRIMMED_RECORD_SCALE):
+            continue
+        m = models[(rec["cause"],)]
+        st = _structure(m.problem, m.fit, noise_around(m.problem, m.fit, gen), rate)
+        rec["trimmed"].update({"structure": st, "structure_left": _left_excess(st),
+                               "explains_structure": not any(v["flag"] for v in st.values())})
+
+
+def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, ref_cv, trimmed0=None) -> dict:
     """A candidate's entry in ``candidates`` (or ``second_round.candidates``) of the result; ``ref_cv``
-    the cross-validation of the model it extends (its ``diverged_folds`` are judged against it)."""
-    return {"cause": cause, "rms_m": m.fit.rms * noise.white_sd, "score": 100.0 * g,
+    the cross-validation of the model it extends (its ``diverged_folds`` are judged against it);
+    ``trimmed0``: the null's trimmed gains (``trimmed``: recorded, no rule uses it yet)."""
+    rec = {"cause": cause, "rms_m": m.fit.rms * noise.white_sd, "score": 100.0 * g,
             "heldout_gain": g, "heldout_rms_m": m.cv.heldout_rms * noise.white_sd,
             "heldout_rms_by_trial_m": {k: v * noise.white_sd for k, v in m.cv.heldout_rms_by_trial().items()},
             "diverged_folds": crossval.diverged_folds(m.cv, ref_cv),
@@ -798,6 +839,12 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, r
             "null_sd": float(np.std(gains0)),
             "parameters": _cause_values(m),
             "shifts_se": {k: v["shift_se"] for k, v in _parameters(m).items()}}
+    if trimmed0 is not None:
+        rec["trimmed"] = {"heldout_gain": crossval.trimmed_gain(m.cv, ref_cv),
+                          "null_median": float(np.median(trimmed0)),
+                          "null_quantiles": {str(p): float(np.quantile(trimmed0, p))
+                                             for p in (0.9, 0.95, 0.99, 0.995, 0.999)}}
+    return rec
 
 
 def _cause_values(m: Model) -> dict:

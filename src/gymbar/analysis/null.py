@@ -124,9 +124,18 @@ def heldout_gain(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, 
     (rows x draws), under the diagnosis's leave-one-trial-out scheme (:func:`heldout_ss`): returns
     ``1 - sqrt(sum SS_ext / sum SS_base)`` per draw.  The added columns' prior rows (if ``J`` has
     them) stay in both: at zero they are zero."""
-    base = heldout_ss(J, blocks, shared, states, e).sum(axis=0)
-    ext = heldout_ss(J, blocks, np.concatenate([np.asarray(shared, int), np.asarray(extra, int)]), states, e).sum(axis=0)
-    return 1.0 - np.sqrt(ext / base)
+    base, ext = heldout_ss_pair(J, blocks, shared, states, extra, e)
+    return 1.0 - np.sqrt(ext.sum(axis=0) / base.sum(axis=0))
+
+
+def heldout_ss_pair(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, extra: np.ndarray,
+                    e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The per-trial held-out sums of squares behind :func:`heldout_gain`: ``(base, ext)``, each of
+    shape (trials, draws), without and with the columns ``extra``.  Any statistic of the folds
+    (:func:`gymbar.analysis.crossval.trimmed_gain_ss`) takes its null from these."""
+    base = heldout_ss(J, blocks, shared, states, e)
+    ext = heldout_ss(J, blocks, np.concatenate([np.asarray(shared, int), np.asarray(extra, int)]), states, e)
+    return base, ext
 
 
 def smooth_power(r: np.ndarray, trials, rate: float, f_max: float = 2.5) -> np.ndarray:

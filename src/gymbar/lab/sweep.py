@@ -266,6 +266,7 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
         "fit_failed": result.get("fit_failed"), "residual_rms_over_noise": result.get("residual_rms_over_noise"),
         "parameters": result.get("parameters"),
         "baseline_parameters": result["baseline"].get("parameters"),
+        "baseline_heldout_rms_by_trial_m": result["baseline"].get("heldout_rms_by_trial_m"),
         "seconds_session": t1 - t0, "seconds_diagnosis": t2 - t1,
         "case": c,
     }
