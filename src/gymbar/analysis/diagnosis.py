@@ -424,6 +424,39 @@ def _unseen_second(gain: float, threshold: float, gain_alone, physical: bool) ->
     return bool(physical and gain > threshold and gain_alone is None)
 
 
+#: a keyword's default that means "the module's value" where None already means "not applied"
+MODULE_VALUE = object()
+
+
+def _second_gated(records: list, alone: dict, first_gain: float, retain: float | None = None,
+                  share: float | None = None) -> tuple[set, set]:
+    """The second round's gain tests on its candidates' ``records``: the causes that pass them
+    (:func:`_passes_second`; ``alone``: cause -> its held-out gain on the base model, for those
+    significant there; ``first_gain``: the first cause's) and those for :data:`SECOND_UNSEEN`'s test
+    (:func:`_unseen_second`).  Both sets still need :func:`_second_kept`'s structure test."""
+    passed = {r["cause"] for r in records
+              if _passes_second(r["heldout_gain"], r["second_threshold"], alone.get(r["cause"]), first_gain,
+                                r["physical"], retain, share)}
+    unseen = {r["cause"] for r in records
+              if _unseen_second(r["heldout_gain"], r["second_threshold"], alone.get(r["cause"]), r["physical"])}
+    return passed, unseen
+
+
+def _second_kept(records: list, passed: set, unseen: set, first_left: float, structure: float | None = None,
+                 unseen_share=MODULE_VALUE) -> set:
+    """Of the candidates that passed :func:`_second_gated`, those whose extended model removes the
+    structure the first cause left (``first_left``, :func:`_left_excess`): at most ``structure``
+    (:data:`SECOND_STRUCTURE`; None: the module's value) of it for ``passed``, at most
+    ``unseen_share`` (:data:`SECOND_UNSEEN` unless given; None: the rule not applied) for
+    ``unseen``.  Each tested record must have ``structure_left``."""
+    share = SECOND_UNSEEN if unseen_share is MODULE_VALUE else unseen_share
+    left = {r["cause"]: r.get("structure_left") for r in records}
+    kept = {c for c in passed if _removes_structure(left[c], first_left, structure)}
+    if share is not None:
+        kept |= {c for c in unseen if _removes_structure(left[c], first_left, share)}
+    return kept
+
+
 def _name(gains: dict, explains, leftover: dict) -> str:
     """The cause named among the significant candidates (``gains``: cause -> held-out gain): the
     largest gain among those that explain the residual's structure (``explains``); if none does, the
@@ -566,10 +599,10 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 # gains only on top of the first is mending the first's law); and keeping at least
                 # SECOND_RETAIN of that gain on top of the first (one that gained alone by mimicking
                 # the first effect loses most of it)
-                # (the tests are those recorded with each candidate, ``passes_second``)
-                passed = {rec["cause"] for rec in rounds[round_] if rec["passes_second"]}
+                # (the tests recorded with each candidate, ``passes_second`` and ``unseen_second``;
+                # _second_gated and _second_kept, which replay uses too)
                 # ... or, not significant alone, beyond the null and removing structure (SECOND_UNSEEN)
-                unseen = {rec["cause"] for rec in rounds[round_] if rec["unseen_second"]}
+                passed, unseen = _second_gated(rounds[round_], alone, first_gain)
                 significant = {c: v for c, v in round_res.items() if c in passed}
             if not significant and not unseen:
                 break
@@ -585,12 +618,6 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 left[cause] = (_structure(m.problem, m.fit, e_c, rate), e_c)
             explains = [c for c in left if not any(v["flag"] for v in left[c][0].values())]
             leftover = {c: _left_excess(left[c][0]) for c in left}
-            # a second cause must also remove structure the first cause left: a genuine second
-            # effect leaves its own; a candidate that mends the first's inexact law shrinks the RMS
-            # but leaves the structure (SECOND_STRUCTURE)
-            removes = {c for c in left if round_ > 0 and _removes_structure(leftover[c], first_left)}
-            removes_unseen = {c for c in unseen if SECOND_UNSEEN is not None
-                              and _removes_structure(leftover[c], first_left, SECOND_UNSEEN)}
             for rec in rounds[round_]:
                 if rec["cause"] in left:
                     rec["explains_structure"] = rec["cause"] in explains
@@ -598,11 +625,15 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     rec["structure_left"] = leftover[rec["cause"]]
                     if round_ > 0:
                         rec["structure_kept"] = (leftover[rec["cause"]] / first_left if first_left > 0 else None)
-                        rec["passes_second"] = bool((rec["passes_second"] and rec["cause"] in removes)
-                                                    or rec["cause"] in removes_unseen)
             if round_ > 0:
-                significant = {c: round_res[c] for c in left if c in removes_unseen
-                               or (c in significant and c in removes)}
+                # a second cause must also remove structure the first cause left: a genuine second
+                # effect leaves its own; a candidate that mends the first's inexact law shrinks the RMS
+                # but leaves the structure (SECOND_STRUCTURE; SECOND_UNSEEN for the unseen ones)
+                kept = _second_kept(rounds[round_], passed, unseen, first_left)
+                for rec in rounds[round_]:
+                    if rec["cause"] in left:
+                        rec["passes_second"] = rec["cause"] in kept
+                significant = {c: round_res[c] for c in left if c in kept}
                 explains = [c for c in explains if c in significant]
                 if not significant:
                     if passed:
@@ -673,13 +704,14 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 def replay(result: dict, null_scale: float | None = None, second_retain: float | None = None,
            second_share: float | None = None, friction_deficit: float | None = None,
            fail_shift: float | None = None, remain_share: float | None = None,
-           second_structure: float | None = None, second_unseen: float | None | str = "module") -> dict | None:
+           second_structure: float | None = None, second_unseen=MODULE_VALUE) -> dict | None:
     """What the decision rules give on a diagnosis ``result`` (``RESULT.json``'s content, or a sweep
     record, which has the same keys) with other thresholds, without fitting anything again: the
     thresholds' sensitivity, read off recorded cases.  Each keyword that is None takes the module's
     value (:data:`NULL_SCALE`, :data:`SECOND_RETAIN`, :data:`SECOND_SHARE`,
     :data:`FRICTION_DEFICIT`, :data:`FAIL_SHIFT`, :data:`REMAIN_SHARE`, :data:`SECOND_STRUCTURE`);
-    ``second_unseen`` is :data:`SECOND_UNSEEN` unless given (None there too: the rule not applied).
+    ``second_unseen`` is :data:`SECOND_UNSEEN` unless given (its default, :data:`MODULE_VALUE`;
+    None there means the rule not applied).
 
     Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
     or a structure test the diagnosis never ran (another first cause, whose second round was not
@@ -708,22 +740,14 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
             return None
         causes, final = [first], sig[first]
         alone = {c: r["heldout_gain"] for c, r in sig.items()}
-        passed = [r for r in ((result.get("second_round") or {}).get("candidates") or [])
-                  if _passes_second(r["heldout_gain"], r["second_threshold"], alone.get(r["cause"]),
-                                    sig[first]["heldout_gain"], r["physical"], second_retain, second_share)]
-        if passed:
-            if any("structure" not in r for r in passed):
-                return None
-            passed = [r for r in passed if _removes_structure(r["structure_left"], sig[first]["structure_left"],
-                                                              second_structure)]
-        unseen_share = SECOND_UNSEEN if second_unseen == "module" else second_unseen
-        unseen = [r for r in ((result.get("second_round") or {}).get("candidates") or [])
-                  if _unseen_second(r["heldout_gain"], r["second_threshold"], alone.get(r["cause"]), r["physical"])]
-        if unseen and unseen_share is not None:
-            if any("structure" not in r for r in unseen):
-                return None
-            passed += [r for r in unseen if _removes_structure(r["structure_left"], sig[first]["structure_left"],
-                                                               unseen_share)]
+        seconds = (result.get("second_round") or {}).get("candidates") or []
+        passed, unseen = _second_gated(seconds, alone, sig[first]["heldout_gain"], second_retain, second_share)
+        if (SECOND_UNSEEN if second_unseen is MODULE_VALUE else second_unseen) is None:
+            unseen = set()
+        if any("structure" not in r for r in seconds if r["cause"] in passed | unseen):
+            return None
+        kept = _second_kept(seconds, passed, unseen, sig[first]["structure_left"], second_structure, second_unseen)
+        passed = [r for r in seconds if r["cause"] in kept]
         if passed:
             second = _name({r["cause"]: r["heldout_gain"] for r in passed},
                            [r["cause"] for r in passed if r["explains_structure"]],
