@@ -854,8 +854,9 @@ if test is not None:
     out_rows = [rec for rec in test["cases"] if rec["kind"] == "outside" and "error" not in rec]
     for kind in sorted({rec["outside"][0] for rec in out_rows}):
         rs = [rec for rec in out_rows if rec["outside"][0] == kind]
-        print(f"{kind}: flagged {sum(rec['unexplained'] for rec in rs)} of {len(rs)}; named instead: "
-              + (", ".join(f"{rec['seed']} {'+'.join(rec['causes'])}" for rec in rs if not rec["unexplained"]) or "-"))
+        print(f"{kind}: flagged {sum(rec['unexplained'] for rec in rs)} of {len(rs)}; not flagged: "
+              + (", ".join(f"{rec['seed']} ({' + '.join(rec['causes']) or 'nothing named'})"
+                           for rec in rs if not rec["unexplained"]) or "none"))
     before, lost = [], 0
     for rec in test["cases"]:
         rp = dg.replay(rec, remain_share=0.7, second_unseen=None) if "error" not in rec else None
