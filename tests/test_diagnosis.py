@@ -288,3 +288,42 @@ def test_a_second_cause_not_significant_alone_is_named_only_if_it_removes_struct
             assert len(above) == 2 and (above[1] == c["cause"] or above[1] in others)
             tried += 1
     assert tried >= 10
+
+
+def _cand(cause, gain, trimmed, *, diverged=False, significant=None, left=1.0, explains=False, trimmed_left=None):
+    """A hand-made first-round record: nulls at median 0 with their 99 % quantile at 0.01 (so the
+    threshold is NULL_SCALE x 0.01), for the pooled and the trimmed gain alike."""
+    q = {str(p): 0.01 for p in (0.9, 0.95, 0.99, 0.995, 0.999)}
+    sig = gain > dg.NULL_SCALE * 0.01 if significant is None else significant
+    rec = {"cause": cause, "heldout_gain": gain, "physical": True, "null_median": 0.0, "null_quantiles": q,
+           "significant": sig, "diverged_folds": {"swing_03": 12.0} if diverged else {},
+           "trimmed": {"heldout_gain": trimmed, "null_median": 0.0, "null_quantiles": q}}
+    if sig:
+        rec.update({"structure_left": left, "explains_structure": explains})
+    if trimmed_left is not None:
+        rec["trimmed"].update({"structure_left": trimmed_left, "explains_structure": False})
+    return rec
+
+
+def test_the_first_round_is_replayed_with_each_statistic_from_its_own_records():
+    """A pull whose pooled gain one diverged fold sank (-0.7) but whose other folds gained (+0.2), and
+    a stiffening significant by both: the pooled round names the stiffening; the trimmed and the
+    rescued rounds both judge the pull by its trimmed gain and name it, as it leaves less structure;
+    without the pull's recorded structure the round cannot be replayed; a stiffening that explains
+    the structure is named whatever the pull gains."""
+    stiff = _cand("nonlinear_shoulder", 0.07, 0.12, left=1.8)
+    pull = _cand("active_shoulder", -0.74, 0.21, diverged=True, trimmed_left=0.6)
+    rec = {"candidates": [stiff, pull]}
+    assert dg.first_round(rec, "pooled")[0] == "nonlinear_shoulder"
+    assert dg.first_round(rec, "trimmed")[0] == "active_shoulder"
+    cause, sig = dg.first_round(rec, "rescued")
+    assert cause == "active_shoulder" and sig["nonlinear_shoulder"][0] == 0.07 and sig["active_shoulder"][0] == 0.21
+    # a trimmed gain below its threshold is not significant, however the pooled one fails
+    weak = _cand("active_shoulder", -0.74, 0.5 * dg.NULL_SCALE * 0.01, diverged=True)
+    assert dg.first_round({"candidates": [stiff, weak]}, "rescued")[0] == "nonlinear_shoulder"
+    assert dg.first_round({"candidates": [stiff, _cand("active_shoulder", -0.74, 0.21, diverged=True)]}, "trimmed") is None
+    explained = _cand("nonlinear_shoulder", 0.07, 0.12, left=0.0, explains=True)
+    assert dg.first_round({"candidates": [explained, pull]}, "rescued")[0] == "nonlinear_shoulder"
+    assert dg.first_round({"candidates": [_cand("bar_damping", 0.001, 0.002)]}, "pooled") == (None, {})
+    with pytest.raises(ValueError, match="statistic"):
+        dg.first_round(rec, "median")

@@ -777,6 +777,57 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
             "fit_failed": failed}
 
 
+#: the first round's statistics :func:`first_round` can replay
+FIRST_ROUND_STATISTICS = ("pooled", "trimmed", "rescued")
+
+
+def first_round(result: dict, statistic: str = "pooled", scale: float | None = None) -> tuple | None:
+    """The first cause a diagnosis ``result`` (or sweep record) names with the first round judged by
+    another held-out statistic, from the recorded numbers: ``(cause or None, significant)``, where
+    ``significant`` maps each significant candidate to ``(gain, explains_structure, structure_left)``
+    and the cause is named among them as the diagnosis names it (:func:`_name`).  None when a
+    significant candidate's structure was not recorded.
+
+    ``statistic``: ``"pooled"``, the gain the rules use (:func:`gymbar.analysis.crossval.gain`);
+    ``"trimmed"``, the gain with each candidate's worst fold left out
+    (:func:`gymbar.analysis.crossval.trimmed_gain`), against its own null; ``"rescued"``, the pooled
+    gain, except that a candidate with a diverged fold (``diverged_folds``) is judged, and ranked,
+    by its trimmed gain (a fold that diverged is no evidence against it).  ``scale`` multiplies the
+    null's distance to its :data:`NULL_QUANTILE` quantile (:data:`NULL_SCALE` unless given) for the
+    statistic judged (with ``"rescued"``, for the trimmed gains only: the pooled keep :data:`NULL_SCALE`); records
+    keep the trimmed statistic's structure from a scale of :data:`TRIMMED_RECORD_SCALE` up.  For
+    choosing a rule on calibration records: the diagnosis itself uses ``"pooled"``."""
+    if statistic not in FIRST_ROUND_STATISTICS:
+        raise ValueError(f"statistic: expected one of {', '.join(FIRST_ROUND_STATISTICS)}, got {statistic!r}")
+    scale = NULL_SCALE if scale is None else scale
+    pooled_scale = NULL_SCALE if statistic == "rescued" else scale
+    sig = {}
+    for r in result["candidates"]:
+        med = r["null_median"]
+        pooled = r["physical"] and r["heldout_gain"] > med + pooled_scale * (r["null_quantiles"][str(NULL_QUANTILE)] - med)
+        use_trimmed = statistic == "trimmed" or (statistic == "rescued" and bool(r.get("diverged_folds")))
+        if use_trimmed:
+            if "trimmed" not in r:
+                return None
+            if not _trimmed_significant(r, scale):
+                continue
+            gain = r["trimmed"]["heldout_gain"]
+        elif pooled:
+            gain = r["heldout_gain"]
+        else:
+            continue
+        # the structure: the rules' own test if the pooled gain was significant in the run, else
+        # the one recorded for the trimmed gain
+        src = r if r.get("significant") else r.get("trimmed", {})
+        if "structure_left" not in src:
+            return None
+        sig[r["cause"]] = (gain, src["explains_structure"], src["structure_left"])
+    if not sig:
+        return None, sig
+    return _name({c: v[0] for c, v in sig.items()}, [c for c, v in sig.items() if v[1]],
+                 {c: v[2] for c, v in sig.items()}), sig
+
+
 def diagnose_folder(folder) -> dict:
     """``RESULT.json``'s content for the session in ``folder`` (stamped ``written_by: gymbar
     diagnose``): the worker function of ``gymbar diagnose S1 S2 ... --out-dir DIR``
