@@ -1006,6 +1006,80 @@ if view is not None:
 ''')
 
 md(r'''
+### A fold that diverged is no evidence: the trimmed gain (recorded, not yet a rule)
+
+Of the wrong verdicts above and on the earlier splits, several have one thing in common: the true
+cause fitted all trials better than the base model, yet its held-out gain was far below zero
+(-0.74 for the pull of seed 130057). One trial did it. Its fold, the candidate's parameters
+fitted on the other trials, predicted it more than ten times worse than the base model did (the
+`diverged_folds` of its record); it was the trial that swings up towards the handstand, where a
+small change in the fitted energy decides how far the body gets. An exact refit of that fold
+diverges as well, so this is not the linearisation (`tools/refit_fold.py 130057 active_shoulder`
+refits every fold of the base and of the extended model exactly and prints both beside the
+linearised ones, a few minutes on 2 cores). The pooled gain, a sum over the trials, is
+then decided by that one trial, and the candidate is dropped: a failed fold reported as a verdict.
+
+The diagnosis now also records the **trimmed gain**, the same held-out gain with the fold the
+candidate predicts worst (relative to the base model) left out, and its own null from the same noise
+draws (`crossval.trimmed_gain_ss`), and it tests the structure of the candidates that only it finds
+significant (`trimmed` in each candidate's record). No rule reads it yet. The second calibration
+split was run again on that code (`data/sweep/current/calibration2_trimmed.json`, stopped for time
+after 89 of its 104 sessions, seeds 30000-30088: no outside session; its verdicts are those of the
+pooled rules). Replayed on it, `dg.first_round` gives the first cause under three
+statistics: the pooled gain (today's rule), the trimmed gain for every candidate, and the *rescued*
+gain (the pooled one, except that a candidate with a diverged fold is judged by its trimmed gain),
+each at a few scales of its null:
+''')
+
+code(r'''
+trimmed_runs = load(Path(current_dir) / "calibration2_trimmed.json")
+if trimmed_runs is not None:
+    recs = [r for r in trimmed_runs["cases"] if "error" not in r]
+    rows, changes = [], {}
+    for stat, scale in [("pooled", None), ("trimmed", 1.8), ("trimmed", 2.2), ("trimmed", 2.6), ("rescued", 1.0), ("rescued", 1.8)]:
+        right = right2 = n_in = n2 = alarms = outside_named = unknown = 0
+        for r in recs:
+            got = dg.first_round(r, stat, scale)
+            if got is None:
+                unknown += 1
+                continue
+            cause, hidden = got[0], set(r["hidden"])
+            if r["kind"] == "none":
+                alarms += cause is not None
+            elif r["kind"] == "outside":
+                outside_named += cause is not None
+            else:
+                n_in += 1
+                right += cause in hidden
+                if r["signature_over_noise"] >= 2:
+                    n2 += 1
+                    right2 += cause in hidden
+            if stat != "pooled" and cause != dg.first_round(r, "pooled")[0]:
+                changes.setdefault(f"{stat} x{scale:g}", []).append(
+                    f"{r['seed']} ({' + '.join(r['hidden']) or r['kind']}): "
+                    f"{dg.first_round(r, 'pooled')[0] or 'nothing'} -> {cause or 'nothing'}")
+        rows.append({"statistic": stat, "null scale": dg.NULL_SCALE if scale is None else scale,
+                     "first cause right": f"{right}/{n_in}", "right at signature >= 2": f"{right2}/{n2}",
+                     "'none' sessions naming a cause": alarms, "outside sessions naming a cause": outside_named,
+                     "not replayable": unknown})
+    display(pd.DataFrame(rows).set_index("statistic"))
+    for k, v in changes.items():
+        print(f"{k}: " + "; ".join(v))
+else:
+    print("data/sweep/current/calibration2_trimmed.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+Read it as a calibration table, not as a result: these are the seeds the other thresholds were
+chosen on, and a rule picked from it has to be frozen and then measured on seeds it has never seen.
+The trimmed gain for every candidate changes the null as well as the observed gains (leaving out
+the worst fold of a noise draw makes the null narrower), so it needs its own scale, and the table
+shows where false names begin; the rescued gain touches only candidates with a diverged fold. What a
+first cause changed would do to the second round is not replayable (that round was run on the first
+cause of the pooled rule).
+''')
+
+md(r'''
 ## Truth appendix (the analysis above never read this)
 
 The lab keeps what it hid in `data/truth/`. Only now, after the verdict, does the chapter open it,
