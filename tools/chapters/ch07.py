@@ -1012,8 +1012,8 @@ Of the wrong verdicts above and on the earlier splits, several have one thing in
 cause fitted all trials better than the base model, yet its held-out gain was far below zero
 (-0.74 for the pull of seed 130057). One trial did it. Its fold, the candidate's parameters
 fitted on the other trials, predicted it more than ten times worse than the base model did (the
-`diverged_folds` of its record); it was the trial that swings up towards the handstand, where a
-small change in the fitted energy decides how far the body gets. An exact refit of that fold
+`diverged_folds` of its record); it was the trial that starts 18 degrees from the handstand, where a
+small change in the fitted energy decides when the body leaves it and how far it swings. An exact refit of that fold
 diverges as well, so this is not the linearisation (`tools/refit_fold.py 130057 active_shoulder`
 refits every fold of the base and of the extended model exactly and prints both beside the
 linearised ones, a few minutes on 2 cores). The pooled gain, a sum over the trials, is

@@ -113,10 +113,10 @@ def trimmed_gain_ss(ext_ss: np.ndarray, base_ss: np.ndarray) -> np.ndarray:
     per-trial held-out sums of squares, shape (trials,) or (trials, draws) (a null's draws,
     :func:`gymbar.analysis.null.heldout_ss_pair`); returns a float or one gain per draw.
 
-    Recorded beside :func:`gain`, not used by the decision rules: a trial that swings up towards the
-    handstand is predicted from the other trials' parameters with an error that can exceed the base
-    model's tenfold (:func:`diverged_folds`; an exact refit of the fold diverges too), and one such
-    fold decides the pooled gain.  Left out for observed gain and null alike, it is a statistic
+    Recorded beside :func:`gain`, not used by the decision rules: a trial that starts near the
+    handstand or swings up towards it is predicted from the other trials' parameters with an error
+    that can exceed the base model's tenfold (:func:`diverged_folds`; an exact refit of the fold
+    diverges too), and one such fold decides the pooled gain.  Left out for observed gain and null alike, it is a statistic
     whose threshold is its own null's quantile; one lone fold cannot decide it.  Sessions of fewer
     than three trials keep every fold."""
     ext = np.asarray(ext_ss, float)
