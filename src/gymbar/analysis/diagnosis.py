@@ -337,6 +337,13 @@ def _threshold(gains0: np.ndarray, quantile: float, scale: float) -> float:
     return med + scale * (float(np.quantile(gains0, quantile)) - med)
 
 
+def _recorded_threshold(null_record: dict, scale: float) -> float:
+    """:func:`_threshold` from a recorded null (``null_median``, ``null_quantiles``: a candidate's
+    record, or its ``trimmed`` entry) rather than from the draws."""
+    med = null_record["null_median"]
+    return med + scale * (null_record["null_quantiles"][str(NULL_QUANTILE)] - med)
+
+
 def _cause_columns(problem: Problem, cause: str) -> np.ndarray:
     i = problem.n_nuis + problem.n_skin
     for c in problem.cand:
@@ -725,9 +732,7 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         return {"causes": [], "unexplained": True, "fit_failed": True}      # the base fit failed
     sig = {}
     for r in result["candidates"]:
-        med = r["null_median"]
-        q = med + scale * (r["null_quantiles"][str(NULL_QUANTILE)] - med)
-        if r["physical"] and r["heldout_gain"] > q:
+        if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, scale):
             sig[r["cause"]] = r
     causes, final = [], None
     if sig:
@@ -803,8 +808,7 @@ def first_round(result: dict, statistic: str = "pooled", scale: float | None = N
     pooled_scale = NULL_SCALE if statistic == "rescued" else scale
     sig = {}
     for r in result["candidates"]:
-        med = r["null_median"]
-        pooled = r["physical"] and r["heldout_gain"] > med + pooled_scale * (r["null_quantiles"][str(NULL_QUANTILE)] - med)
+        pooled = r["physical"] and r["heldout_gain"] > _recorded_threshold(r, pooled_scale)
         use_trimmed = statistic == "trimmed" or (statistic == "rescued" and bool(r.get("diverged_folds")))
         if use_trimmed:
             if "trimmed" not in r:
@@ -874,9 +878,7 @@ def _trimmed_significant(rec: dict, scale: float | None = None) -> bool:
     t = rec.get("trimmed")
     if t is None:
         return False
-    scale = NULL_SCALE if scale is None else scale
-    med = t["null_median"]
-    return bool(rec["physical"] and t["heldout_gain"] > med + scale * (t["null_quantiles"][str(NULL_QUANTILE)] - med))
+    return bool(rec["physical"] and t["heldout_gain"] > _recorded_threshold(t, NULL_SCALE if scale is None else scale))
 
 
 #: the first round records the structure of the candidates beyond this scale of their trimmed gain's
