@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CrossValidation", "DIVERGED", "heldout_ss", "cross_validate", "gain", "trimmed_gain", "trimmed_gain_ss",
-           "diverged_folds"]
+__all__ = ["CrossValidation", "DIVERGED", "heldout_ss", "cross_validate", "gain", "gain_ss", "trimmed_gain",
+           "trimmed_gain_ss", "diverged_folds"]
 
 #: a fold *diverged* when its held-out sum of squares exceeds this many times the reference model's
 #: on the same trial (:func:`diverged_folds`)
@@ -51,7 +51,8 @@ def heldout_ss(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, e:
     ``shared`` and the other trials' initial states (``states[k]``: trial ``k``'s columns) take the
     Gauss-Newton step on the other trials' rows and the prior rows; the held-out trial's residual
     is moved by it; then only its own initial state takes its step on its own rows.  ``blocks``:
-    the row slice of each trial, then of the priors.  Returns shape (trials, columns of ``e``).
+    the row slice of each trial, then of the priors.  Prior rows that ``e`` lacks count with residual
+    zero (they still hold the fit).  Returns shape (trials, columns of ``e``).
 
     Every fold's normal equations are the whole data's minus the held-out trial's (the Gram matrices
     ``J'J`` and ``J'e`` are computed once), so a fold costs a small solve, not a fit."""
@@ -102,9 +103,22 @@ def cross_validate(problem, fit) -> CrossValidation:
     return CrossValidation(problem.causes, held, n)
 
 
+def gain_ss(ext_ss: np.ndarray, base_ss: np.ndarray) -> np.ndarray:
+    """The held-out gain ``1 - sqrt(sum SS_ext / sum SS_base)`` from the per-trial held-out sums of
+    squares, shape (trials,) or (trials, draws) (a null's draws,
+    :func:`gymbar.analysis.null.heldout_ss_pair`); returns a float or one gain per draw.  The one
+    formula of the pooled gain: :func:`gain` and the null's draws both go through it."""
+    ext = np.asarray(ext_ss, float)
+    base = np.asarray(base_ss, float)
+    return 1.0 - np.sqrt(ext.sum(axis=0) / base.sum(axis=0))
+
+
 def gain(ext: CrossValidation, base: CrossValidation) -> float:
-    """Held-out gain ``1 - RMS_heldout(ext) / RMS_heldout(base)`` (same trials, same rows)."""
-    return 1.0 - float(np.sqrt(sum(ext.heldout_ss.values()) / sum(base.heldout_ss.values())))
+    """Held-out gain ``1 - RMS_heldout(ext) / RMS_heldout(base)`` (same trials, same rows):
+    :func:`gain_ss` of the two cross-validations' per-trial sums of squares."""
+    names = list(base.heldout_ss)
+    return float(gain_ss(np.array([ext.heldout_ss[k] for k in names]),
+                         np.array([base.heldout_ss[k] for k in names])))
 
 
 def trimmed_gain_ss(ext_ss: np.ndarray, base_ss: np.ndarray) -> np.ndarray:
@@ -122,7 +136,7 @@ def trimmed_gain_ss(ext_ss: np.ndarray, base_ss: np.ndarray) -> np.ndarray:
     ext = np.asarray(ext_ss, float)
     base = np.asarray(base_ss, float)
     if ext.shape[0] < 3:
-        return 1.0 - np.sqrt(ext.sum(axis=0) / base.sum(axis=0))
+        return gain_ss(ext, base)
     worst = np.argmax(ext / base, axis=0)
     keep = np.ones(ext.shape, bool)
     if ext.ndim == 1:

@@ -321,14 +321,14 @@ def fit_base(problem: Problem, quiet: bool = True):
 
 def _null_gains(problem: Problem, J: np.ndarray, cand_cols, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The null's held-out gains of a candidate (columns ``cand_cols`` of ``problem``) for the noise
-    draws ``e``: the pooled gain the rules use (:func:`gymbar.analysis.crossval.gain`) and the
+    draws ``e``: the pooled gain the rules use (:func:`gymbar.analysis.crossval.gain_ss`) and the
     trimmed one that is recorded beside it (:func:`gymbar.analysis.crossval.trimmed_gain_ss`)."""
     blocks = problem.row_blocks()
     n_tr = len(problem.trials)
     shared = np.array([j for j in range(problem.n_shared) if j not in set(cand_cols)])
     states = [np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1)) for k in range(n_tr)]
     base, ext = null.heldout_ss_pair(J, blocks, shared, states, np.asarray(cand_cols), e)
-    return 1.0 - np.sqrt(ext.sum(axis=0) / base.sum(axis=0)), crossval.trimmed_gain_ss(ext, base)
+    return crossval.gain_ss(ext, base), crossval.trimmed_gain_ss(ext, base)
 
 
 def _threshold(gains0: np.ndarray, quantile: float, scale: float) -> float:

@@ -15,8 +15,11 @@ and the nuisances' prior rows), the fitted residual of noise ``e`` is ``e - J (J
 null distribution of any statistic of the diagnosis -- a candidate's held-out gain under the same
 leave-one-trial-out scheme, or the smooth power left in a residual -- follows from a few hundred
 noise draws pushed through these linear maps, with no further simulation.  The approximation holds
-where the null holds: small residuals around a model that fits (``tests/test_null.py`` checks it
-against refits of simulated null sessions).  Units: noise units (the residual divided by the noise's
+where the null holds: small residuals around a model that fits.  ``tests/test_null.py`` checks the
+linear algebra against independent derivations (each fold solved as its own least-squares problem);
+the linearisation itself is not checked there: ``tools/refit_fold.py`` refits one session's folds
+exactly (far from the null, on the diverged fold of lab seed 130057, the linearised held-out sum of
+squares was 5.5 % below the exact refit's).  Units: noise units (the residual divided by the noise's
 white level) throughout.
 """
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 
-from gymbar.analysis.crossval import heldout_ss
+from gymbar.analysis.crossval import gain_ss, heldout_ss
 
 __all__ = ["angle_noise_map", "angle_jacobian", "draw_noise", "fitted", "heldout_gain", "smooth_power"]
 
@@ -125,7 +128,7 @@ def heldout_gain(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, 
     ``1 - sqrt(sum SS_ext / sum SS_base)`` per draw.  The added columns' prior rows (if ``J`` has
     them) stay in both: at zero they are zero."""
     base, ext = heldout_ss_pair(J, blocks, shared, states, extra, e)
-    return 1.0 - np.sqrt(ext.sum(axis=0) / base.sum(axis=0))
+    return gain_ss(ext, base)
 
 
 def heldout_ss_pair(J: np.ndarray, blocks: list, shared: np.ndarray, states: list, extra: np.ndarray,
