@@ -68,6 +68,15 @@ def check_contract(r):
         t = c["trimmed"]["heldout_gain"]
         assert t >= c["heldout_gain"] - 1e-12
         assert set(c["trimmed"]["null_quantiles"]) == set(c["null_quantiles"])
+    # each first-round candidate is significant exactly when its recorded gain, by the statistic the
+    # result names, exceeds its recorded null's threshold (and its fit is physical)
+    fr = r["first_round"]
+    assert fr["statistic"] in dg.FIRST_ROUND_STATISTICS and fr["scale"] > 0
+    for c in r["candidates"]:
+        g = c["trimmed"]["heldout_gain"] if fr["statistic"] == "trimmed" else c["heldout_gain"]
+        null = c["trimmed"] if fr["statistic"] == "trimmed" else c
+        med = null["null_median"]
+        assert c["significant"] == bool(c["physical"] and g > med + fr["scale"] * (null["null_quantiles"]["0.99"] - med))
     # the decision rules replayed on the recorded numbers (the sweep's sensitivity tables use this)
     # give the verdict the diagnosis reached while fitting
     assert dg.replay(r) == {k: r[k] for k in ("causes", "unexplained", "fit_failed")}
@@ -327,3 +336,29 @@ def test_the_first_round_is_replayed_with_each_statistic_from_its_own_records():
     assert dg.first_round({"candidates": [_cand("bar_damping", 0.001, 0.002)]}, "pooled") == (None, {})
     with pytest.raises(ValueError, match="statistic"):
         dg.first_round(rec, "median")
+
+
+def test_replay_follows_the_first_rounds_statistic_and_keeps_the_pooled_gains_for_the_second():
+    """A run whose first round was judged by the trimmed gain named the pull (its pooled gain sank by
+    one diverged fold): replayed with that statistic it names the pull again, with the structure
+    recorded for it; replayed with the pooled gain the first cause would be the stiffening, whose
+    second round was never run, so the replay says it cannot tell (None).  A second candidate that
+    keeps too little of its *pooled* gain alone is not named on top."""
+    stiff = _cand("nonlinear_shoulder", 0.07, 0.12, left=1.8)
+    pull = _cand("active_shoulder", -0.74, 0.21, diverged=True, significant=True, left=0.6)
+    for c in (stiff, pull):
+        c.update({"structure": {}, "shifts_se": {}})
+    second = {"cause": "nonlinear_shoulder", "heldout_gain": 0.02, "second_threshold": 0.01, "physical": True,
+              "gain_alone": 0.07, "structure_left": 0.1, "structure_kept": 0.1, "explains_structure": True,
+              "structure": {}, "shifts_se": {}}
+    run = {"causes": ["active_shoulder"], "candidates": [stiff, pull], "fit_failed": False, "structure": {},
+           "base_structure": {}, "parameters": {}, "second_round": {"given": ["active_shoulder"], "candidates": [second]}}
+    assert dg.replay(run, first_statistic="trimmed") == {"causes": ["active_shoulder"], "unexplained": False,
+                                                          "fit_failed": False}
+    assert dg.replay(run, first_statistic="pooled") is None
+    # the stiffening kept 0.02 / 0.07 = 0.29 of its pooled gain alone (below SECOND_RETAIN); with a
+    # larger gain on top it keeps enough and is named second
+    assert 0.02 / 0.07 < dg.SECOND_RETAIN < 0.06 / 0.07
+    run["second_round"]["candidates"][0]["heldout_gain"] = 0.06
+    run["causes"] = ["active_shoulder", "nonlinear_shoulder"]
+    assert dg.replay(run, first_statistic="trimmed")["causes"] == ["active_shoulder", "nonlinear_shoulder"]

@@ -78,6 +78,12 @@ __all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "di
 #: showed three false alarms at that value
 NULL_QUANTILE = 0.99
 NULL_SCALE = 1.8
+#: the first round's statistic (:func:`first_round` says what each means): ``"pooled"``, the held-out
+#: gain over every trial (:func:`gymbar.analysis.crossval.gain`), or ``"trimmed"``, the gain with the
+#: trial the candidate predicts worst left out (:func:`gymbar.analysis.crossval.trimmed_gain`),
+#: against its own null at :data:`TRIMMED_SCALE`
+FIRST_STATISTIC = "pooled"
+TRIMMED_SCALE = 2.2
 #: structure beyond this quantile of the null (and :data:`STRUCTURE_FLOOR` beyond its median) is
 #: "unexplained"
 STRUCTURE_QUANTILE = 0.999
@@ -578,12 +584,16 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 models[key] = Model(p, f, cv)
                 phys = _physical(models[key], cause)
                 round_res[cause] = (g, q, gains0, phys)
-                rounds[round_].append(_candidate_record(cause, models[key], g, q, gains0, noise, phys, ref_cv=current.cv,
-                                                        trimmed0=trimmed0))
-                _say(f"    {' + '.join(key):40s} held-out gain {100 * g:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
-                     f"quantile {100 * q:+6.2f} % -> {'significant' if g > q and phys else 'not significant'}"
+                rec = _candidate_record(cause, models[key], g, q, gains0, noise, phys, ref_cv=current.cv,
+                                        trimmed0=trimmed0)
+                rounds[round_].append(rec)
+                if round_ == 0:
+                    # the first round's rule (FIRST_STATISTIC)
+                    rec["significant"] = _first_gain(rec, FIRST_STATISTIC, _first_scale(FIRST_STATISTIC)) is not None
+                _say(f"    {' + '.join(key):40s} " + _gain_text(rec, round_ == 0)
+                     + f" -> {'significant' if (rec['significant'] if round_ == 0 else g > q and phys) else 'not significant'}"
                      + ("" if phys else " (unphysical: a damping that is negative, or not above zero)")
-                     + _diverged_text(rounds[round_][-1]["diverged_folds"], current.causes), quiet)
+                     + _diverged_text(rec["diverged_folds"], current.causes), quiet)
                 if round_ > 0:
                     # the second round's own tests, recorded (alone: the first round's significant gains)
                     q2 = _threshold(gains0, SECOND_QUANTILE, SECOND_SCALE)
@@ -597,8 +607,10 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     nulls[cause], thresholds[cause] = gains0, q
             unseen: set = set()
             if round_ == 0:
-                significant = {c: v for c, v in round_res.items() if v[0] > v[1] and v[3]}
-                alone = {c: v[0] for c, v in significant.items()}
+                found = _first_significant(rounds[0], FIRST_STATISTIC, _first_scale(FIRST_STATISTIC))
+                significant = {c: round_res[c] for c in found}
+                rank = {c: v[0] for c, v in found.items()}      # what the first cause is named by
+                alone = {c: v[0] for c, v in significant.items()}   # the pooled gains (the second round's)
                 _record_trimmed_structure(rounds[0], models, noise_around, rng_trimmed, rate)
             else:
                 # a second cause: beyond the null's SECOND_QUANTILE; significant on its own, on the
@@ -611,6 +623,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 # ... or, not significant alone, beyond the null and removing structure (SECOND_UNSEEN)
                 passed, unseen = _second_gated(rounds[round_], alone, first_gain)
                 significant = {c: v for c, v in round_res.items() if c in passed}
+                rank = {c: v[0] for c, v in round_res.items()}
             if not significant and not unseen:
                 break
             # a winner must explain the residual's structure, not just shrink its RMS: of the
@@ -650,7 +663,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                         _say(f"    no second cause among those not significant alone: none removes "
                              f"{100 * (1 - SECOND_UNSEEN):.0f} % of the structure the first cause left", quiet)
                     break
-            best = _name({c: v[0] for c, v in significant.items()}, explains, leftover)
+            best = _name({c: rank[c] for c in significant}, explains, leftover)
             if round_ == 0:
                 first_gain, first_left = significant[best][0], leftover[best]
             _say(f"    named {best}" + (" (its extended model explains the residual's structure)" if explains else
@@ -688,6 +701,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "extended": {"rms_m": final.fit.rms * sd},
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
+        "first_round": {"statistic": FIRST_STATISTIC, "scale": _first_scale(FIRST_STATISTIC)},
         "second_round": {"given": list(causes[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
         "unexplained": unexplained,
         "fit_failed": bool(failed),
@@ -711,14 +725,18 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
 def replay(result: dict, null_scale: float | None = None, second_retain: float | None = None,
            second_share: float | None = None, friction_deficit: float | None = None,
            fail_shift: float | None = None, remain_share: float | None = None,
-           second_structure: float | None = None, second_unseen=MODULE_VALUE) -> dict | None:
+           second_structure: float | None = None, second_unseen=MODULE_VALUE,
+           first_statistic: str | None = None) -> dict | None:
     """What the decision rules give on a diagnosis ``result`` (``RESULT.json``'s content, or a sweep
     record, which has the same keys) with other thresholds, without fitting anything again: the
     thresholds' sensitivity, read off recorded cases.  Each keyword that is None takes the module's
     value (:data:`NULL_SCALE`, :data:`SECOND_RETAIN`, :data:`SECOND_SHARE`,
     :data:`FRICTION_DEFICIT`, :data:`FAIL_SHIFT`, :data:`REMAIN_SHARE`, :data:`SECOND_STRUCTURE`);
     ``second_unseen`` is :data:`SECOND_UNSEEN` unless given (its default, :data:`MODULE_VALUE`;
-    None there means the rule not applied).
+    None there means the rule not applied).  ``first_statistic``: the first round's statistic
+    (:func:`first_round`; :data:`FIRST_STATISTIC` unless given), ``null_scale`` that statistic's
+    scale (:func:`_first_scale` unless given); the second round's ``gain_alone`` and the first
+    cause's gain stay the pooled gains.
 
     Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
     or a structure test the diagnosis never ran (another first cause, whose second round was not
@@ -727,31 +745,33 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     threshold can come out otherwise in a full run)."""
     import copy
 
-    scale = NULL_SCALE if null_scale is None else null_scale
+    statistic = FIRST_STATISTIC if first_statistic is None else first_statistic
+    scale = _first_scale(statistic) if null_scale is None else null_scale
     if result.get("fit_failed") and not result.get("causes") and not result.get("base_structure"):
         return {"causes": [], "unexplained": True, "fit_failed": True}      # the base fit failed
-    sig = {}
-    for r in result["candidates"]:
-        if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, scale):
-            sig[r["cause"]] = r
+    found = _first_significant(result["candidates"], statistic, scale)
+    if found is None:
+        return None
     causes, final = [], None
-    if sig:
-        if any("structure" not in r for r in sig.values()):
+    if found:
+        if any("structure" not in src for _, src, _ in found.values()):
             return None
-        first = _name({c: r["heldout_gain"] for c, r in sig.items()},
-                      [c for c, r in sig.items() if r["explains_structure"]],
-                      {c: r["structure_left"] for c, r in sig.items()})
+        first = _name({c: g for c, (g, _, _) in found.items()},
+                      [c for c, (_, src, _) in found.items() if src["explains_structure"]],
+                      {c: src["structure_left"] for c, (_, src, _) in found.items()})
         if result["causes"][:1] != [first]:
             return None
-        causes, final = [first], sig[first]
-        alone = {c: r["heldout_gain"] for c, r in sig.items()}
+        _, src, rec = found[first]
+        causes = [first]
+        final = {"structure": src["structure"], "shifts_se": rec.get("shifts_se")}
+        alone = {c: r["heldout_gain"] for c, (_, _, r) in found.items()}
         seconds = (result.get("second_round") or {}).get("candidates") or []
-        passed, unseen = _second_gated(seconds, alone, sig[first]["heldout_gain"], second_retain, second_share)
+        passed, unseen = _second_gated(seconds, alone, rec["heldout_gain"], second_retain, second_share)
         if (SECOND_UNSEEN if second_unseen is MODULE_VALUE else second_unseen) is None:
             unseen = set()
         if any("structure" not in r for r in seconds if r["cause"] in passed | unseen):
             return None
-        kept = _second_kept(seconds, passed, unseen, sig[first]["structure_left"], second_structure, second_unseen)
+        kept = _second_kept(seconds, passed, unseen, src["structure_left"], second_structure, second_unseen)
         passed = [r for r in seconds if r["cause"] in kept]
         if passed:
             second = _name({r["cause"]: r["heldout_gain"] for r in passed},
@@ -771,7 +791,7 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         shifts = {k: v["shift_se"] for k, v in base_parameters.items()}
     else:
         structure = copy.deepcopy(final["structure"])
-        if "shifts_se" not in final:
+        if final.get("shifts_se") is None:
             return None
         shifts = final["shifts_se"]
     implausible = _implausible(shifts, fail_shift)
@@ -786,6 +806,43 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
 FIRST_ROUND_STATISTICS = ("pooled", "trimmed", "rescued")
 
 
+def _first_scale(statistic: str) -> float:
+    """The module's scale of the first round's ``statistic``: :data:`NULL_SCALE` for the pooled gain,
+    :data:`TRIMMED_SCALE` for the trimmed one (``"rescued"``: its trimmed gains)."""
+    return NULL_SCALE if statistic == "pooled" else TRIMMED_SCALE
+
+
+def _first_gain(r: dict, statistic: str, scale: float):
+    """The gain a first-round candidate's record ``r`` is ranked by if it is significant by
+    ``statistic`` at ``scale`` (:func:`first_round`), else None; raises KeyError when the statistic
+    needs the ``trimmed`` entry and the record lacks it."""
+    if statistic == "trimmed" or (statistic == "rescued" and bool(r.get("diverged_folds"))):
+        if "trimmed" not in r:
+            raise KeyError("trimmed")
+        return r["trimmed"]["heldout_gain"] if _trimmed_significant(r, scale) else None
+    pooled_scale = NULL_SCALE if statistic == "rescued" else scale
+    return r["heldout_gain"] if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, pooled_scale) else None
+
+
+def _first_significant(records: list, statistic: str, scale: float) -> dict | None:
+    """The first-round candidates (their records) significant by ``statistic`` at ``scale``
+    (:func:`first_round` says what each means): ``{cause: (gain it is ranked by, where its structure
+    test is recorded, record)}``; None when a record lacks the ``trimmed`` entry the statistic needs.
+    The structure test is the rules' own (the record itself) if the candidate was significant in the
+    run, else the one recorded for the trimmed gain (``record["trimmed"]``, which may lack it)."""
+    if statistic not in FIRST_ROUND_STATISTICS:
+        raise ValueError(f"statistic: expected one of {', '.join(FIRST_ROUND_STATISTICS)}, got {statistic!r}")
+    out = {}
+    for r in records:
+        try:
+            gain = _first_gain(r, statistic, scale)
+        except KeyError:
+            return None
+        if gain is not None:
+            out[r["cause"]] = (gain, r if r.get("significant") else r.get("trimmed", {}), r)
+    return out
+
+
 def first_round(result: dict, statistic: str = "pooled", scale: float | None = None) -> tuple | None:
     """The first cause a diagnosis ``result`` (or sweep record) names with the first round judged by
     another held-out statistic, from the recorded numbers: ``(cause or None, significant)``, where
@@ -798,34 +855,15 @@ def first_round(result: dict, statistic: str = "pooled", scale: float | None = N
     (:func:`gymbar.analysis.crossval.trimmed_gain`), against its own null; ``"rescued"``, the pooled
     gain, except that a candidate with a diverged fold (``diverged_folds``) is judged, and ranked,
     by its trimmed gain (a fold that diverged is no evidence against it).  ``scale`` multiplies the
-    null's distance to its :data:`NULL_QUANTILE` quantile (:data:`NULL_SCALE` unless given) for the
-    statistic judged (with ``"rescued"``, for the trimmed gains only: the pooled keep :data:`NULL_SCALE`); records
-    keep the trimmed statistic's structure from a scale of :data:`TRIMMED_RECORD_SCALE` up.  For
-    choosing a rule on calibration records: the diagnosis itself uses ``"pooled"``."""
-    if statistic not in FIRST_ROUND_STATISTICS:
-        raise ValueError(f"statistic: expected one of {', '.join(FIRST_ROUND_STATISTICS)}, got {statistic!r}")
-    scale = NULL_SCALE if scale is None else scale
-    pooled_scale = NULL_SCALE if statistic == "rescued" else scale
-    sig = {}
-    for r in result["candidates"]:
-        pooled = r["physical"] and r["heldout_gain"] > _recorded_threshold(r, pooled_scale)
-        use_trimmed = statistic == "trimmed" or (statistic == "rescued" and bool(r.get("diverged_folds")))
-        if use_trimmed:
-            if "trimmed" not in r:
-                return None
-            if not _trimmed_significant(r, scale):
-                continue
-            gain = r["trimmed"]["heldout_gain"]
-        elif pooled:
-            gain = r["heldout_gain"]
-        else:
-            continue
-        # the structure: the rules' own test if the pooled gain was significant in the run, else
-        # the one recorded for the trimmed gain
-        src = r if r.get("significant") else r.get("trimmed", {})
-        if "structure_left" not in src:
-            return None
-        sig[r["cause"]] = (gain, src["explains_structure"], src["structure_left"])
+    null's distance to its :data:`NULL_QUANTILE` quantile for the statistic judged (unless given,
+    :data:`NULL_SCALE` for the pooled gain, :data:`TRIMMED_SCALE` for the trimmed; with
+    ``"rescued"``, for the trimmed gains only: the pooled keep :data:`NULL_SCALE`); records keep the
+    trimmed statistic's structure from a scale of :data:`TRIMMED_RECORD_SCALE` up.  For choosing a
+    rule on calibration records: the diagnosis itself uses :data:`FIRST_STATISTIC`."""
+    found = _first_significant(result["candidates"], statistic, _first_scale(statistic) if scale is None else scale)
+    if found is None or any("structure_left" not in src for _, src, _ in found.values()):
+        return None
+    sig = {c: (gain, src["explains_structure"], src["structure_left"]) for c, (gain, src, _) in found.items()}
     if not sig:
         return None, sig
     return _name({c: v[0] for c, v in sig.items()}, [c for c, v in sig.items() if v[1]],
@@ -858,6 +896,18 @@ def _physical(m: Model, cause: str) -> bool:
     z = m.fit.z[cols]
     signed = [(zj, sj) for zj, sj, sign in zip(z, se, spec.signs) if sign > 0]
     return bool(all(zj >= -2.0 * sj for zj, sj in signed) and any(zj > 2.0 * sj for zj, sj in signed))
+
+
+def _gain_text(rec: dict, first: bool) -> str:
+    """A candidate's gain and threshold as the log prints them: the pooled gain against its null's
+    threshold; in the first round with :data:`FIRST_STATISTIC` ``"trimmed"``, the trimmed gain
+    against its own."""
+    if first and FIRST_STATISTIC == "trimmed":
+        t = rec["trimmed"]
+        return (f"held-out gain {100 * rec['heldout_gain']:+6.2f} %, without its worst trial "
+                f"{100 * t['heldout_gain']:+6.2f} %, threshold {100 * _recorded_threshold(t, TRIMMED_SCALE):+6.2f} %")
+    return (f"held-out gain {100 * rec['heldout_gain']:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
+            f"quantile {100 * rec['null_quantile']:+6.2f} %")
 
 
 def _diverged_text(diverged: dict, reference: tuple) -> str:

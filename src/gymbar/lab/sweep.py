@@ -261,6 +261,7 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
         **judge(c["kind"], c["hidden"], causes, unexplained),
         "baseline_rms_m": result["baseline"]["rms_m"], "extended_rms_m": result["extended"]["rms_m"],
         "heldout_gain": result["heldout_gain"], "candidates": result["candidates"],
+        "first_round": result.get("first_round"),
         "second_round": result.get("second_round"), "structure": result.get("structure"),
         "base_structure": result.get("base_structure"),
         "fit_failed": result.get("fit_failed"), "residual_rms_over_noise": result.get("residual_rms_over_noise"),
