@@ -356,6 +356,9 @@ def test_replay_follows_the_first_rounds_statistic_and_keeps_the_pooled_gains_fo
     assert dg.replay(run, first_statistic="trimmed") == {"causes": ["active_shoulder"], "unexplained": False,
                                                           "fit_failed": False}
     assert dg.replay(run, first_statistic="pooled") is None
+    # "significant alone", for the second round, is by the pooled gain whatever names the first cause
+    assert dg._alone(run["candidates"], "trimmed", dg.TRIMMED_SCALE) == {"nonlinear_shoulder": 0.07}
+    assert dg._alone(run["candidates"], "pooled", 0.07 / 0.01) == {}
     # the stiffening kept 0.02 / 0.07 = 0.29 of its pooled gain alone (below SECOND_RETAIN); with a
     # larger gain on top it keeps enough and is named second
     assert 0.02 / 0.07 < dg.SECOND_RETAIN < 0.06 / 0.07

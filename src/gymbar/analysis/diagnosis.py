@@ -563,7 +563,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     base_structure = None if failed else _structure(base_p, base_f, e, rate)
     causes: tuple = ()
     current = base
-    alone: dict = {}        # cause -> its held-out gain on the base model, if significant there (round one)
+    alone: dict = {}        # cause -> its held-out gain on the base model, if significant there by the pooled gain (_alone)
     first_gain = 0.0        # the first cause's held-out gain on the base model
     first_left = 0.0        # ... and the structure its extended model leaves (_left_excess)
     if not failed:
@@ -610,7 +610,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 found = _first_significant(rounds[0], FIRST_STATISTIC, _first_scale(FIRST_STATISTIC))
                 significant = {c: round_res[c] for c in found}
                 rank = {c: v[0] for c, v in found.items()}      # what the first cause is named by
-                alone = {c: v[0] for c, v in significant.items()}   # the pooled gains (the second round's)
+                alone = _alone(rounds[0], FIRST_STATISTIC, _first_scale(FIRST_STATISTIC))
                 _record_trimmed_structure(rounds[0], models, noise_around, rng_trimmed, rate)
             else:
                 # a second cause: beyond the null's SECOND_QUANTILE; significant on its own, on the
@@ -735,8 +735,8 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     ``second_unseen`` is :data:`SECOND_UNSEEN` unless given (its default, :data:`MODULE_VALUE`;
     None there means the rule not applied).  ``first_statistic``: the first round's statistic
     (:func:`first_round`; :data:`FIRST_STATISTIC` unless given), ``null_scale`` that statistic's
-    scale (:func:`_first_scale` unless given); the second round's ``gain_alone`` and the first
-    cause's gain stay the pooled gains.
+    scale (:func:`_first_scale` unless given); the second round's ``gain_alone`` (:func:`_alone`)
+    and the first cause's gain stay the pooled gains.
 
     Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
     or a structure test the diagnosis never ran (another first cause, whose second round was not
@@ -764,7 +764,7 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         _, src, rec = found[first]
         causes = [first]
         final = {"structure": src["structure"], "shifts_se": rec.get("shifts_se")}
-        alone = {c: r["heldout_gain"] for c, (_, _, r) in found.items()}
+        alone = _alone(result["candidates"], statistic, scale)
         seconds = (result.get("second_round") or {}).get("candidates") or []
         passed, unseen = _second_gated(seconds, alone, rec["heldout_gain"], second_retain, second_share)
         if (SECOND_UNSEEN if second_unseen is MODULE_VALUE else second_unseen) is None:
@@ -822,6 +822,17 @@ def _first_gain(r: dict, statistic: str, scale: float):
         return r["trimmed"]["heldout_gain"] if _trimmed_significant(r, scale) else None
     pooled_scale = NULL_SCALE if statistic == "rescued" else scale
     return r["heldout_gain"] if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, pooled_scale) else None
+
+
+def _alone(records: list, statistic: str, scale: float) -> dict:
+    """``{cause: pooled held-out gain}`` of the first-round candidates (records) that are
+    significant *alone* as the second round means it: by the pooled gain, at ``scale`` if the first
+    round's ``statistic`` is the pooled gain, else at :data:`NULL_SCALE`.  The second round's tests
+    (:data:`SECOND_RETAIN`, :data:`SECOND_UNSEEN`) were chosen on pooled gains; whichever statistic
+    names the first cause, they keep them."""
+    s = scale if statistic == "pooled" else NULL_SCALE
+    return {r["cause"]: r["heldout_gain"] for r in records
+            if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, s)}
 
 
 def _first_significant(records: list, statistic: str, scale: float) -> dict | None:
