@@ -316,10 +316,13 @@ _SKIN_LAYOUT = _skin_layout()
 _SKIN_SCALE = np.array([SKIN_PRIOR[k] for _, _, k, _ in SKIN])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _skin_kernel(M, phi_s, phi_h, skin, cols, parts, comps, joints):
     # the operations, and their order, of the vectorised form: a unit vector by its norm
-    # sqrt(x*x + y*y), each parameter's displacement added in SKIN order
+    # sqrt(x*x + y*y), each parameter's displacement added in SKIN order.  A segment of zero length
+    # gives NaN, as numpy would, not an exception: a trial step of the fit whose simulation blew up
+    # (finite, but markers 1e28 m away, where the segment's ends round to one point) is then
+    # rejected as any non-finite cost is (lab seed 10025 stopped a sweep with ZeroDivisionError)
     n = M.shape[0]
     out = np.zeros_like(M)
     for r in range(n):
