@@ -1090,14 +1090,19 @@ def report(d: Diagnosis, timing: bool = False) -> str:
     """A short report of a diagnosis: every line true of the numbers in ``d.result``."""
     r = d.result
     sd = d.noise.white_sd
+    fr = r.get("first_round") or {"statistic": "pooled", "scale": NULL_SCALE}
+    trimmed = fr["statistic"] == "trimmed"
     lines = [f"trials: {len(d.trials)}; noise estimated from the data: {d.noise.describe()}",
              f"base model RMS: {1e3 * r['baseline']['rms_m']:.2f} mm ({r['baseline']['rms_m'] / sd:.2f} x the noise's white level)",
-             "candidates (fitted on all trials; held-out gain over the base model, and the threshold of what "
-             f"the candidate gains by chance: the null's median + {NULL_SCALE:g} x its distance to the null's "
-             f"{100 * NULL_QUANTILE:.0f} % quantile):"]
+             "candidates (fitted on all trials; held-out gain over the base model"
+             + (", then without the trial the candidate predicts worst, which decides," if trimmed else ",")
+             + " and the threshold of what the candidate gains by chance: the null's median + "
+             f"{fr['scale']:g} x its distance to the null's {100 * NULL_QUANTILE:.0f} % quantile):"]
     for c in r["candidates"]:
-        lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  held-out gain {c['score']:+6.2f} %  "
-                     f"null {100 * c['null_quantile']:+6.2f} %  {'significant' if c['significant'] else '-'}"
+        shown = (f"held-out gain {c['score']:+6.2f} %  without its worst trial {100 * c['trimmed']['heldout_gain']:+6.2f} %  "
+                 f"threshold {100 * _recorded_threshold(c['trimmed'], fr['scale']):+6.2f} %" if trimmed else
+                 f"held-out gain {c['score']:+6.2f} %  null {100 * c['null_quantile']:+6.2f} %")
+        lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  {shown}  {'significant' if c['significant'] else '-'}"
                      + {True: ", explains the structure", False: ", leaves structure"}.get(c.get("explains_structure"), "")
                      + _diverged_text(c.get("diverged_folds") or {}, ()))
     if r["fit_failed"]:
