@@ -281,14 +281,15 @@ def test_a_second_cause_not_significant_alone_is_named_only_if_it_removes_struct
     recs = json.loads((Path(__file__).parents[1] / "data/sweep/current/second_unseen.json").read_text())["cases"]
     tried = 0
     for rec in recs:
-        assert dg.replay(rec, second_unseen=None)["causes"] == rec["causes"]
+        # these records were run with the pooled first round (before FIRST_STATISTIC was trimmed)
+        assert dg.replay(rec, second_unseen=None, first_statistic="pooled")["causes"] == rec["causes"]
         for c in rec["second_round"]["candidates"]:
             if not c["unseen_second"]:
                 continue
             assert c["gain_alone"] is None and c["heldout_gain"] > c["second_threshold"] and c["physical"]
             kept = c["structure_kept"]
-            below = dg.replay(rec, second_unseen=kept * (1 - 1e-9))["causes"]
-            above = dg.replay(rec, second_unseen=kept * (1 + 1e-9))["causes"]
+            below = dg.replay(rec, second_unseen=kept * (1 - 1e-9), first_statistic="pooled")["causes"]
+            above = dg.replay(rec, second_unseen=kept * (1 + 1e-9), first_statistic="pooled")["causes"]
             assert c["cause"] not in below
             assert below[:1] == above[:1] == rec["second_round"]["given"]
             # named, unless another candidate passes as well and is preferred (_name)
@@ -356,6 +357,9 @@ def test_replay_follows_the_first_rounds_statistic_and_keeps_the_pooled_gains_fo
     assert dg.replay(run, first_statistic="trimmed") == {"causes": ["active_shoulder"], "unexplained": False,
                                                           "fit_failed": False}
     assert dg.replay(run, first_statistic="pooled") is None
+    # the gain that decided, and its threshold, follow the statistic the result names
+    assert dg.deciding_gain(pull, {"first_round": {"statistic": "trimmed", "scale": 2.0}}) == (0.21, 2.0 * 0.01)
+    assert dg.deciding_gain(pull, {}) == (-0.74, dg.NULL_SCALE * 0.01)
     # "significant alone", for the second round, is by the pooled gain whatever names the first cause
     assert dg._alone(run["candidates"], "trimmed", dg.TRIMMED_SCALE) == {"nonlinear_shoulder": 0.07}
     assert dg._alone(run["candidates"], "pooled", 0.07 / 0.01) == {}

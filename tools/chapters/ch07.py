@@ -197,23 +197,29 @@ rate, noise level and filter. So the diagnosis computes it: a few hundred draws 
 noise (its fitted spectrum, through the joint angles into the model, and the reported values'
 errors into the priors), each put through the same cross-validation, linearised around the base fit
 (`gymbar.analysis.null`). That is each candidate's **null distribution**. A candidate is
-significant if its gain exceeds the null's median by more than `NULL_SCALE` times the distance
-from the median to the 99 % quantile. `NULL_SCALE` was chosen on the calibration sweeps (below) and
-frozen before the test sweep; it widens the linearised null where the fit is strongly nonlinear and
-where the lab's errors (skin that slides, values off by their uncertainty) leave a misfit the
-linearised noise does not contain.
+significant if its gain exceeds the null's median by more than a scale times the distance from the
+median to the 99 % quantile. The scale was chosen on the calibration sweeps (below) and frozen
+before the test sweep; it widens the linearised null where the fit is strongly nonlinear and where
+the lab's errors (skin that slides, values off by their uncertainty) leave a misfit the linearised
+noise does not contain.
+
+The table also gives the **trimmed** gain, with the trial the candidate predicts worst left out
+(section "A fold that diverged is no evidence" below says why it is recorded, and why it does not
+decide yet: `dg.FIRST_STATISTIC`). The figure shows the statistic that decides and its null.
 ''')
 
 code(r'''
-print(f"NULL_QUANTILE = {dg.NULL_QUANTILE}, NULL_SCALE = {dg.NULL_SCALE}")
+print(f"NULL_QUANTILE = {dg.NULL_QUANTILE}; first round judged by the {dg.FIRST_STATISTIC} gain, "
+      f"scale {dg.TRIMMED_SCALE if dg.FIRST_STATISTIC == 'trimmed' else dg.NULL_SCALE}")
+decides = lambda rec: rec["trimmed"]["heldout_gain"] if dg.FIRST_STATISTIC == "trimmed" else rec["heldout_gain"]
 fig, axes = plt.subplots(1, len(d.nulls), figsize=(13, 3.4), sharey=True)
 for ax, rec in zip(axes, r["candidates"]):
     cause = rec["cause"]
     ax.hist(100 * d.nulls[cause], bins=30, color="0.7", label="null: gains by chance")
     ax.axvline(100 * d.thresholds[cause], color="k", ls="--", label="threshold")
-    ax.axvline(100 * rec["heldout_gain"], color="C3" if rec["significant"] else "C0", lw=2.5,
+    ax.axvline(100 * decides(rec), color="C3" if rec["significant"] else "C0", lw=2.5,
                label="this session")
-    ax.set(title=cause, xlabel="held-out gain (%)")
+    ax.set(title=cause, xlabel=f"{dg.FIRST_STATISTIC} held-out gain (%)")
     ax.grid(alpha=0.3)
 axes[0].set_ylabel("null draws")
 axes[0].legend(fontsize=7)
@@ -225,6 +231,7 @@ code(r'''
 table = pd.DataFrame([{"candidate": c["cause"], "RMS, all trials (mm)": 1e3 * c["rms_m"],
                        "held-out gain (%)": 100 * c["heldout_gain"],
                        "null median (%)": 100 * c["null_median"], "threshold (%)": 100 * c["null_quantile"],
+                       "without the worst trial (%)": 100 * c["trimmed"]["heldout_gain"],
                        "significant": c["significant"]} for c in r["candidates"]]).set_index("candidate")
 table.round(2)
 ''')
@@ -363,13 +370,15 @@ for name in ["swing_none", "swing_mystery", "swing_torque_none", "swing_torque_s
     if not f.exists():
         continue
     res = json.loads(f.read_text())
-    best = max(res["candidates"], key=lambda c: c["heldout_gain"] - c["null_quantile"]) if res["candidates"] else None
+    # the gain that decided the first round (dg.deciding_gain: trimmed or pooled) and its threshold
+    best = (max(res["candidates"], key=lambda c: np.subtract(*dg.deciding_gain(c, res)))
+            if res["candidates"] else None)
+    gain, threshold = dg.deciding_gain(best, res) if best else (np.nan, np.nan)
     rows.append({"session": name, "causes named": ", ".join(res["causes"]) or "-",
                  "unexplained": res["unexplained"], "fit failed": res["fit_failed"],
                  "base RMS / noise": res["baseline"]["rms_m"] / res["noise"]["white_sd_m"],
                  "closest candidate": best["cause"] if best else "-",
-                 "its gain (%)": 100 * best["heldout_gain"] if best else np.nan,
-                 "its threshold (%)": 100 * best["null_quantile"] if best else np.nan})
+                 "its deciding gain (%)": 100 * gain, "its threshold (%)": 100 * threshold})
 pd.DataFrame(rows).set_index("session").round(2)
 ''')
 
@@ -1006,7 +1015,7 @@ if view is not None:
 ''')
 
 md(r'''
-### A fold that diverged is no evidence: the trimmed gain (recorded, not yet a rule)
+### A fold that diverged is no evidence: the trimmed gain (recorded, not the rule)
 
 Of the wrong verdicts above and on the earlier splits, several have one thing in common: the true
 cause fitted all trials better than the base model, yet its held-out gain was far below zero
@@ -1019,16 +1028,19 @@ refits every fold of the base and of the extended model exactly and prints both 
 linearised ones, a few minutes on 2 cores). The pooled gain, a sum over the trials, is
 then decided by that one trial, and the candidate is dropped: a failed fold reported as a verdict.
 
-The diagnosis now also records the **trimmed gain**, the same held-out gain with the fold the
-candidate predicts worst (relative to the base model) left out, and its own null from the same noise
-draws (`crossval.trimmed_gain_ss`), and it tests the structure of the candidates that only it finds
-significant (`trimmed` in each candidate's record). No rule reads it yet. The second calibration
-split was run again on that code (`data/sweep/current/calibration2_trimmed.json`, stopped for time
-after 89 of its 104 sessions, seeds 30000-30088: no outside session; its verdicts are those of the
-pooled rules). Replayed on it, `dg.first_round` gives the first cause under three
-statistics: the pooled gain (today's rule), the trimmed gain for every candidate, and the *rescued*
-gain (the pooled one, except that a candidate with a diverged fold is judged by its trimmed gain),
-each at a few scales of its null:
+The diagnosis therefore also records each candidate's **trimmed gain**: the same held-out gain with
+the fold the candidate predicts worst (relative to the base model) left out, against the null of
+the same statistic, every noise draw trimmed alike (`crossval.trimmed_gain_ss`; `trimmed` in each
+candidate's record). One lone trial cannot decide it. `dg.FIRST_STATISTIC` can make it decide the
+first round (scale `dg.TRIMMED_SCALE`; the second round keeps the pooled gain either way, and
+"significant alone" there still means by the pooled gain, `dg._alone`); `first_round` in the
+result says which one decided. It is not the default, for the reason at the end of this section.
+
+The second calibration split was run on the pooled rules by code that records the trimmed gain
+(`data/sweep/current/calibration2_trimmed.json`); replayed on it, `dg.first_round` gives the first
+cause under three statistics: the pooled gain, the trimmed gain for every candidate, and the
+*rescued* gain (the pooled one, except that a candidate with a diverged fold is judged by its
+trimmed gain), each at a few scales of its null:
 ''')
 
 code(r'''
@@ -1070,13 +1082,105 @@ else:
 ''')
 
 md(r'''
-Read it as a calibration table, not as a result: these are the seeds the other thresholds were
-chosen on, and a rule picked from it has to be frozen and then measured on seeds it has never seen.
 The trimmed gain for every candidate changes the null as well as the observed gains (leaving out
-the worst fold of a noise draw makes the null narrower), so it needs its own scale, and the table
-shows where false names begin; the rescued gain touches only candidates with a diverged fold. What a
-first cause changed would do to the second round is not replayable (that round was run on the first
-cause of the pooled rule).
+the worst fold of a noise draw makes the null narrower), so it needs its own scale. The largest
+margin `(g - median) / (q99 - median)` of a `none` session's candidate is 2.03 on the two
+calibration splits (seed 30012): `TRIMMED_SCALE`, 2.2, lies at least a tenth above it, as
+`NULL_SCALE` does for the pooled gain. A first round replayed tells nothing of the second round
+after a first cause that changed (it ran after the pooled rule's first cause); those sessions were
+run again with the trimmed rule (`data/sweep/current/calibration2_trimmed_reruns.json`), and the
+first calibration split was run on it whole (`data/sweep/current/calibration_trimmed.json`). The
+whole rules, pooled and trimmed first round, on both calibration splits (each record replayed;
+where replay cannot tell, that seed's verdict in a run of that rule):
+''')
+
+code(r'''
+def verdicts(records, statistic, runs=()):
+    """Each record's verdict under the rules with `statistic` deciding the first round: replayed
+    (dg.replay), or, where replay cannot tell, that seed's verdict in a run of those rules."""
+    by_seed = {r["seed"]: r for run in runs if run is not None for r in run["cases"] if "error" not in r}
+    out, from_runs, lost = [], [], []
+    for rec in records:
+        v = dg.replay(rec, first_statistic=statistic)
+        if v is None and rec["seed"] in by_seed:
+            v = by_seed[rec["seed"]]
+            from_runs.append(rec["seed"])
+        if v is None:
+            lost.append(rec["seed"])
+            continue
+        out.append({**rec, "causes": v["causes"], "unexplained": v["unexplained"],
+                    **lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])})
+    return lab_sweep.summarize(out), from_runs, lost, {r["seed"]: r for r in out}
+
+cal_trimmed = load(Path(current_dir) / "calibration_trimmed.json")
+cal2_reruns = load(Path(current_dir) / "calibration2_trimmed_reruns.json")
+cal_pooled = load(Path(current_dir) / "calibration.json")
+rule_rows, by_rule = {}, {}
+for split, base, runs in (("calibration2", trimmed_runs, {"pooled": (), "trimmed": (cal2_reruns,)}),
+                          ("calibration", cal_trimmed, {"pooled": (cal_pooled,), "trimmed": ()})):
+    if base is None:
+        continue
+    recs = [r for r in base["cases"] if "error" not in r]
+    for stat in ("pooled", "trimmed"):
+        s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat])
+        rule_rows[(split, stat)] = {"sessions": s_["n"], "accuracy": fmt(s_["accuracy"]),
+                                    "false alarms": fmt(s_["false_alarm_rate"]),
+                                    "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
+                                    "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
+                                    "inside flagged": fmt(s_["unexplained_inside"]),
+                                    "from a run": len(from_runs), "not known": len(lost)}
+display(pd.DataFrame(rule_rows).T)
+for split in ("calibration2", "calibration"):
+    if (split, "trimmed") in by_rule:
+        a, b = by_rule[(split, "pooled")], by_rule[(split, "trimmed")]
+        moved = [f"{s} ({' + '.join(a[s]['hidden']) or a[s]['kind']}): {a[s]['causes'] or '[]'} -> {b[s]['causes'] or '[]'}"
+                 + ("" if a[s]["correct"] == b[s]["correct"] else (" (now right)" if b[s]["correct"] else " (now wrong)"))
+                 for s in sorted(set(a) & set(b))
+                 if a[s]["causes"] != b[s]["causes"] or a[s]["unexplained"] != b[s]["unexplained"]]
+        print(f"{split}, pooled -> trimmed: " + ("; ".join(moved) or "no verdict moves"))
+''')
+
+md(r'''
+Read it as a calibration table, not as a result: these are the seeds the rules were chosen on. On
+them the trimmed first round gains a little and names no cause in a `none` session (the lines under
+the table list every verdict that moves). But the book's own sessions, diagnosed with it
+(`data/sweep/current/book_trimmed.json`: `make diagnoses` with `FIRST_STATISTIC = "trimmed"`), show
+what the `none` sessions cannot:
+''')
+
+code(r'''
+book_trimmed = load(Path(current_dir) / "book_trimmed.json")
+if book_trimmed is not None:
+    rows = []
+    for name, res in book_trimmed["sessions"].items():
+        f = Path(committed) / f"{name}.json"
+        pooled_res = json.loads(f.read_text()) if f.exists() else None
+        for c in res["candidates"]:
+            t = c["trimmed"]
+            rows.append({"session": name, "candidate": c["cause"],
+                         "trimmed margin": (t["heldout_gain"] - t["null_median"])
+                         / (t["null_quantiles"]["0.99"] - t["null_median"]),
+                         "pooled margin": (c["heldout_gain"] - c["null_median"])
+                         / (c["null_quantiles"]["0.99"] - c["null_median"]),
+                         "named, trimmed rule": c["cause"] in res["causes"],
+                         "named, pooled rule": bool(pooled_res) and c["cause"] in pooled_res["causes"]})
+    table_bt = pd.DataFrame(rows).set_index(["session", "candidate"])
+    display(table_bt[table_bt["named, trimmed rule"] | table_bt["named, pooled rule"]
+                     | (table_bt["trimmed margin"] > 1.0)].round(2))
+    print(f"TRIMMED_SCALE = {dg.TRIMMED_SCALE:g}, NULL_SCALE = {dg.NULL_SCALE:g}")
+else:
+    print("data/sweep/current/book_trimmed.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+On `swing_torque_spine`, whose spine bend is below the detection limit, the trimmed rule names a
+stiffening shoulder: its trimmed margin is 2.5, beyond every calibration `none` session's (2.03),
+where the pooled rule names nothing, the honest answer at that level. The calibration splits' one
+loss is the same kind (a spine at a signature of 1.1 named a stiffening). Leaving out the worst
+fold narrows the null, and a wrong candidate that mimics a weak real effect gains on the four
+remaining trials as much as on five: the scale must be calibrated against such sessions, not only
+against sessions with nothing hidden. So the diagnosis still judges the first round by the pooled
+gain; the test figures above are that rule's.
 ''')
 
 md(r'''

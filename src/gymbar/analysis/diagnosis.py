@@ -22,17 +22,19 @@ The method (the book's diagnosis chapter explains each step and measures it):
 4. **The null**: what each candidate gains when nothing is missing, with this session's trials,
    rates, noise level and filter -- by linearisation around the base fit, a few hundred noise draws
    through the same cross-validation (:mod:`gymbar.analysis.null`).  A candidate is **significant**
-   if its held-out gain exceeds the null's threshold: its median plus :data:`NULL_SCALE` times the
-   distance to its :data:`NULL_QUANTILE` quantile (:data:`NULL_SCALE` is chosen on the calibration
-   sweep, and frozen before the test sweep).  The significant
+   if its held-out gain exceeds the null's threshold: its median plus a scale times the distance to
+   its :data:`NULL_QUANTILE` quantile, :data:`NULL_SCALE` (:data:`FIRST_STATISTIC` can make the
+   first round judge the *trimmed* gain instead: the trial the candidate predicts worst left out,
+   for the observed gain and every null draw alike, scale :data:`TRIMMED_SCALE`).  The scales are
+   chosen on the calibration sweeps, and frozen before the test sweep.  The significant
    candidate with the largest gain is a cause -- but a winner must also explain the residual's
    structure (step 5's tests on its extended model), so the significant candidates that leave no
    unexplained structure come first (if none does, the one whose extended model leaves the least
    structure is named: :func:`_left_excess`); then the same test is repeated for a second cause on
    top of the first, with the null recomputed around the extended fit, beyond its
-   :data:`SECOND_QUANTILE` quantile (a second cause must also have been significant on its own, on
-   the base model, keep on top of the first at least :data:`SECOND_RETAIN` of the gain it had
-   alone, and leave at most :data:`SECOND_STRUCTURE` of the structure the first cause left).  The
+   :data:`SECOND_QUANTILE` quantile, by the pooled gain (a second cause must also have been
+   significant on its own, on the base model, by the pooled gain, keep on top of the first at
+   least :data:`SECOND_RETAIN` of the gain it had alone, and leave at most :data:`SECOND_STRUCTURE` of the structure the first cause left).  The
    same rules re-applied to a recorded result, with other thresholds: :func:`replay`.  A candidate
    whose fitted
    parameters are unphysical (a bar damping negative by more than two standard errors, or none
@@ -64,8 +66,8 @@ from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, pr
 from gymbar.analysis.noise import estimate_noise
 from gymbar.precision import pm1, sig, whole
 
-__all__ = ["NULL_QUANTILE", "NULL_SCALE", "STRUCTURE_QUANTILE", "Diagnosis", "diagnose", "diagnose_folder", "fit_base",
-           "model_variants", "replay", "report"]
+__all__ = ["NULL_QUANTILE", "NULL_SCALE", "FIRST_STATISTIC", "TRIMMED_SCALE", "STRUCTURE_QUANTILE", "Diagnosis",
+           "deciding_gain", "diagnose", "diagnose_folder", "fit_base", "model_variants", "replay", "report"]
 
 #: a candidate is significant if its held-out gain exceeds its null's median plus NULL_SCALE times
 #: the distance from that median to the null's NULL_QUANTILE quantile.  The null is linearised
@@ -81,8 +83,22 @@ NULL_SCALE = 1.8
 #: the first round's statistic (:func:`first_round` says what each means): ``"pooled"``, the held-out
 #: gain over every trial (:func:`gymbar.analysis.crossval.gain`), or ``"trimmed"``, the gain with the
 #: trial the candidate predicts worst left out (:func:`gymbar.analysis.crossval.trimmed_gain`),
-#: against its own null at :data:`TRIMMED_SCALE`
+#: against its own null at :data:`TRIMMED_SCALE`.  A trial that starts near the handstand can be
+#: predicted ten times worse than the base model predicts it by a candidate that fits every trial
+#: better (an exact refit of the fold diverges too), and that one fold decides the pooled gain: 9
+#: true causes over six splits were dropped so.  On the two calibration splits the trimmed first
+#: round, the rest of the rules unchanged, named the right causes in 94 of 104 and 49 of 54
+#: sessions (pooled: 93 and 49), 57 of 61 and 27 of 30 at a signature of twice the noise or more
+#: (55 and 27), with no false alarm in 30 ``none`` sessions.  It stays off: on the book's
+#: ``swing_torque_spine`` (a spine below the detection limit) it names a stiffening shoulder, at a
+#: trimmed margin of 2.50 beyond every calibration ``none`` session's (2.03), where the pooled rule
+#: names nothing; and on the calibration splits its one loss is the same (a spine at a signature of
+#: 1.1 named a stiffening).  A weak real effect mimicked by a wrong candidate is what its scale has
+#: to be calibrated against, not only sessions with nothing hidden (chapter 7)
 FIRST_STATISTIC = "pooled"
+#: the largest trimmed margin ``(g - median) / (q99 - median)`` of the 30 ``none`` sessions of the two
+#: calibration splits is 2.03 (seed 30012); at least a tenth above it, as :data:`NULL_SCALE` is for
+#: the pooled gain (2.1 and 2.2 name the same causes in every calibration session both can replay)
 TRIMMED_SCALE = 2.2
 #: structure beyond this quantile of the null (and :data:`STRUCTURE_FLOOR` beyond its median) is
 #: "unexplained"
@@ -194,8 +210,8 @@ class Diagnosis:
     models: dict = field(default_factory=dict)     # tuple of causes -> Model
     final: Model = None
     seconds: float = 0.0
-    nulls: dict = field(default_factory=dict)      # cause -> the null's held-out gains (first round)
-    thresholds: dict = field(default_factory=dict)  # cause -> the first round's threshold
+    nulls: dict = field(default_factory=dict)      # cause -> the null's draws of the first round's statistic
+    thresholds: dict = field(default_factory=dict)  # cause -> its threshold (FIRST_STATISTIC, its scale)
 
     def residuals(self, causes: tuple = None, k: int = 0):
         """Marker residuals (simulated - measured, m) of trial ``k`` under the model with ``causes``
@@ -604,7 +620,12 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                         "passes_second": _passes_second(g, q2, alone.get(cause), first_gain, phys),
                         "unseen_second": _unseen_second(g, q2, alone.get(cause), phys)})
                 if round_ == 0:
-                    nulls[cause], thresholds[cause] = gains0, q
+                    # the null and threshold of the statistic that decides (FIRST_STATISTIC)
+                    if FIRST_STATISTIC == "trimmed":
+                        nulls[cause] = trimmed0
+                        thresholds[cause] = _threshold(trimmed0, NULL_QUANTILE, TRIMMED_SCALE)
+                    else:
+                        nulls[cause], thresholds[cause] = gains0, q
             unseen: set = set()
             if round_ == 0:
                 found = _first_significant(rounds[0], FIRST_STATISTIC, _first_scale(FIRST_STATISTIC))
@@ -833,6 +854,16 @@ def _alone(records: list, statistic: str, scale: float) -> dict:
     s = scale if statistic == "pooled" else NULL_SCALE
     return {r["cause"]: r["heldout_gain"] for r in records
             if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, s)}
+
+
+def deciding_gain(candidate: dict, result: dict) -> tuple:
+    """``(gain, threshold)`` of a first-round ``candidate`` record of ``result`` by the statistic that
+    decided it (``result["first_round"]``; a result from before that key was recorded was judged by
+    the pooled gain at :data:`NULL_SCALE`): the trimmed or the pooled held-out gain, and the
+    threshold it had to exceed."""
+    fr = result.get("first_round") or {"statistic": "pooled", "scale": NULL_SCALE}
+    src = candidate["trimmed"] if fr["statistic"] == "trimmed" else candidate
+    return src["heldout_gain"], _recorded_threshold(src, fr["scale"])
 
 
 def _first_significant(records: list, statistic: str, scale: float) -> dict | None:
@@ -1100,7 +1131,7 @@ def report(d: Diagnosis, timing: bool = False) -> str:
              f"{fr['scale']:g} x its distance to the null's {100 * NULL_QUANTILE:.0f} % quantile):"]
     for c in r["candidates"]:
         shown = (f"held-out gain {c['score']:+6.2f} %  without its worst trial {100 * c['trimmed']['heldout_gain']:+6.2f} %  "
-                 f"threshold {100 * _recorded_threshold(c['trimmed'], fr['scale']):+6.2f} %" if trimmed else
+                 f"threshold {100 * deciding_gain(c, r)[1]:+6.2f} %" if trimmed else
                  f"held-out gain {c['score']:+6.2f} %  null {100 * c['null_quantile']:+6.2f} %")
         lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  {shown}  {'significant' if c['significant'] else '-'}"
                      + {True: ", explains the structure", False: ", leaves structure"}.get(c.get("explains_structure"), "")
