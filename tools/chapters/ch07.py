@@ -209,17 +209,16 @@ decide yet: `dg.FIRST_STATISTIC`). The figure shows the statistic that decides a
 ''')
 
 code(r'''
-print(f"NULL_QUANTILE = {dg.NULL_QUANTILE}; first round judged by the {dg.FIRST_STATISTIC} gain, "
-      f"scale {dg.TRIMMED_SCALE if dg.FIRST_STATISTIC == 'trimmed' else dg.NULL_SCALE}")
-decides = lambda rec: rec["trimmed"]["heldout_gain"] if dg.FIRST_STATISTIC == "trimmed" else rec["heldout_gain"]
+print(f"NULL_QUANTILE = {dg.NULL_QUANTILE}; first round judged by the {r['first_round']['statistic']} gain, "
+      f"scale {r['first_round']['scale']}")
 fig, axes = plt.subplots(1, len(d.nulls), figsize=(13, 3.4), sharey=True)
 for ax, rec in zip(axes, r["candidates"]):
     cause = rec["cause"]
     ax.hist(100 * d.nulls[cause], bins=30, color="0.7", label="null: gains by chance")
     ax.axvline(100 * d.thresholds[cause], color="k", ls="--", label="threshold")
-    ax.axvline(100 * decides(rec), color="C3" if rec["significant"] else "C0", lw=2.5,
+    ax.axvline(100 * dg.deciding_gain(rec, r)[0], color="C3" if rec["significant"] else "C0", lw=2.5,
                label="this session")
-    ax.set(title=cause, xlabel=f"{dg.FIRST_STATISTIC} held-out gain (%)")
+    ax.set(title=cause, xlabel=f"{r['first_round']['statistic']} held-out gain (%)")
     ax.grid(alpha=0.3)
 axes[0].set_ylabel("null draws")
 axes[0].legend(fontsize=7)

@@ -621,11 +621,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                         "unseen_second": _unseen_second(g, q2, alone.get(cause), phys)})
                 if round_ == 0:
                     # the null and threshold of the statistic that decides (FIRST_STATISTIC)
-                    if FIRST_STATISTIC == "trimmed":
-                        nulls[cause] = trimmed0
-                        thresholds[cause] = _threshold(trimmed0, NULL_QUANTILE, TRIMMED_SCALE)
-                    else:
-                        nulls[cause], thresholds[cause] = gains0, q
+                    nulls[cause] = trimmed0 if FIRST_STATISTIC == "trimmed" else gains0
+                    thresholds[cause] = _threshold(nulls[cause], NULL_QUANTILE, _first_scale(FIRST_STATISTIC))
             unseen: set = set()
             if round_ == 0:
                 found = _first_significant(rounds[0], FIRST_STATISTIC, _first_scale(FIRST_STATISTIC))
