@@ -849,8 +849,7 @@ def _alone(records: list, statistic: str, scale: float) -> dict:
     (:data:`SECOND_RETAIN`, :data:`SECOND_UNSEEN`) were chosen on pooled gains; whichever statistic
     names the first cause, they keep them."""
     s = scale if statistic == "pooled" else NULL_SCALE
-    return {r["cause"]: r["heldout_gain"] for r in records
-            if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, s)}
+    return {r["cause"]: r["heldout_gain"] for r in records if _first_gain(r, "pooled", s) is not None}
 
 
 def deciding_gain(candidate: dict, result: dict) -> tuple:
