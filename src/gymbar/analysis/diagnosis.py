@@ -34,9 +34,9 @@ The method (the book's diagnosis chapter explains each step and measures it):
    top of the first, with the null recomputed around the extended fit, beyond its
    :data:`SECOND_QUANTILE` quantile, by the pooled gain (a second cause must also have been
    significant on its own, on the base model, by the pooled gain, keep on top of the first at
-   least :data:`SECOND_RETAIN` of the gain it had alone, and leave at most :data:`SECOND_STRUCTURE` of the structure the first cause left).  The
-   same rules re-applied to a recorded result, with other thresholds: :func:`replay`.  A candidate
-   whose fitted
+   least :data:`SECOND_RETAIN` of the gain it had alone, and leave at most
+   :data:`SECOND_STRUCTURE` of the structure the first cause left).  The same rules re-applied to
+   a recorded result, with other thresholds: :func:`replay`.  A candidate whose fitted
    parameters are unphysical (a bar damping negative by more than two standard errors, or none
    positive by more than two) is never significant.
 5. **Is anything left?**  The extended (or base) model's residual is tested for structure the null
@@ -553,6 +553,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     rng = np.random.default_rng(seed)
     rng_unseen = np.random.default_rng([seed, 1])     # the null draws of SECOND_UNSEEN's candidates
     rng_trimmed = np.random.default_rng([seed, 2])    # ... and of those significant by the trimmed gain only
+    rng_retain = np.random.default_rng([seed, 3])     # ... and of the seconds held back by SECOND_RETAIN alone
     model = session.model
     trials = prepare_trials(session)
     noise = estimate_noise(trials)
@@ -640,6 +641,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 # _second_gated and _second_kept, which replay uses too)
                 # ... or, not significant alone, beyond the null and removing structure (SECOND_UNSEEN)
                 passed, unseen = _second_gated(rounds[round_], alone, first_gain)
+                _record_retain_structure(rounds[round_], passed, alone, first_gain, first_left, models, causes,
+                                         noise_around, rng_retain, rate)
                 significant = {c: v for c, v in round_res.items() if c in passed}
                 rank = {c: v[0] for c, v in round_res.items()}
             if not significant and not unseen:
@@ -988,6 +991,27 @@ def _record_trimmed_structure(records: list, models: dict, noise_around, gen, ra
         st = _structure(m.problem, m.fit, noise_around(m.problem, m.fit, gen), rate)
         rec["trimmed"].update({"structure": st, "structure_left": _left_excess(st),
                                "explains_structure": not any(v["flag"] for v in st.values())})
+
+
+def _record_retain_structure(records: list, passed: set, alone: dict, first_gain: float, first_left: float,
+                             models: dict, causes: tuple, noise_around, gen, rate: float) -> None:
+    """Test and record the structure of the second-round candidates that pass every gain test but
+    :data:`SECOND_RETAIN`'s (:func:`_passes_second` with the retain rule not applied), whose
+    structure the rules never test: ``below_retain.structure``, ``.structure_left``,
+    ``.structure_kept`` (of ``first_left``, the structure the first cause's extended model left) and
+    ``.explains_structure``, from null draws of ``gen``, a generator of their own (every other test
+    draws what it drew before).  Recorded for choosing a rule on calibration; no rule reads them."""
+    for rec in records:
+        c = rec["cause"]
+        if c in passed or not _passes_second(rec["heldout_gain"], rec["second_threshold"], alone.get(c),
+                                             first_gain, rec["physical"], retain=0):
+            continue
+        m = models[causes + (c,)]
+        st = _structure(m.problem, m.fit, noise_around(m.problem, m.fit, gen), rate)
+        left = _left_excess(st)
+        rec["below_retain"] = {"structure": st, "structure_left": left,
+                               "structure_kept": left / first_left if first_left > 0 else None,
+                               "explains_structure": not any(v["flag"] for v in st.values())}
 
 
 def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, ref_cv, trimmed0=None) -> dict:
