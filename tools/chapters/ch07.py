@@ -1183,6 +1183,89 @@ gain; the test figures above are that rule's.
 ''')
 
 md(r'''
+### A true second held back by `SECOND_RETAIN`: does its structure tell it apart? (recorded, not the rule)
+
+The commonest miss of two-effect sessions, on every split, is a true second cause that passes its
+null on top of the first and was significant alone, but keeps less than `SECOND_RETAIN` (0.47) of
+its gain alone: a stiffening after a pull, a pull after a spine. False seconds do the same, and far
+more often. `SECOND_STRUCTURE` and `SECOND_UNSEEN` tell a genuine second from a mimic by the
+structure it removes; could the same test rescue these? The code never tested their structure.
+Every session of the two calibration splits, of the former test splits of seeds 90000 and 110000
+up, and of the test split of seeds 130000 up (read: its blind figures stand above, and the next
+test split draws new seeds) in which such a candidate appeared was run again on code that tests
+and records it (`below_retain`), with null draws of its own, so that nothing else moved (on the
+second calibration split the records are bit-identical to `calibration2_trimmed.json`'s, made by
+the same rules). Each such candidate, with the share of the first cause's structure its extended
+model keeps:
+''')
+
+code(r'''
+below_runs = load(Path(current_dir) / "below_retain.json")
+if below_runs is not None:
+    rows = []
+    for rec in below_runs["cases"]:
+        for c in (rec.get("second_round") or {}).get("candidates", []):
+            b = c.get("below_retain")
+            if b is None:
+                continue
+            rows.append({"seed": rec["seed"], "split": rec["split"], "hidden": " + ".join(rec["hidden"]) or "none",
+                         "first cause": rec["second_round"]["given"][0], "candidate": c["cause"],
+                         "a hidden effect": c["cause"] in rec["hidden"], "retained": c["retained"],
+                         "structure kept": b["structure_kept"], "explains the structure": b["explains_structure"]})
+    below_tab = pd.DataFrame(rows).set_index("seed")
+    display(below_tab.groupby("a hidden effect")["structure kept"].agg(["count", "min", "median", "max"]).round(2))
+    display(below_tab[below_tab["a hidden effect"]].sort_values("structure kept").round(2))
+    n_false = int((~below_tab["a hidden effect"]).sum())
+    for share in (dg.SECOND_STRUCTURE, dg.SECOND_UNSEEN):
+        true_in = int((below_tab["a hidden effect"] & (below_tab["structure kept"] <= share)).sum())
+        false_in = int((~below_tab["a hidden effect"] & (below_tab["structure kept"] <= share)).sum())
+        print(f"structure kept at most {share:g}: {true_in} of {len(below_tab) - n_false} hidden effects, "
+              f"{false_in} of {n_false} others")
+
+    def with_below(rec, share):
+        # the second cause if the candidates held back by SECOND_RETAIN alone were admitted when their
+        # extended model keeps at most `share` of the first cause's structure (named as diagnose names)
+        cands = rec["second_round"]["candidates"]
+        test = lambda c: c if c.get("passes_second") else c["below_retain"]
+        pool = [c for c in cands if c.get("passes_second") or
+                (c.get("below_retain") and c["below_retain"]["structure_kept"] is not None
+                 and c["below_retain"]["structure_kept"] <= share)]
+        if not pool:
+            return rec["causes"]
+        second = dg._name({c["cause"]: c["heldout_gain"] for c in pool},
+                          [c["cause"] for c in pool if test(c)["explains_structure"]],
+                          {c["cause"]: test(c)["structure_left"] for c in pool})
+        return rec["causes"][:1] + [second]
+
+    for share in (0.3, dg.SECOND_STRUCTURE):
+        moved = [(rec["seed"], sorted(rec["causes"]) == sorted(rec["hidden"]),
+                  sorted(with_below(rec, share)) == sorted(rec["hidden"]))
+                 for rec in below_runs["cases"] if rec["kind"] != "outside" and rec.get("second_round")]
+        print(f"admitted at a structure kept of at most {share:g}: right now "
+              + ", ".join(str(s) for s, old, new in moved if new and not old)
+              + "; wrong now " + ", ".join(str(s) for s, old, new in moved if old and not new))
+else:
+    print("data/sweep/current/below_retain.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+It does not. The hidden effects held back kept 0.26–1.01 of the first cause's structure (one
+cannot be measured: its first cause left none); five candidates that were no hidden effect kept
+less than the smallest of them (0.00–0.14). Admitting the held-back candidates by their structure,
+at 0.3 or at `SECOND_STRUCTURE`'s 0.5, makes three verdicts right (a pull and a spine together,
+named as one of them) and three wrong (a false second in a single-effect session): no gain, on data
+that were read. The three rescued are all pairs of a pull and a spine, and the three lost are
+pulls or spines taken as a second on top of a single effect; a rule for that pair alone would be
+chosen on three sessions. The rules stay as they are, and the recorded tests (`below_retain`) are
+there for the next calibration. What is left is what the candidates cannot tell apart with these
+trials: over five swings that all start 0.08–0.3 rad before the handstand, and so load the
+shoulder nearly alike at the bottom, a shoulder pull at set times from the bottom and a shoulder
+that stiffens with its stretch move the body in nearly the same way once either is in the model.
+Swings of clearly different amplitudes should separate them, since the stiffening grows with the
+load and the pull need not; the lab's sessions do not have them.
+''')
+
+md(r'''
 ## Truth appendix (the analysis above never read this)
 
 The lab keeps what it hid in `data/truth/`. Only now, after the verdict, does the chapter open it,
@@ -1241,7 +1324,8 @@ md(r'''
   or more are these (on the single-effect sessions there it was right on 47 of 48). A stiffening
   together with a pull named as the pull alone (110089) is the commonest such miss, on every split:
   the stiffening on top of the pull keeps too little of its gain alone to pass `SECOND_RETAIN`, as
-  false seconds do. Its second round is where the next calibration should look.
+  false seconds do, and the structure its extended model removes does not tell it from them either
+  (the section on `below_retain` above).
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only

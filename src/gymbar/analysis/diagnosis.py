@@ -127,7 +127,12 @@ SECOND_SCALE = 1.0
 #: correct first cause kept at most 0.41 of their gain alone (a stiffening after a spine); the true
 #: seconds of the two-effect sessions kept at least 0.55.  The threshold lies in that gap, and was
 #: frozen before the test sweep (chapter 7).  It replaced a rule on the share of the *first* cause's
-#: gain (0.2), which on the same sessions both named a false second and missed a true one
+#: gain (0.2), which on the same sessions both named a false second and missed a true one.  The true
+#: seconds it holds back are not told from the false ones by the structure they remove either: on
+#: 52 read sessions (``data/sweep/current/below_retain.json``) the 8 such candidates that were a
+#: hidden effect kept 0.26-1.01 of the first cause's structure, 5 of the 52 that were not kept less
+#: (0.00-0.14); admitting them by it changes
+#: three verdicts for the better and three for the worse (chapter 7)
 SECOND_RETAIN = 0.47
 #: ... and at least this share of the first cause's held-out gain alone (0: not applied)
 SECOND_SHARE = 0.0
