@@ -1180,6 +1180,32 @@ fold narrows the null, and a wrong candidate that mimics a weak real effect gain
 remaining trials as much as on five: the scale must be calibrated against such sessions, not only
 against sessions with nothing hidden. So the diagnosis still judges the first round by the pooled
 gain; the test figures above are that rule's.
+
+A larger trimmed scale would not name the stiffening there: it must exceed 2.5. What it costs on
+the calibration splits, replayed (the sessions replay cannot tell are left out, so the counts are
+of fewer sessions than the table above):
+''')
+
+code(r'''
+scale_rows = {}
+for split, base in (("calibration2", trimmed_runs), ("calibration", cal_trimmed)):
+    if base is None:
+        continue
+    recs = [r for r in base["cases"] if "error" not in r]
+    for stat, scale in (("pooled", dg.NULL_SCALE), ("trimmed", dg.TRIMMED_SCALE), ("trimmed", 2.6), ("trimmed", 3.0)):
+        out = []
+        for rec in recs:
+            v = dg.replay(rec, first_statistic=stat, null_scale=scale)
+            if v is not None:
+                out.append(lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])["correct"])
+        scale_rows[(split, stat, scale)] = {"replayed": len(out), "right": sum(out), "not known": len(recs) - len(out)}
+display(pd.DataFrame(scale_rows).T)
+''')
+
+md(r'''
+Each step up loses a session or two on each split: true causes whose trimmed margins are
+2.46–2.84 (a spine, 30066; a stiffening, 30035; a damping, 10011; a pull, 10026) go unnamed, at
+the margin of the wrong one on `swing_torque_spine` (2.50). No scale keeps them and drops it.
 ''')
 
 md(r'''
