@@ -122,6 +122,8 @@ def test_summarize_on_hand_made_records():
     assert (s["accuracy_signature_ge_2"]["k"], s["accuracy_signature_ge_2"]["n"]) == (3, 4)
     assert (s["unexplained_outside_ge_2"]["k"], s["unexplained_outside_ge_2"]["n"]) == (1, 2)
     assert (s["unexplained_inside"]["k"], s["unexplained_inside"]["n"]) == (1, 9)
+    assert (s["unexplained_inside_right"]["k"], s["unexplained_inside_right"]["n"]) == (1, 6)     # the flagged pull
+    assert (s["unexplained_inside_wrong"]["k"], s["unexplained_inside_wrong"]["n"]) == (0, 3)
     knee, elbow, slip = (s["outside"][o] for o in ("knee_bend", "elbow", "hand_slip"))
     assert (knee["flagged_unexplained"]["k"], knee["flagged_unexplained"]["n"]) == (1, 2)
     assert (knee["named_vocabulary"]["k"], knee["causes_named"]) == (1, {tor: 1})
@@ -172,6 +174,7 @@ def test_the_command_writes_the_summary_and_resumes(tmp_path, monkeypatch, capsy
     printed = capsys.readouterr().out
     for line in ("sweep_sessions: 9", "sweep_accuracy: 1.00 [0.70, 1.00] (9/9)", "sweep_false_alarm_rate:",
                  "sweep_accuracy_signature_ge_2:", "sweep_unexplained_outside_ge_2:", "sweep_unexplained_inside:",
+                 "sweep_unexplained_inside_right:",
                  "sweep_sessions_per_hour: 55.4 per worker", "confusion matrix"):
         assert line in printed, line
     written = json.loads(out.read_text())

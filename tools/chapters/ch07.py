@@ -847,7 +847,11 @@ and mostly not where the two new rules act:
 * two effects: 5 of 12 right, against 6. One of the five, 130088 (a damping and a spine), was
   found by the new rule: its damping had not been significant alone. The seven misses each named
   one cause; in 130081 (a damping and a pull) it was neither hidden effect;
-* outside the vocabulary: by kind in the cell below.
+* outside the vocabulary: by kind in the cell below;
+* flagged `unexplained` inside the vocabulary: 7 of 92, above the goal of 5 %. The cell below
+  splits them by the verdict: none of the sessions whose causes were right was flagged, and 7 of the
+  15 whose causes were wrong were. The flag warned where the named model was indeed not adequate;
+  the goal counts it all the same, and it stays unmet.
 
 The cell also replays the same records with the rules before these two changes (`REMAIN_SHARE`
 0.7, no `SECOND_UNSEEN`): what the two rules changed on these seeds, apart from what the seeds
@@ -876,6 +880,9 @@ if test is not None:
     print(f"the rules before the two changes, replayed ({lost} not replayable): accuracy {fmt(sb['accuracy'])}; "
           f"false alarms {fmt(sb['false_alarm_rate'])}; right at signature >= 2 {fmt(sb['accuracy_signature_ge_2'])}; "
           f"outside flagged (sig >= 2) {fmt(sb['unexplained_outside_ge_2'])}; inside flagged {fmt(sb['unexplained_inside'])}")
+    st = lab_sweep.summarize(test["cases"])
+    print(f"inside flagged, by the verdict: right {fmt(st['unexplained_inside_right'])}, "
+          f"wrong {fmt(st['unexplained_inside_wrong'])}")
 ''')
 
 md(r"""

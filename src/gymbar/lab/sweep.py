@@ -46,7 +46,9 @@ process).  The statistics use the signature the truth file reports for the sessi
 hidden vocabulary effects, in any order (nothing for ``none``); for an ``outside`` case, the
 diagnosis flags the session ``unexplained``.  A *false alarm* is a ``none`` case with any cause
 named.  Whether the diagnosis flags a vocabulary or ``none`` case ``unexplained`` does not enter
-its correctness; that rate is reported on its own (``unexplained_inside``).
+its correctness; that rate is reported on its own (``unexplained_inside``), and apart for the
+cases whose causes are right (``unexplained_inside_right``: a warning where none was due) and wrong
+(``unexplained_inside_wrong``: the model named is indeed not adequate).
 
 **The statistics** (:func:`summarize`): rates with Wilson 95 % intervals (:func:`wilson`), the
 confusion matrix, the detection curve, the timing.  A case whose run failed is counted apart
@@ -385,6 +387,10 @@ def summarize(records: list[dict]) -> dict:
         "detection_residual": detection_residual,
         "unexplained_outside_ge_2": _rate(out_ge2, lambda r: r["unexplained"]),
         "unexplained_inside": _rate(of("none", "single", "two"), lambda r: r["unexplained"]),
+        "unexplained_inside_right": _rate([r for r in of("none", "single", "two") if r["correct"]],
+                                          lambda r: r["unexplained"]),
+        "unexplained_inside_wrong": _rate([r for r in of("none", "single", "two") if not r["correct"]],
+                                          lambda r: r["unexplained"]),
         "outside": outside,
         "confusion": confusion,
         "detection": detection,
@@ -436,6 +442,9 @@ def print_summary(s: dict, file=None) -> None:
         out(f"sweep_absorbed_signature_ge_2: {_fmt(s['absorbed_signature_ge_2'])}")
     out(f"sweep_unexplained_outside_ge_2: {_fmt(s['unexplained_outside_ge_2'])}")
     out(f"sweep_unexplained_inside: {_fmt(s['unexplained_inside'])}")
+    if "unexplained_inside_right" in s:
+        out(f"sweep_unexplained_inside_right: {_fmt(s['unexplained_inside_right'])} "
+            f"(wrong verdicts: {_fmt(s['unexplained_inside_wrong'])})")
     if s["median_diagnosis_s"] is not None:
         out(f"sweep_median_diagnosis_s: {s['median_diagnosis_s']:.1f}")
     run = s.get("run") or {}
