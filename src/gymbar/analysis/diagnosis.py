@@ -131,8 +131,8 @@ SECOND_SCALE = 1.0
 #: seconds it holds back are not told from the false ones by the structure they remove either: on
 #: 52 read sessions (``data/sweep/current/below_retain.json``) the 8 such candidates that were a
 #: hidden effect kept 0.26-1.01 of the first cause's structure, 5 of the 52 that were not kept less
-#: (0.00-0.14); admitting them by it changes
-#: three verdicts for the better and three for the worse (chapter 7)
+#: (0.00-0.14); admitting them by it changes three verdicts for the better and three for the worse
+#: (chapter 7)
 SECOND_RETAIN = 0.47
 #: ... and at least this share of the first cause's held-out gain alone (0: not applied)
 SECOND_SHARE = 0.0
@@ -1003,7 +1003,8 @@ def _record_retain_structure(records: list, passed: set, alone: dict, first_gain
     """Test and record the structure of the second-round candidates that pass every gain test but
     :data:`SECOND_RETAIN`'s (:func:`_passes_second` with the retain rule not applied), whose
     structure the rules never test: ``below_retain.structure``, ``.structure_left``,
-    ``.structure_kept`` (of ``first_left``, the structure the first cause's extended model left) and
+    ``.structure_kept`` (over ``first_left``, the structure the first cause's extended model left;
+    None if it left none) and
     ``.explains_structure``, from null draws of ``gen``, a generator of their own (every other test
     draws what it drew before).  Recorded for choosing a rule on calibration; no rule reads them."""
     for rec in records:
