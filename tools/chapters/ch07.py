@@ -1223,12 +1223,12 @@ null on top of the first and was significant alone, but keeps less than `SECOND_
 its gain alone: a stiffening after a pull, a pull after a spine. False seconds do the same, and far
 more often. `SECOND_STRUCTURE` and `SECOND_UNSEEN` tell a genuine second from a mimic by the
 structure it removes; could the same test rescue these? The code never tested their structure.
-Every session of the two calibration splits, of the former test splits of seeds 90000 and 110000
-up, and of the test split of seeds 130000 up (read: its blind figures stand above, and the next
-test split draws new seeds) in which such a candidate appeared was run again on code that tests
-and records it (`below_retain`), with null draws of its own, so that nothing else moved (on the
-second calibration split the records are bit-identical to `calibration2_trimmed.json`'s, made by
-the same rules). Each such candidate, with the share of the first cause's structure its extended
+Every session of the two calibration splits, of the former test split of seeds 110000 up, and of
+the test split of seeds 130000 up (read: its blind figures stand above, and the next test split
+draws new seeds) in which such a candidate appeared was run again on code that tests and records
+it (`below_retain`), with null draws of its own, so that nothing else moved (on the second
+calibration split the records are bit-identical to `calibration2_trimmed.json`'s, made by the same
+rules; the split of seeds 90000 up was not run again). Each such candidate, with the share of the first cause's structure its extended
 model keeps:
 ''')
 
