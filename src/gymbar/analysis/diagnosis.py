@@ -992,10 +992,16 @@ def _record_trimmed_structure(records: list, models: dict, noise_around, gen, ra
     for rec in records:
         if rec["significant"] or not _trimmed_significant(rec, TRIMMED_RECORD_SCALE):
             continue
-        m = models[(rec["cause"],)]
-        st = _structure(m.problem, m.fit, noise_around(m.problem, m.fit, gen), rate)
-        rec["trimmed"].update({"structure": st, "structure_left": _left_excess(st),
-                               "explains_structure": not any(v["flag"] for v in st.values())})
+        rec["trimmed"].update(_structure_entry(models[(rec["cause"],)], noise_around, gen, rate))
+
+
+def _structure_entry(m: Model, noise_around, gen, rate: float) -> dict:
+    """The structure test of a candidate's extended model ``m`` that the rules do not run, with null
+    draws of ``gen``: ``structure``, ``structure_left`` (:func:`_left_excess`) and
+    ``explains_structure`` (no test flagged), as the tested candidates record them."""
+    st = _structure(m.problem, m.fit, noise_around(m.problem, m.fit, gen), rate)
+    return {"structure": st, "structure_left": _left_excess(st),
+            "explains_structure": not any(v["flag"] for v in st.values())}
 
 
 def _record_retain_structure(records: list, passed: set, alone: dict, first_gain: float, first_left: float,
@@ -1012,12 +1018,9 @@ def _record_retain_structure(records: list, passed: set, alone: dict, first_gain
         if c in passed or not _passes_second(rec["heldout_gain"], rec["second_threshold"], alone.get(c),
                                              first_gain, rec["physical"], retain=0):
             continue
-        m = models[causes + (c,)]
-        st = _structure(m.problem, m.fit, noise_around(m.problem, m.fit, gen), rate)
-        left = _left_excess(st)
-        rec["below_retain"] = {"structure": st, "structure_left": left,
-                               "structure_kept": left / first_left if first_left > 0 else None,
-                               "explains_structure": not any(v["flag"] for v in st.values())}
+        entry = _structure_entry(models[causes + (c,)], noise_around, gen, rate)
+        entry["structure_kept"] = entry["structure_left"] / first_left if first_left > 0 else None
+        rec["below_retain"] = entry
 
 
 def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, ref_cv, trimmed0=None) -> dict:
