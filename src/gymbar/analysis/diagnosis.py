@@ -1008,11 +1008,11 @@ def _record_retain_structure(records: list, passed: set, alone: dict, first_gain
                              models: dict, causes: tuple, noise_around, gen, rate: float) -> None:
     """Test and record the structure of the second-round candidates that pass every gain test but
     :data:`SECOND_RETAIN`'s (:func:`_passes_second` with the retain rule not applied), whose
-    structure the rules never test: ``below_retain.structure``, ``.structure_left``,
-    ``.structure_kept`` (over ``first_left``, the structure the first cause's extended model left;
-    None if it left none) and
-    ``.explains_structure``, from null draws of ``gen``, a generator of their own (every other test
-    draws what it drew before).  Recorded for choosing a rule on calibration; no rule reads them."""
+    structure the rules never test: ``below_retain`` holds :func:`_structure_entry`'s test and
+    ``structure_kept`` (its ``structure_left`` over ``first_left``, the structure the first cause's
+    extended model left; None if it left none), from null draws of ``gen``, a generator of their own
+    (every other test draws what it drew before).  Recorded for choosing a rule on calibration; no
+    rule reads them."""
     for rec in records:
         c = rec["cause"]
         if c in passed or not _passes_second(rec["heldout_gain"], rec["second_threshold"], alone.get(c),

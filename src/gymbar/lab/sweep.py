@@ -320,6 +320,7 @@ def summarize(records: list[dict]) -> dict:
     sig = lambda r: r["signature_over_noise"]
     vocab_ge2 = [r for r in of("single", "two") if sig(r) >= 2.0]
     out_ge2 = [r for r in of("outside") if sig(r) >= 2.0]
+    inside = of("none", "single", "two")
 
     rows = ["none", *VOCABULARY, "two_effects", *OUTSIDE]
     cols = ["nothing", *VOCABULARY, "other", "unexplained"]
@@ -386,11 +387,9 @@ def summarize(records: list[dict]) -> dict:
         "absorbed_signature_ge_2": _rate(vocab_ge2, lambda r: res(r) is not None and res(r) < RESIDUAL_GOAL),
         "detection_residual": detection_residual,
         "unexplained_outside_ge_2": _rate(out_ge2, lambda r: r["unexplained"]),
-        "unexplained_inside": _rate(of("none", "single", "two"), lambda r: r["unexplained"]),
-        "unexplained_inside_right": _rate([r for r in of("none", "single", "two") if r["correct"]],
-                                          lambda r: r["unexplained"]),
-        "unexplained_inside_wrong": _rate([r for r in of("none", "single", "two") if not r["correct"]],
-                                          lambda r: r["unexplained"]),
+        "unexplained_inside": _rate(inside, lambda r: r["unexplained"]),
+        "unexplained_inside_right": _rate([r for r in inside if r["correct"]], lambda r: r["unexplained"]),
+        "unexplained_inside_wrong": _rate([r for r in inside if not r["correct"]], lambda r: r["unexplained"]),
         "outside": outside,
         "confusion": confusion,
         "detection": detection,
