@@ -679,13 +679,18 @@ little at that scale: the table of the frozen rules, further below, counts it.
 ''')
 
 code(r'''
+def margin(null_record):
+    """(g - median) / (q99 - median) of a candidate's record, or of its `trimmed` entry: the null
+    scale at which its gain would just reach its threshold."""
+    med = null_record["null_median"]
+    return (null_record["heldout_gain"] - med) / (null_record["null_quantiles"]["0.99"] - med)
+
 def margins(sweep, kind="none"):
     out = []
     for rec in sweep["cases"]:
         if rec["kind"] != kind:
             continue
-        m = [(c["heldout_gain"] - c["null_median"]) / (c["null_quantiles"]["0.99"] - c["null_median"])
-             for c in rec["candidates"]]
+        m = [margin(c) for c in rec["candidates"]]
         out.append({"seed": rec["seed"], "filtered": rec["cutoff_hz"] is not None, "largest margin": max(m),
                     "candidate": rec["candidates"][int(np.argmax(m))]["cause"]})
     return pd.DataFrame(out).set_index("seed")
@@ -1162,12 +1167,8 @@ if book_trimmed is not None:
         f = Path(committed) / f"{name}.json"
         pooled_res = json.loads(f.read_text()) if f.exists() else None
         for c in res["candidates"]:
-            t = c["trimmed"]
             rows.append({"session": name, "candidate": c["cause"],
-                         "trimmed margin": (t["heldout_gain"] - t["null_median"])
-                         / (t["null_quantiles"]["0.99"] - t["null_median"]),
-                         "pooled margin": (c["heldout_gain"] - c["null_median"])
-                         / (c["null_quantiles"]["0.99"] - c["null_median"]),
+                         "trimmed margin": margin(c["trimmed"]), "pooled margin": margin(c),
                          "named, trimmed rule": c["cause"] in res["causes"],
                          "named, pooled rule": bool(pooled_res) and c["cause"] in pooled_res["causes"]})
     table_bt = pd.DataFrame(rows).set_index(["session", "candidate"])
