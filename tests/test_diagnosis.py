@@ -300,6 +300,39 @@ def test_a_second_cause_not_significant_alone_is_named_only_if_it_removes_struct
     assert tried >= 10
 
 
+def test_a_second_held_back_by_retain_is_admitted_only_by_the_what_if_and_by_its_own_structure():
+    """``replay(admit_held_back=...)`` on recorded sweep sessions (``data/sweep/current/below_retain.json``:
+    the sessions in which a second-round candidate passed every gain test but ``SECOND_RETAIN``'s, run
+    on the code that records its structure, ``below_retain``).  Without the what-if the verdict is
+    the one the code reached while fitting; such a candidate is admitted with a share just above
+    the structure it kept, never just below it."""
+    from pathlib import Path
+
+    recs = json.loads((Path(__file__).parents[1] / "data/sweep/current/below_retain.json").read_text())["cases"]
+    tried = 0
+    for rec in recs:
+        if not rec.get("second_round"):
+            continue
+        assert dg.replay(rec)["causes"] == rec["causes"]
+        for c in rec["second_round"]["candidates"]:
+            kept = (c.get("below_retain") or {}).get("structure_kept")
+            if kept is None:
+                continue
+            assert not c["passes_second"] and c["heldout_gain"] > c["second_threshold"]
+            eps = 1e-9 * max(abs(kept), 1e-6)          # a share kept can be 0 (the candidate left no structure)
+            below = dg.replay(rec, admit_held_back=kept - eps)["causes"]
+            above = dg.replay(rec, admit_held_back=kept + eps)["causes"]
+            assert c["cause"] not in below
+            assert below[:1] == above[:1] == rec["causes"][:1]
+            # admitted, unless another admitted candidate is preferred (_name)
+            others = below[1:] + [o["cause"] for o in rec["second_round"]["candidates"] if o is not c
+                                  and (o.get("below_retain") or {}).get("structure_kept") is not None
+                                  and o["below_retain"]["structure_kept"] <= kept + eps]
+            assert len(above) == 2 and (above[1] == c["cause"] or above[1] in others)
+            tried += 1
+    assert tried >= 20
+
+
 def _cand(cause, gain, trimmed, *, diverged=False, significant=None, left=1.0, explains=False, trimmed_left=None):
     """A hand-made first-round record: nulls at median 0 with their 99 % quantile at 0.01 (so the
     threshold is NULL_SCALE x 0.01), for the pooled and the trimmed gain alike."""

@@ -1257,19 +1257,9 @@ if below_runs is not None:
               f"{false_in} of {n_false} others")
 
     def with_below(rec, share):
-        # the second cause if the candidates held back by SECOND_RETAIN alone were admitted when their
-        # extended model keeps at most `share` of the first cause's structure (named as diagnose names)
-        cands = rec["second_round"]["candidates"]
-        test = lambda c: c if c.get("passes_second") else c["below_retain"]
-        pool = [c for c in cands if c.get("passes_second") or
-                (c.get("below_retain") and c["below_retain"]["structure_kept"] is not None
-                 and c["below_retain"]["structure_kept"] <= share)]
-        if not pool:
-            return rec["causes"]
-        second = dg._name({c["cause"]: c["heldout_gain"] for c in pool},
-                          [c["cause"] for c in pool if test(c)["explains_structure"]],
-                          {c["cause"]: test(c)["structure_left"] for c in pool})
-        return rec["causes"][:1] + [second]
+        # the causes if the candidates held back by SECOND_RETAIN alone were admitted when their
+        # extended model keeps at most `share` of the first cause's structure (dg.replay's what-if)
+        return dg.replay(rec, admit_held_back=share)["causes"]
 
     for share in (0.3, dg.SECOND_STRUCTURE):
         moved = [(rec["seed"], sorted(rec["causes"]) == sorted(rec["hidden"]),

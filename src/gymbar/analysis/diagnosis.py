@@ -559,6 +559,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     rng_unseen = np.random.default_rng([seed, 1])     # the null draws of SECOND_UNSEEN's candidates
     rng_trimmed = np.random.default_rng([seed, 2])    # ... and of those significant by the trimmed gain only
     rng_retain = np.random.default_rng([seed, 3])     # ... and of the seconds held back by SECOND_RETAIN alone
+    decided_by = {"statistic": FIRST_STATISTIC, "scale": _first_scale(FIRST_STATISTIC)}   # the first round's rule
     model = session.model
     trials = prepare_trials(session)
     noise = estimate_noise(trials)
@@ -611,8 +612,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 rounds[round_].append(rec)
                 if round_ == 0:
                     # the first round's rule (FIRST_STATISTIC)
-                    rec["significant"] = _first_gain(rec, FIRST_STATISTIC, _first_scale(FIRST_STATISTIC)) is not None
-                _say(f"    {' + '.join(key):40s} " + _gain_text(rec, round_ == 0)
+                    rec["significant"] = _first_gain(rec, decided_by["statistic"], decided_by["scale"]) is not None
+                _say(f"    {' + '.join(key):40s} " + _gain_text(rec, decided_by if round_ == 0 else None)
                      + f" -> {'significant' if (rec['significant'] if round_ == 0 else g > q and phys) else 'not significant'}"
                      + ("" if phys else " (unphysical: a damping that is negative, or not above zero)")
                      + _diverged_text(rec["diverged_folds"], current.causes), quiet)
@@ -727,7 +728,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "extended": {"rms_m": final.fit.rms * sd},
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
-        "first_round": {"statistic": FIRST_STATISTIC, "scale": _first_scale(FIRST_STATISTIC)},
+        "first_round": decided_by,
         "second_round": {"given": list(causes[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
         "unexplained": unexplained,
         "fit_failed": bool(failed),
@@ -752,7 +753,7 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
            second_share: float | None = None, friction_deficit: float | None = None,
            fail_shift: float | None = None, remain_share: float | None = None,
            second_structure: float | None = None, second_unseen=MODULE_VALUE,
-           first_statistic: str | None = None) -> dict | None:
+           first_statistic: str | None = None, admit_held_back: float | None = None) -> dict | None:
     """What the decision rules give on a diagnosis ``result`` (``RESULT.json``'s content, or a sweep
     record, which has the same keys) with other thresholds, without fitting anything again: the
     thresholds' sensitivity, read off recorded cases.  Each keyword that is None takes the module's
@@ -762,7 +763,10 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     None there means the rule not applied).  ``first_statistic``: the first round's statistic
     (:func:`first_round`; :data:`FIRST_STATISTIC` unless given), ``null_scale`` that statistic's
     scale (:func:`_first_scale` unless given); the second round's ``gain_alone`` (:func:`_alone`)
-    and the first cause's gain stay the pooled gains.
+    and the first cause's gain stay the pooled gains.  ``admit_held_back`` (not a rule of the
+    diagnosis; None: not applied): a what-if that also admits the second-round candidates held back
+    by :data:`SECOND_RETAIN` alone whose recorded ``below_retain.structure_kept`` is at most this,
+    tested by that entry's structure (the set recorded under the module's thresholds).
 
     Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
     or a structure test the diagnosis never ran (another first cause, whose second round was not
@@ -798,13 +802,21 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         if any("structure" not in r for r in seconds if r["cause"] in passed | unseen):
             return None
         kept = _second_kept(seconds, passed, unseen, src["structure_left"], second_structure, second_unseen)
-        passed = [r for r in seconds if r["cause"] in kept]
-        if passed:
-            second = _name({r["cause"]: r["heldout_gain"] for r in passed},
-                           [r["cause"] for r in passed if r["explains_structure"]],
-                           {r["cause"]: r["structure_left"] for r in passed})
+        # each admitted second's structure test: its own, or for one held back by SECOND_RETAIN alone
+        # and admitted by admit_held_back, the test recorded for it (below_retain)
+        tested = {r["cause"]: r for r in seconds if r["cause"] in kept}
+        if admit_held_back is not None:
+            tested.update({r["cause"]: {**r["below_retain"], "heldout_gain": r["heldout_gain"],
+                                        "shifts_se": r.get("shifts_se")}
+                           for r in seconds if r["cause"] not in tested and r.get("below_retain")
+                           and r["below_retain"].get("structure_kept") is not None
+                           and r["below_retain"]["structure_kept"] <= admit_held_back})
+        if tested:
+            second = _name({c: t["heldout_gain"] for c, t in tested.items()},
+                           [c for c, t in tested.items() if t["explains_structure"]],
+                           {c: t["structure_left"] for c, t in tested.items()})
             causes.append(second)
-            final = next(r for r in passed if r["cause"] == second)
+            final = tested[second]
     if causes == list(result["causes"]):
         structure = copy.deepcopy(result["structure"])
         shifts = {k: v["shift_se"] for k, v in result["parameters"].items()}
@@ -838,16 +850,23 @@ def _first_scale(statistic: str) -> float:
     return NULL_SCALE if statistic == "pooled" else TRIMMED_SCALE
 
 
-def _first_gain(r: dict, statistic: str, scale: float):
-    """The gain a first-round candidate's record ``r`` is ranked by if it is significant by
-    ``statistic`` at ``scale`` (:func:`first_round`), else None; raises KeyError when the statistic
+def _deciding(r: dict, statistic: str, scale: float) -> tuple:
+    """``(entry, scale)``: what judges a first-round candidate's record ``r`` under ``statistic`` at
+    ``scale`` (:func:`first_round` says what each means): its ``trimmed`` entry for the trimmed
+    statistic, and for the rescued one when a fold diverged, else the record itself (the pooled
+    gain; at :data:`NULL_SCALE` for the rescued statistic).  Raises KeyError when the statistic
     needs the ``trimmed`` entry and the record lacks it."""
     if statistic == "trimmed" or (statistic == "rescued" and bool(r.get("diverged_folds"))):
-        if "trimmed" not in r:
-            raise KeyError("trimmed")
-        return r["trimmed"]["heldout_gain"] if _trimmed_significant(r, scale) else None
-    pooled_scale = NULL_SCALE if statistic == "rescued" else scale
-    return r["heldout_gain"] if r["physical"] and r["heldout_gain"] > _recorded_threshold(r, pooled_scale) else None
+        return r["trimmed"], scale
+    return r, (NULL_SCALE if statistic == "rescued" else scale)
+
+
+def _first_gain(r: dict, statistic: str, scale: float):
+    """The gain a first-round candidate's record ``r`` is ranked by if it is significant by
+    ``statistic`` at ``scale`` (:func:`_deciding`: physical, and beyond that entry's threshold), else
+    None; raises KeyError when the statistic needs the ``trimmed`` entry and the record lacks it."""
+    src, s = _deciding(r, statistic, scale)
+    return src["heldout_gain"] if r["physical"] and src["heldout_gain"] > _recorded_threshold(src, s) else None
 
 
 def _alone(records: list, statistic: str, scale: float) -> dict:
@@ -866,8 +885,8 @@ def deciding_gain(candidate: dict, result: dict) -> tuple:
     the pooled gain at :data:`NULL_SCALE`): the trimmed or the pooled held-out gain, and the
     threshold it had to exceed."""
     fr = result.get("first_round") or {"statistic": "pooled", "scale": NULL_SCALE}
-    src = candidate["trimmed"] if fr["statistic"] == "trimmed" else candidate
-    return src["heldout_gain"], _recorded_threshold(src, fr["scale"])
+    src, scale = _deciding(candidate, fr["statistic"], fr["scale"])
+    return src["heldout_gain"], _recorded_threshold(src, scale)
 
 
 def _first_significant(records: list, statistic: str, scale: float) -> dict | None:
@@ -944,16 +963,16 @@ def _physical(m: Model, cause: str) -> bool:
     return bool(all(zj >= -2.0 * sj for zj, sj in signed) and any(zj > 2.0 * sj for zj, sj in signed))
 
 
-def _gain_text(rec: dict, first: bool) -> str:
-    """A candidate's gain and threshold as the log prints them: the pooled gain against its null's
-    threshold; in the first round with :data:`FIRST_STATISTIC` ``"trimmed"``, the trimmed gain
-    against its own."""
-    if first and FIRST_STATISTIC == "trimmed":
-        t = rec["trimmed"]
-        return (f"held-out gain {100 * rec['heldout_gain']:+6.2f} %, without its worst trial "
-                f"{100 * t['heldout_gain']:+6.2f} %, threshold {100 * _recorded_threshold(t, TRIMMED_SCALE):+6.2f} %")
-    return (f"held-out gain {100 * rec['heldout_gain']:+6.2f} %, null {100 * NULL_QUANTILE:.0f} % "
-            f"quantile {100 * rec['null_quantile']:+6.2f} %")
+def _gain_text(rec: dict, first_round: dict | None) -> str:
+    """A candidate's gain and threshold as the log and :func:`report` print them: the pooled gain
+    against its threshold (``null_quantile``); when ``first_round`` (a result's ``first_round``
+    entry: statistic and scale; None for a second-round candidate) is the trimmed statistic, the
+    pooled gain, then the trimmed gain against its own threshold (:func:`deciding_gain`)."""
+    text = f"held-out gain {100 * rec['heldout_gain']:+6.2f} %  "
+    if first_round is not None and first_round["statistic"] == "trimmed":
+        return (text + f"without its worst trial {100 * rec['trimmed']['heldout_gain']:+6.2f} %  "
+                f"threshold {100 * deciding_gain(rec, {'first_round': first_round})[1]:+6.2f} %")
+    return text + f"null {100 * rec['null_quantile']:+6.2f} %"
 
 
 def _diverged_text(diverged: dict, reference: tuple) -> str:
@@ -967,14 +986,11 @@ def _diverged_text(diverged: dict, reference: tuple) -> str:
             f"{crossval.DIVERGED:g}x {ref}'s; the gain is dominated by {'that trial' if len(diverged) == 1 else 'those trials'})")
 
 
-def _trimmed_significant(rec: dict, scale: float | None = None) -> bool:
-    """Whether a first-round candidate's record is beyond its trimmed gain's threshold (the null's
-    median plus ``scale``, :data:`NULL_SCALE` unless given, times its distance to the null's
-    :data:`NULL_QUANTILE` quantile, as for the pooled gain) and physical."""
-    t = rec.get("trimmed")
-    if t is None:
-        return False
-    return bool(rec["physical"] and t["heldout_gain"] > _recorded_threshold(t, NULL_SCALE if scale is None else scale))
+def _trimmed_significant(rec: dict, scale: float) -> bool:
+    """Whether a first-round candidate's record is significant by its trimmed gain at ``scale``
+    (:func:`_first_gain`: physical, and beyond the threshold of the trimmed gain's own null); False
+    for a record without the ``trimmed`` entry."""
+    return "trimmed" in rec and _first_gain(rec, "trimmed", scale) is not None
 
 
 #: the first round records the structure of the candidates beyond this scale of their trimmed gain's
@@ -1159,10 +1175,8 @@ def report(d: Diagnosis, timing: bool = False) -> str:
              + " and the threshold of what the candidate gains by chance: the null's median + "
              f"{fr['scale']:g} x its distance to the null's {100 * NULL_QUANTILE:.0f} % quantile):"]
     for c in r["candidates"]:
-        shown = (f"held-out gain {c['score']:+6.2f} %  without its worst trial {100 * c['trimmed']['heldout_gain']:+6.2f} %  "
-                 f"threshold {100 * deciding_gain(c, r)[1]:+6.2f} %" if trimmed else
-                 f"held-out gain {c['score']:+6.2f} %  null {100 * c['null_quantile']:+6.2f} %")
-        lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  {shown}  {'significant' if c['significant'] else '-'}"
+        lines.append(f"  {c['cause']:20s} RMS {1e3 * c['rms_m']:6.2f} mm  {_gain_text(c, fr)}  "
+                     f"{'significant' if c['significant'] else '-'}"
                      + {True: ", explains the structure", False: ", leaves structure"}.get(c.get("explains_structure"), "")
                      + _diverged_text(c.get("diverged_folds") or {}, ()))
     if r["fit_failed"]:
