@@ -129,3 +129,20 @@ def test_mirror_flips_the_swing_direction():
             np.testing.assert_allclose(b[col], -a[col], atol=1e-12)
         elif col != "t":
             np.testing.assert_allclose(b[col], a[col], atol=1e-12)
+
+
+def test_a_candidate_fitted_to_noise_free_data_leaves_no_more_than_the_base_model_and_its_own_effect_least():
+    """``candidate_residuals`` on a noise-free bar-damping session: every candidate starts from the
+    base fit with its parameters at zero (the base model), so none can end above it; the damping
+    candidate, the effect's own, removes most of what the base model leaves, and more than the
+    shoulder's stiffening does."""
+    from gymbar.lab.sessions import candidate_residuals
+
+    spec = SessionSpec(seed=11, effects=(Effect("bar_damping", "linear", 60.0),), n_trials=2, duration=1.0)
+    fits = candidate_residuals(spec, ("bar_damping", "nonlinear_shoulder"))
+    base = fits["base"]["rms_m"]
+    assert fits["base"]["converged"] and base > 0.1 * spec.noise     # the effect is there to see
+    for cause in ("bar_damping", "nonlinear_shoulder"):
+        assert fits[cause]["rms_m"] <= base * (1 + 1e-12)
+    assert fits["bar_damping"]["rms_m"] < 0.2 * base
+    assert fits["bar_damping"]["rms_m"] < fits["nonlinear_shoulder"]["rms_m"]

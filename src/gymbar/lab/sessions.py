@@ -287,6 +287,42 @@ def base_residual(folder: Path, noise: float, rate: float, cutoff: float | None)
     return float(f.rms * nm.white_sd)
 
 
+def candidate_residuals(spec: SessionSpec, causes) -> dict:
+    """What the base model, and the base model with each candidate of ``causes`` (one at a time),
+    leave of the session ``spec``'s noise-free data: the session made again without noise (the same
+    draws otherwise, as in :func:`residual_signature`), the base model fitted by
+    :func:`gymbar.analysis.diagnosis.fit_base`, then each candidate from the base fit with its own
+    parameters at zero, as the diagnosis fits it (weighted as a session with ``spec``'s noise).
+    Returns ``{"base" or cause: {"rms_m", "converged", "iterations"}}``.
+
+    Noise-free, a candidate that leaves as little as the true one cannot be told from it by any
+    amount of data like these: the two residual RMS values side by side measure, for each pair, how
+    far the session's trials can separate them."""
+    import tempfile
+    from dataclasses import replace
+
+    from gymbar.analysis.diagnosis import FIT_MAX_ITER, FIT_TOL, fit_base
+    from gymbar.analysis.fitting import Problem, fit, prepare_trials
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.session import read_session
+
+    with tempfile.TemporaryDirectory() as tmp:
+        make_session(replace(spec, noise=0.0), Path(tmp) / "session")
+        session = read_session(Path(tmp) / "session")
+        trials = prepare_trials(session)
+    nm = NoiseModel(2.0 * spec.noise ** 2 / spec.rate, spec.rate, spec.cutoff, 4 if spec.cutoff else 0)
+    base_p = Problem(session.model, trials, (), nm)
+    base, _ = fit_base(base_p)
+    entry = lambda f: {"rms_m": float(f.rms * nm.white_sd), "converged": bool(f.converged), "iterations": int(f.iterations)}
+    out = {"base": entry(base)}
+    for cause in causes:
+        p = Problem(session.model, trials, (cause,), nm)
+        # the base fit's values, the candidate's parameters at zero (the base model to rounding)
+        z0 = np.concatenate([base.z[:base_p.n_shared], np.zeros(p.n_cause), base.z[base_p.n_shared:]])
+        out[cause] = entry(fit(p, z0, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4))
+    return out
+
+
 def _secant(signature, m1: float, target: float, steps: int) -> float:
     """The magnitude at which ``signature`` (a function of the magnitude, from zero at zero) meets
     ``target`` within 5 %: at most ``steps`` secant steps from ``m1`` (and the origin), each kept
