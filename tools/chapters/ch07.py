@@ -1281,12 +1281,127 @@ named as one of them) and three wrong (a false second in a single-effect session
 that were read. The three rescued are all pairs of a pull and a spine, and the three lost are
 pulls or spines taken as a second on top of a single effect; a rule for that pair alone would be
 chosen on three sessions. The rules stay as they are, and the recorded tests (`below_retain`) are
-there for the next calibration. What is left is what the candidates cannot tell apart with these
-trials: over five swings that all start 0.08–0.3 rad before the handstand, and so load the
-shoulder nearly alike at the bottom, a shoulder pull at set times from the bottom and a shoulder
-that stiffens with its stretch move the body in nearly the same way once either is in the model.
-Swings of clearly different amplitudes should separate them, since the stiffening grows with the
-load and the pull need not; the lab's sessions do not have them.
+there for the next calibration. What is left was put down, in an earlier version of this chapter,
+to what these trials cannot tell apart (a pull at set times and a stiffening, over swings that all
+start near the handstand and so load the shoulder alike). That was not measured; the next section
+measures it, and finds the pull candidate itself short.
+''')
+
+md(r'''
+### Can the pull candidate follow the lab's pulls? (noise-free fits)
+
+Whether two candidates can be told apart on these trials is a question about the data without
+their noise. Each session below was made again without noise (the same trials, errors, skin
+markers and filter) and fitted by the base model and by the base model with one candidate at a
+time, each from the base fit as the diagnosis fits it (`gymbar.lab.sessions.candidate_residuals`).
+What a candidate leaves there no amount of such data removes. The pull was fitted three times:
+with its basis (five pulses 0.2 s apart, 0.12 s wide, then a held step), and with two denser ones
+swapped in for the run (nine pulses every 0.1 s from -0.4 to 0.4 s, 0.08 s wide; the spine's
+thirteen, from -0.6 to 0.6 s), by `tools/pull_basis.py` (`data/sweep/current/pull_basis.json`;
+read sessions of the second calibration split and four misses of the test split of seeds 130000
+up). Residual RMS over the session's noise:
+''')
+
+code(r'''
+pull_basis = load(Path(current_dir) / "pull_basis.json")
+if pull_basis is not None:
+    cols = {"base": "base model", "nonlinear_shoulder": "stiffening", "two_segment_torso": "spine",
+            "active_shoulder": "pull, 5 pulses", "active_shoulder_nine": "pull, 9",
+            "active_shoulder_thirteen": "pull, 13"}
+    rows = []
+    for pb in pull_basis["sessions"]:
+        row = {"seed": pb["seed"], "hidden": " + ".join(pb["hidden"]) or pb["kind"]}
+        row.update({label: pb["residual_over_noise"][k] for k, label in cols.items()})
+        row["fits not converged"] = ", ".join(cols[k] for k, ok in pb["converged"].items() if not ok) or "-"
+        rows.append(row)
+    table_pb = pd.DataFrame(rows).set_index(["hidden", "seed"]).sort_index()
+    display(table_pb.round(3))
+else:
+    print("data/sweep/current/pull_basis.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+On the eleven single pulls the five pulses leave 0.07–0.74 of the noise (median 0.26) that no
+amount of these data removes; nine pulses leave 0.03–0.25 (median 0.11), and thirteen hardly less.
+The lab's pulls are 0.08–0.22 s wide, at up to 0.15 s from the bottom, with a skew: five Gaussians
+0.2 s apart and 0.12 s wide cannot follow the narrow ones. On the three misses of the test split
+(130053, 130057, 130064, pulls named a stiffening) the five pulses leave 0.44–0.72, close to what
+the stiffening leaves (0.49–0.60) and more than the spine does; nine leave 0.08–0.21. So these
+misses were not what the trials cannot tell apart: the pull candidate could not fit the pull.
+The cost is on the other side: on the three stiffening sessions the nine-pulse pull comes closer to
+the true stiffening (0.05–0.15 against its 0.03–0.07) than the five did (0.07–0.26), and a more
+flexible candidate has a wider null. On the three spine sessions every pull stays far from the
+spine. Numbers of a fit that did not converge in `FIT_MAX_ITER` iterations (the last column) are
+where it stopped: the candidate can leave that much or less.
+
+An earlier measurement kept the coarse basis: with the spine's thirteen pulses for the shoulder as
+well, the calibration sweep of that time lost detections (43 of 47 right against 46 of 47, under
+the rules of that time; the comment on `SHIFT_CENTRES` in `gymbar.analysis.fitting`). That was a measure of the
+verdicts, not of the fit; the one below asks again, with nine pulses and the present rules.
+''')
+
+md(r'''
+### The pull with nine pulses, on the second calibration split (a calibration, not a result)
+
+The whole second calibration split was diagnosed again with the nine-pulse basis swapped in and
+nothing else changed (the code of `67e89d2` with `SHIFT_CENTRES` and `SHIFT_WIDTH` set to the
+nine pulses; `data/sweep/current/calibration2_nine.json`). Beside it, the same split diagnosed by
+the current rules (`data/sweep/current/calibration2.json`), and the nine-pulse records replayed at
+larger null scales (`dg.replay(rec, null_scale=...)`; a session whose first cause would change
+to one whose second round was never run cannot be replayed and is left out):
+''')
+
+code(r'''
+nine = load(Path(current_dir) / "calibration2_nine.json")
+five = load(Path(current_dir) / "calibration2.json")
+if nine is not None and five is not None:
+    def rule_row(records):
+        s_ = lab_sweep.summarize(records)
+        return {"sessions": s_["n"], "accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
+                "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
+                "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
+                "inside flagged": fmt(s_["unexplained_inside"])}
+    def replayed(records, scale):
+        out = []
+        for rec in records:
+            v = dg.replay(rec, null_scale=scale)
+            if v is not None:
+                out.append({**rec, "causes": v["causes"], "unexplained": v["unexplained"],
+                            **lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])})
+        return out
+    basis_rows = {f"5 pulses, NULL_SCALE {dg.NULL_SCALE:g} (the diagnosis)": rule_row(five["cases"]),
+                  f"9 pulses, NULL_SCALE {dg.NULL_SCALE:g} (as run)": rule_row(nine["cases"])}
+    for scale in (2.0, 2.2):
+        basis_rows[f"9 pulses, NULL_SCALE {scale:g} (replayed)"] = rule_row(replayed(nine["cases"], scale))
+    display(pd.DataFrame(basis_rows).T)
+    worst = max(((margin(c), x["seed"], c["cause"]) for x in nine["cases"] if x["kind"] == "none"
+                 for c in x["candidates"]), key=lambda m: m[0])
+    print(f"largest margin of a candidate in a 'none' session with 9 pulses: {worst[0]:.2f} "
+          f"(seed {worst[1]}, {worst[2]})")
+    by_seed5 = {x["seed"]: x for x in five["cases"]}
+    moved = [f"{x['seed']} ({' + '.join(x['hidden']) or x['kind']}): {by_seed5[x['seed']]['causes'] or '[]'} -> "
+             f"{x['causes'] or '[]'}" + ("" if by_seed5[x["seed"]]["correct"] == x["correct"]
+                                          else (" (now right)" if x["correct"] else " (now wrong)"))
+             for x in nine["cases"]
+             if (x["causes"], x["unexplained"]) != (by_seed5[x["seed"]]["causes"], by_seed5[x["seed"]]["unexplained"])]
+    print("verdicts that move, 5 -> 9 pulses as run: " + ("; ".join(moved) or "none"))
+else:
+    print("data/sweep/current/calibration2_nine.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+On the split the thresholds were chosen on, the nine-pulse pull names no more causes right in all
+(93 of 104), but two more at a signature of twice the noise or more (57 of 61 against 55: a pull
+named nothing, 30054, and the pull of a pull-and-damping pair, 30081, whose pooled gain the five
+pulses had sunk to -0.79), and it flags one in-vocabulary session `unexplained` instead of three.
+It costs a false alarm: a `none` session's pull at a margin of 1.84, just above `NULL_SCALE`; at
+a scale of 2.0 (replayed) that alarm goes, and a spine at a signature of 1.1 (30065, right as run)
+would lose its spine to a stiffening as first cause (not replayable beyond that: that second round
+never ran, so it is left out of the count). A spine at a signature of 1.3
+gets a pull as a false second (30066). These are read data and the scale would be chosen on them,
+so this is a calibration, not a result: the basis of the diagnosis stays the five pulses, and the
+test figures above are theirs. What would make it a result: the first calibration split with nine
+pulses, the null scale chosen on both splits' `none` sessions, then a test split of new seeds.
 ''')
 
 md(r'''

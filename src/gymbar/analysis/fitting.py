@@ -114,7 +114,10 @@ SHIFT_WIDTH = 0.12
 #: The shoulder's shift keeps the coarser basis: with the dense one as well, its extra freedom cost
 #: detection, alone and in cross-validation, on the calibration sweep (43 of 47 correct against 46
 #: of 47); with the spine's alone, 49 of 54 correct, as before, and 3 of 48 in-vocabulary sessions
-#: flagged against 5 (chapter 7)
+#: flagged against 5 (chapter 7).  Noise-free, though, the five pulses leave 0.07-0.74 of the noise
+#: of the lab's pulls unfitted where nine (every 0.1 s from -0.4 to 0.4 s, 0.08 s wide) leave
+#: 0.03-0.25 (``tools/pull_basis.py``); the second calibration split run with nine is a
+#: calibration, not yet a rule (``data/sweep/current/calibration2_nine.json``, chapter 7)
 SPINE_CENTRES = tuple(i / 10 for i in range(-6, 7))
 SPINE_WIDTH = 0.08
 #: each time-profiled candidate's basis: (centres, width) for :func:`shift_basis`
