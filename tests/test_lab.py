@@ -143,6 +143,8 @@ def test_a_candidate_fitted_to_noise_free_data_leaves_no_more_than_the_base_mode
     base = fits["base"]["rms_m"]
     assert fits["base"]["converged"] and base > 0.1 * spec.noise     # the effect is there to see
     for cause in ("bar_damping", "nonlinear_shoulder"):
-        assert fits[cause]["rms_m"] <= base * (1 + 1e-12)
+        # (at zero the candidate is the base model to the integrator's error, about 1e-7 m: another
+        # compiled variant with its own steps)
+        assert fits[cause]["rms_m"] <= base + 1e-6
     assert fits["bar_damping"]["rms_m"] < 0.2 * base
     assert fits["bar_damping"]["rms_m"] < fits["nonlinear_shoulder"]["rms_m"]
