@@ -963,15 +963,15 @@ def _physical(m: Model, cause: str) -> bool:
     return bool(all(zj >= -2.0 * sj for zj, sj in signed) and any(zj > 2.0 * sj for zj, sj in signed))
 
 
-def _gain_text(rec: dict, first_round: dict | None) -> str:
+def _gain_text(rec: dict, decided_by: dict | None) -> str:
     """A candidate's gain and threshold as the log and :func:`report` print them: the pooled gain
-    against its threshold (``null_quantile``); when ``first_round`` (a result's ``first_round``
+    against its threshold (``null_quantile``); when ``decided_by`` (a result's ``first_round``
     entry: statistic and scale; None for a second-round candidate) is the trimmed statistic, the
     pooled gain, then the trimmed gain against its own threshold (:func:`deciding_gain`)."""
     text = f"held-out gain {100 * rec['heldout_gain']:+6.2f} %  "
-    if first_round is not None and first_round["statistic"] == "trimmed":
+    if decided_by is not None and decided_by["statistic"] == "trimmed":
         return (text + f"without its worst trial {100 * rec['trimmed']['heldout_gain']:+6.2f} %  "
-                f"threshold {100 * deciding_gain(rec, {'first_round': first_round})[1]:+6.2f} %")
+                f"threshold {100 * deciding_gain(rec, {'first_round': decided_by})[1]:+6.2f} %")
     return text + f"null {100 * rec['null_quantile']:+6.2f} %"
 
 

@@ -292,7 +292,7 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     leave of the session ``spec``'s noise-free data: the session made again without noise (the same
     draws otherwise, as in :func:`residual_signature`), the base model fitted by
     :func:`gymbar.analysis.diagnosis.fit_base`, then each candidate from the base fit with its own
-    parameters at zero, as the diagnosis fits it (weighted as a session with ``spec``'s noise).
+    parameters at zero, as the diagnosis starts it (weighted as a session with ``spec``'s noise).
     Returns ``{"base" or cause: {"rms_m", "converged", "iterations"}}``.
 
     Noise-free, a candidate that leaves as little as the true one cannot be told from it by any
@@ -317,7 +317,7 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     out = {"base": entry(base)}
     for cause in causes:
         p = Problem(session.model, trials, (cause,), nm)
-        # the base fit's values, the candidate's parameters at zero (the base model to rounding)
+        # the base fit's values, the candidate's parameters at zero (the base model, to the integrator's error)
         z0 = np.concatenate([base.z[:base_p.n_shared], np.zeros(p.n_cause), base.z[base_p.n_shared:]])
         out[cause] = entry(fit(p, z0, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4))
     return out
