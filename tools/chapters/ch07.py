@@ -1325,8 +1325,9 @@ On the eleven single pulls the five pulses leave 0.07–0.74 of the noise (media
 amount of these data removes; nine pulses leave 0.03–0.25 (median 0.11), and thirteen hardly less.
 The lab's pulls are 0.08–0.22 s wide, at up to 0.15 s from the bottom, with a skew: five Gaussians
 0.2 s apart and 0.12 s wide cannot follow the narrow ones. On the three misses of the test split
-(130053, 130057, 130064, pulls named a stiffening) the five pulses leave 0.44–0.72, close to what
-the stiffening leaves (0.49–0.60) and more than the spine does; nine leave 0.08–0.21. So these
+(130053, 130057, 130064, pulls named a stiffening) the five pulses leave 0.44–0.72, about what the
+stiffening leaves (0.49–0.60; less than the pull, in 130064) and more than the spine does; nine
+leave 0.075–0.214. So these
 misses were not what the trials cannot tell apart: the pull candidate could not fit the pull.
 The cost is on the other side: on the three stiffening sessions the nine-pulse pull comes closer to
 the true stiffening (0.05–0.15 against its 0.03–0.07) than the five did (0.07–0.26), and a more
