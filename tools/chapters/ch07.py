@@ -1106,13 +1106,14 @@ where replay cannot tell, that seed's verdict in a run of that rule):
 ''')
 
 code(r'''
-def verdicts(records, statistic, runs=()):
-    """Each record's verdict under the rules with `statistic` deciding the first round: replayed
-    (dg.replay), or, where replay cannot tell, that seed's verdict in a run of those rules."""
+def verdicts(records, statistic, runs=(), **replay_options):
+    """Each record's verdict under the rules with `statistic` deciding the first round (and any
+    other `dg.replay` option): replayed, or, where replay cannot tell, that seed's verdict in a run
+    of those rules."""
     by_seed = {r["seed"]: r for run in runs if run is not None for r in run["cases"] if "error" not in r}
     out, from_runs, lost = [], [], []
     for rec in records:
-        v = dg.replay(rec, first_statistic=statistic)
+        v = dg.replay(rec, first_statistic=statistic, **replay_options)
         if v is None and rec["seed"] in by_seed:
             v = by_seed[rec["seed"]]
             from_runs.append(rec["seed"])
@@ -1122,6 +1123,13 @@ def verdicts(records, statistic, runs=()):
         out.append({**rec, "causes": v["causes"], "unexplained": v["unexplained"],
                     **lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])})
     return lab_sweep.summarize(out), from_runs, lost, {r["seed"]: r for r in out}
+
+def summary_row(s_):
+    """A rule's figures on a split (a `lab_sweep.summarize` summary), as the tables below show them."""
+    return {"sessions": s_["n"], "accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
+            "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
+            "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
+            "inside flagged": fmt(s_["unexplained_inside"])}
 
 cal_trimmed = load(Path(current_dir) / "calibration_trimmed.json")
 cal2_reruns = load(Path(current_dir) / "calibration2_trimmed_reruns.json")
@@ -1134,12 +1142,7 @@ for split, base, runs in (("calibration2", trimmed_runs, {"pooled": (), "trimmed
     recs = [r for r in base["cases"] if "error" not in r]
     for stat in ("pooled", "trimmed"):
         s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat])
-        rule_rows[(split, stat)] = {"sessions": s_["n"], "accuracy": fmt(s_["accuracy"]),
-                                    "false alarms": fmt(s_["false_alarm_rate"]),
-                                    "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
-                                    "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
-                                    "inside flagged": fmt(s_["unexplained_inside"]),
-                                    "from a run": len(from_runs), "not known": len(lost)}
+        rule_rows[(split, stat)] = {**summary_row(s_), "from a run": len(from_runs), "not known": len(lost)}
 display(pd.DataFrame(rule_rows).T)
 for split in ("calibration2", "calibration"):
     if (split, "trimmed") in by_rule:
@@ -1356,24 +1359,11 @@ code(r'''
 nine = load(Path(current_dir) / "calibration2_nine.json")
 five = load(Path(current_dir) / "calibration2.json")
 if nine is not None and five is not None:
-    def rule_row(records):
-        s_ = lab_sweep.summarize(records)
-        return {"sessions": s_["n"], "accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
-                "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
-                "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
-                "inside flagged": fmt(s_["unexplained_inside"])}
-    def replayed(records, scale):
-        out = []
-        for rec in records:
-            v = dg.replay(rec, null_scale=scale)
-            if v is not None:
-                out.append({**rec, "causes": v["causes"], "unexplained": v["unexplained"],
-                            **lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])})
-        return out
-    basis_rows = {f"5 pulses, NULL_SCALE {dg.NULL_SCALE:g} (the diagnosis)": rule_row(five["cases"]),
-                  f"9 pulses, NULL_SCALE {dg.NULL_SCALE:g} (as run)": rule_row(nine["cases"])}
+    basis_rows = {f"5 pulses, NULL_SCALE {dg.NULL_SCALE:g} (the diagnosis)": summary_row(lab_sweep.summarize(five["cases"])),
+                  f"9 pulses, NULL_SCALE {dg.NULL_SCALE:g} (as run)": summary_row(lab_sweep.summarize(nine["cases"]))}
     for scale in (2.0, 2.2):
-        basis_rows[f"9 pulses, NULL_SCALE {scale:g} (replayed)"] = rule_row(replayed(nine["cases"], scale))
+        basis_rows[f"9 pulses, NULL_SCALE {scale:g} (replayed)"] = summary_row(
+            verdicts(nine["cases"], "pooled", null_scale=scale)[0])
     display(pd.DataFrame(basis_rows).T)
     worst = max(((margin(c), x["seed"], c["cause"]) for x in nine["cases"] if x["kind"] == "none"
                  for c in x["candidates"]), key=lambda m: m[0])
