@@ -277,14 +277,21 @@ def base_residual(folder: Path, noise: float, rate: float, cutoff: float | None)
     low-pass filtered at ``cutoff`` (Hz, or None), would be."""
     from gymbar.analysis.diagnosis import fit_base
     from gymbar.analysis.fitting import Problem, prepare_trials
-    from gymbar.analysis.noise import NoiseModel
     from gymbar.session import read_session
 
     session = read_session(folder)
     trials = prepare_trials(session)
-    nm = NoiseModel(2.0 * noise ** 2 / rate, rate, cutoff, 4 if cutoff else 0)
+    nm = _noise_model(noise, rate, cutoff)
     f, _ = fit_base(Problem(session.model, trials, (), nm))
     return float(f.rms * nm.white_sd)
+
+
+def _noise_model(noise: float, rate: float, cutoff: float | None):
+    """The :class:`gymbar.analysis.noise.NoiseModel` of a session of white marker noise ``noise`` (m)
+    at ``rate`` (Hz), low-pass filtered at ``cutoff`` (Hz, or None) as the lab filters."""
+    from gymbar.analysis.noise import NoiseModel
+
+    return NoiseModel(2.0 * noise ** 2 / rate, rate, cutoff, 4 if cutoff else 0)
 
 
 def candidate_residuals(spec: SessionSpec, causes) -> dict:
@@ -303,14 +310,13 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
 
     from gymbar.analysis.diagnosis import FIT_MAX_ITER, FIT_TOL, fit_base
     from gymbar.analysis.fitting import Problem, fit, prepare_trials
-    from gymbar.analysis.noise import NoiseModel
     from gymbar.session import read_session
 
     with tempfile.TemporaryDirectory() as tmp:
         make_session(replace(spec, noise=0.0), Path(tmp) / "session")
         session = read_session(Path(tmp) / "session")
         trials = prepare_trials(session)
-    nm = NoiseModel(2.0 * spec.noise ** 2 / spec.rate, spec.rate, spec.cutoff, 4 if spec.cutoff else 0)
+    nm = _noise_model(spec.noise, spec.rate, spec.cutoff)
     base_p = Problem(session.model, trials, (), nm)
     base, _ = fit_base(base_p)
     entry = lambda f: {"rms_m": float(f.rms * nm.white_sd), "converged": bool(f.converged), "iterations": int(f.iterations)}
