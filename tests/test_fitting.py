@@ -49,3 +49,42 @@ def test_a_segment_of_zero_length_gives_nan_not_an_exception():
     d = skin_displacement(M, {"phi_s": 0.0, "phi_h": 0.0}, skin)
     assert np.isnan(d[2, 2:4]).all()
     assert np.isfinite(np.delete(d, 2, axis=0)).all()
+
+
+def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulses(tmp_path):
+    """:func:`with_pulses` (the what-if of ``tools/pull_basis.py``): given its own basis it is the
+    named candidate (the same residual, bit for bit); given nine pulses, its shoulder-shift channel
+    is the sum of Gaussians at those centres, an independent sum at the trial's samples (to the
+    least-squares spline's error), and the held step; a candidate without a time profile refuses."""
+    import pytest
+
+    from gymbar.analysis.fitting import CANDIDATES, Problem, prepare_trials, with_pulses
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.lab.sessions import SessionSpec, make_session
+    from gymbar.session import read_session
+
+    make_session(SessionSpec(seed=171, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    pull = CANDIDATES["active_shoulder"]
+    named = Problem(s.model, prepare_trials(s), ("active_shoulder",), nm)
+    same = Problem(s.model, prepare_trials(s), (with_pulses(pull, *pull.basis),), nm)
+    z = named.z0()
+    z[named.n_nuis + named.n_skin:named.n_shared] = np.linspace(-1.0, 1.0, named.n_cause)
+    assert np.array_equal(named.residual(z), same.residual(z))
+
+    centres = tuple(i / 10 for i in range(-4, 5))
+    nine = Problem(s.model, prepare_trials(s), (with_pulses(pull, centres, 0.08),), nm)
+    assert nine.causes == ("active_shoulder",) and nine.n_cause == 10
+    amp = np.array([1.0, -2.0, 0.5, 3.0, -1.0, 2.0, 0.0, -0.5, 1.5, 1.0])     # mm
+    z = nine.z0()
+    z[nine.n_nuis + nine.n_skin:nine.n_shared] = amp * 1e-3 / pull.scale[0]
+    tr = nine.trials[0]
+    tau = tr.ts - tr.t_ref
+    expected = sum(a * 1e-3 * np.exp(-((tau - c) / 0.08) ** 2) for a, c in zip(amp[:-1], centres))
+    expected = expected + amp[-1] * 1e-3 * 0.5 * (1.0 + np.tanh(tau / 0.1))
+    u = nine.channels(tr, z).select(["u_s"])(tr.ts)[:, 0]
+    inner = (tr.ts > tr.ts[0] + 0.05) & (tr.ts < tr.ts[-1] - 0.05)
+    assert np.max(np.abs(u - expected)[inner]) < 0.02 * np.max(np.abs(expected))
+    with pytest.raises(ValueError, match="bar_damping"):
+        with_pulses(CANDIDATES["bar_damping"], centres, 0.08)

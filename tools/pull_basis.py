@@ -4,7 +4,8 @@ For each lab session (``gymbar.lab.sweep.case(SEED)``) the session is made again
 fitted by the base model and by the base model with each candidate, one at a time
 (:func:`gymbar.lab.sessions.candidate_residuals`): the stiffening, the spine and the pull with the
 basis it has (``gymbar.analysis.fitting.SHIFT_CENTRES``, ``SHIFT_WIDTH``), then the pull again with
-two other bases, swapped in for the run (a what-if: the diagnosis itself is not changed):
+two other bases (:func:`gymbar.analysis.fitting.with_pulses`, a what-if: the diagnosis itself is
+not changed), all from one base fit:
 
 * ``nine``: nine pulses every 0.1 s from -0.4 to 0.4 s, 0.08 s wide, then the held step;
 * ``thirteen``: the spine's basis (``SPINE_CENTRES``, ``SPINE_WIDTH``: thirteen pulses every 0.1 s
@@ -17,10 +18,8 @@ session's marker noise).  Usage (about a minute per session on one core):
     .venv/bin/python tools/pull_basis.py --out data/sweep/current/pull_basis.json SEED [SEED ...]
 """
 import argparse
-import contextlib
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from gymbar.analysis import fitting
@@ -33,31 +32,16 @@ BASES = {"nine": (tuple(i / 10 for i in range(-4, 5)), 0.08),
          "thirteen": (fitting.SPINE_CENTRES, fitting.SPINE_WIDTH)}
 
 
-@contextlib.contextmanager
-def pull_basis(centres: tuple, width: float):
-    """The pull candidate with pulses at ``centres`` (s from the bottom) of ``width`` (s), then the
-    held step, for the duration of the block (the module's basis and candidate put back after)."""
-    spec, basis = fitting.CANDIDATES["active_shoulder"], fitting.BASIS["active_shoulder"]
-    n = len(centres) + 1
-    fitting.BASIS["active_shoulder"] = (tuple(centres), float(width))
-    fitting.CANDIDATES["active_shoulder"] = replace(
-        spec, names=tuple(f"shift_{c:+.1f}s" for c in centres) + ("shift_held",),
-        scale=(spec.scale[0],) * n, units=(spec.units[0],) * n)
-    try:
-        yield
-    finally:
-        fitting.CANDIDATES["active_shoulder"], fitting.BASIS["active_shoulder"] = spec, basis
-
-
 def session(seed: int) -> dict:
     """One session's noise-free residuals (noise units) and whether each fit converged."""
     t0 = time.perf_counter()
     c = sweep.case(seed)
     spec = sweep.session_spec(c)
-    fits = candidate_residuals(spec, ("nonlinear_shoulder", "two_segment_torso", "active_shoulder"))
-    for name, (centres, width) in BASES.items():
-        with pull_basis(centres, width):
-            fits[f"active_shoulder_{name}"] = candidate_residuals(spec, ("active_shoulder",))["active_shoulder"]
+    pull = fitting.CANDIDATES["active_shoulder"]
+    causes = {k: k for k in ("nonlinear_shoulder", "two_segment_torso", "active_shoulder")}
+    causes.update({f"active_shoulder_{name}": fitting.with_pulses(pull, centres, width)
+                   for name, (centres, width) in BASES.items()})
+    fits = candidate_residuals(spec, causes)
     return {"seed": seed, "split": c["split"], "kind": c["kind"], "hidden": c["hidden"],
             "laws": {e["name"]: e["law"] for e in c["effects"]}, "noise_m": spec.noise,
             "residual_over_noise": {k: v["rms_m"] / spec.noise for k, v in fits.items()},
@@ -82,7 +66,8 @@ def main(argv=None) -> int:
         r = rows[-1]["residual_over_noise"]
         print(f"{seed} ({' + '.join(rows[-1]['hidden']) or rows[-1]['kind']}): "
               + ", ".join(f"{k} {v:.3f}" for k, v in r.items()), flush=True)
-    basis = {"present": (list(fitting.SHIFT_CENTRES), fitting.SHIFT_WIDTH),
+    centres, width = fitting.CANDIDATES["active_shoulder"].basis
+    basis = {"present": (list(centres), width),
              **{k: (list(c), w) for k, (c, w) in BASES.items()}}
     write_json_atomic(a.out, {"about": __doc__.splitlines()[0], "bases_s": basis, "sessions": rows}, stamp=STAMP)
     print(f"wrote {a.out}")

@@ -49,7 +49,7 @@ from gymbar.core.parameters import (default_split_offline, model_parameters, par
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "spine_offset", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "spine_offset", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -120,8 +120,6 @@ SHIFT_WIDTH = 0.12
 #: calibration, not yet a rule (``data/sweep/current/calibration2_nine.json``, chapter 7)
 SPINE_CENTRES = tuple(i / 10 for i in range(-6, 7))
 SPINE_WIDTH = 0.08
-#: each time-profiled candidate's basis: (centres, width) for :func:`shift_basis`
-BASIS = {"active_shoulder": (SHIFT_CENTRES, SHIFT_WIDTH), "two_segment_torso": (SPINE_CENTRES, SPINE_WIDTH)}
 #: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
 #: spine): the chord then changes to first order with the bend, and grows as well as shrinks.  The
 #: offset is fitted (the candidate's last parameter, ``spine_offset_change``, its change from this
@@ -143,6 +141,36 @@ class CandidateSpec:
     units: tuple
     #: +1 for a parameter that physics keeps non-negative (a damping coefficient), 0 otherwise
     signs: tuple = ()
+    #: a time-profiled candidate's basis, ``(centres, width)`` (s) for :func:`shift_basis`: its first
+    #: ``len(centres) + 1`` parameters are the pulses' amplitudes and the held step's; ``()`` for a
+    #: candidate with constant parameters
+    basis: tuple = ()
+
+
+def pulse_candidate(cause: str, law: str, prefix: str, scale: float, unit: str, centres, width: float,
+                    extra=()) -> CandidateSpec:
+    """A time-profiled candidate: one amplitude (``unit``, fit scale ``scale``) per pulse of
+    :func:`shift_basis` at ``centres`` (s from the bottom) of ``width`` (s), named
+    ``{prefix}_{centre:+.1f}s``, one for the held step (``{prefix}_held``), then the ``extra``
+    parameters, ``((name, scale, unit), ...)``."""
+    centres = tuple(float(c) for c in centres)
+    n = len(centres) + 1
+    return CandidateSpec(cause, law,
+                         tuple(f"{prefix}_{c:+.1f}s" for c in centres) + (f"{prefix}_held",) + tuple(e[0] for e in extra),
+                         (scale,) * n + tuple(e[1] for e in extra), (unit,) * n + tuple(e[2] for e in extra),
+                         basis=(centres, float(width)))
+
+
+def with_pulses(spec: CandidateSpec, centres, width: float) -> CandidateSpec:
+    """The time-profiled candidate ``spec`` with another basis (pulses at ``centres``, s from the
+    bottom, of ``width``, s), its other parameters as they are: a what-if for a study
+    (``tools/pull_basis.py``), passed to :class:`Problem` in place of the cause's name."""
+    if not spec.basis:
+        raise ValueError(f"candidate {spec.cause!r} has no time profile to change")
+    n = len(spec.basis[0]) + 1
+    extra = tuple(zip(spec.names[n:], spec.scale[n:], spec.units[n:]))
+    return pulse_candidate(spec.cause, spec.law, spec.names[0].split("_")[0], spec.scale[0], spec.units[0],
+                           centres, width, extra)
 
 
 CANDIDATES = {
@@ -150,13 +178,9 @@ CANDIDATES = {
                                  ("N s/m", "N s/m"), signs=(1, 1)),
     "nonlinear_shoulder": CandidateSpec("nonlinear_shoulder", "poly", ("stiffening_quadratic", "stiffening_cubic"),
                                         (0.1, 0.1), ("-", "-")),
-    "active_shoulder": CandidateSpec("active_shoulder", "shift",
-                                     tuple(f"shift_{c:+.1f}s" for c in SHIFT_CENTRES) + ("shift_held",),
-                                     (0.003,) * (len(SHIFT_CENTRES) + 1), ("m",) * (len(SHIFT_CENTRES) + 1)),
-    "two_segment_torso": CandidateSpec("two_segment_torso", "spine",
-                                       tuple(f"bend_{c:+.1f}s" for c in SPINE_CENTRES) + ("bend_held", "spine_offset_change"),
-                                       (0.05,) * (len(SPINE_CENTRES) + 1) + (0.01,),
-                                       ("rad",) * (len(SPINE_CENTRES) + 1) + ("m",)),
+    "active_shoulder": pulse_candidate("active_shoulder", "shift", "shift", 0.003, "m", SHIFT_CENTRES, SHIFT_WIDTH),
+    "two_segment_torso": pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
+                                         extra=(("spine_offset_change", 0.01, "m"),)),
 }
 
 
@@ -384,7 +408,9 @@ class Fit:
 
 
 class Problem:
-    """The base model plus ``causes`` applied to a session's prepared trials.
+    """The base model plus ``causes`` applied to a session's prepared trials (each cause named by
+    its :data:`CANDIDATES` key, or given as a :class:`CandidateSpec`: a candidate of another form,
+    :func:`with_pulses`).
 
     Parameter vector ``z`` (all scaled to be of order one): nuisance base values in standard
     errors from the reported value (:data:`NUISANCE`), skin parameters in prior SDs (:data:`SKIN`),
@@ -398,8 +424,10 @@ class Problem:
         self.model = model
         # each problem its own copies: the prescribed angles follow this problem's skin estimate
         self.trials = [copy.copy(tr) for tr in trials]
-        self.causes = tuple(causes)
-        self.options = self.options_for(self.causes)
+        # a cause is named (its :data:`CANDIDATES` entry) or given as a CandidateSpec (a what-if)
+        self.cand = [c if isinstance(c, CandidateSpec) else CANDIDATES[c] for c in causes]
+        self.causes = tuple(c.cause for c in self.cand)
+        self.options = ModelOptions(**{c.cause: c.law for c in self.cand})
         self.cm = fit_model(self.options)
         self.noise = noise
         self.weight = 1.0 / (noise.white_sd if noise is not None else 0.002)
@@ -418,7 +446,6 @@ class Problem:
             self.se[pname] = float(node) if isinstance(node, (int, float)) and node > 0 else DEFAULT_UNCERTAINTY[key]
         self.n_nuis = len(NUISANCE)
         self.n_skin = len(SKIN)
-        self.cand = [CANDIDATES[c] for c in self.causes]
         self.n_cause = sum(len(c.names) for c in self.cand)
         self._cause_scale = np.array([s for cs in self.cand for s in cs.scale])
         self.n_shared = self.n_nuis + self.n_skin + self.n_cause
@@ -541,13 +568,13 @@ class Problem:
                     L_u = self.reported["L_u"]
                     L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
                     L_w, rest = spine_joint(L_lower, off)
-                    phi_p = rest + self._basis(trial, *BASIS["two_segment_torso"]) @ v[:-1]
+                    phi_p = rest + self._basis(trial, *c.basis) @ v[:-1]
                     beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta
                     add["phi_p"] = phi_p
                     add["phi_h"] = beta - phi_p
                 elif c.cause == "active_shoulder":
-                    add["u_s"] = self._basis(trial, *BASIS["active_shoulder"]) @ v
+                    add["u_s"] = self._basis(trial, *c.basis) @ v
             for name, values in add.items():
                 coef = trial.lsq @ values
                 if name in splines:
@@ -766,7 +793,7 @@ def workers() -> int:
 
 def shift_basis(tau, centres: tuple, width: float) -> np.ndarray:
     """The candidates' basis functions of time at ``tau`` (s from the bottom): Gaussian pulses at
-    ``centres`` (s) of width ``width`` (s; each candidate's pair is in :data:`BASIS`), then a smooth
+    ``centres`` (s) of width ``width`` (s; each candidate's pair is its :attr:`CandidateSpec.basis`), then a smooth
     step at the bottom (a shift or bend that is held)."""
     tau = np.asarray(tau, float)
     cols = [np.exp(-((tau - c) / width) ** 2) for c in centres]

@@ -297,10 +297,12 @@ def _noise_model(noise: float, rate: float, cutoff: float | None):
 def candidate_residuals(spec: SessionSpec, causes) -> dict:
     """What the base model, and the base model with each candidate of ``causes`` (one at a time),
     leave of the session ``spec``'s noise-free data: the session made again without noise (the same
-    draws otherwise, as in :func:`residual_signature`), the base model fitted by
-    :func:`gymbar.analysis.diagnosis.fit_base`, then each candidate from the base fit with its own
+    draws otherwise, as in :func:`residual_signature`), the base model fitted once by
+    :func:`gymbar.analysis.diagnosis.fit_base`, then each candidate from that fit with its own
     parameters at zero, as the diagnosis starts it (weighted as a session with ``spec``'s noise).
-    Returns ``{"base" or cause: {"rms_m", "converged", "iterations"}}``.
+    ``causes``: candidates' names, or ``{label: name or CandidateSpec}`` (candidates of other forms,
+    :func:`gymbar.analysis.fitting.with_pulses`, under labels of their own).
+    Returns ``{"base" or cause or label: {"rms_m", "converged", "iterations"}}``.
 
     Noise-free, a candidate that leaves as little as the true one cannot be told from it by any
     amount of data like these: the two residual RMS values side by side measure, for each pair, how
@@ -321,11 +323,13 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     base, _ = fit_base(base_p)
     entry = lambda f: {"rms_m": float(f.rms * nm.white_sd), "converged": bool(f.converged), "iterations": int(f.iterations)}
     out = {"base": entry(base)}
-    for cause in causes:
+    if not isinstance(causes, dict):
+        causes = {c: c for c in causes}
+    for label, cause in causes.items():
         p = Problem(session.model, trials, (cause,), nm)
         # the base fit's values, the candidate's parameters at zero (the base model, to the integrator's error)
         z0 = np.concatenate([base.z[:base_p.n_shared], np.zeros(p.n_cause), base.z[base_p.n_shared:]])
-        out[cause] = entry(fit(p, z0, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4))
+        out[label] = entry(fit(p, z0, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4))
     return out
 
 
