@@ -2,7 +2,7 @@
 
 The active shoulder's shift and the spine's bend are sums of the basis functions of
 ``gymbar.analysis.fitting.shift_basis`` (Gaussian pulses and a held step, in time from the bottom of
-the swing), each candidate's centres and width in ``fitting.BASIS`` (the shift's ``SHIFT_CENTRES``
+the swing), each candidate's centres and width its ``CandidateSpec.basis`` (the shift's ``SHIFT_CENTRES``
 and ``SHIFT_WIDTH``, the bend's ``SPINE_CENTRES`` and ``SPINE_WIDTH``).  The lab's laws are wider
 families (``gymbar.lab.effects``: skewed pulses at any delay, two pulses, ramps; a spine's single
 bend or arch-then-hollow).  However well a fit goes, a candidate cannot follow what its basis cannot
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gymbar.analysis.fitting import BASIS, shift_basis
+from gymbar.analysis.fitting import CANDIDATES, shift_basis
 from gymbar.lab.effects import EFFECTS, build_truth, draw_effect
 from gymbar.session import read_session
 
@@ -70,7 +70,7 @@ def main() -> dict:
     model_json = _model_json()
     t = np.linspace(WINDOW[0], WINDOW[1], 241)
     figures = {}
-    for name, (centres, width) in BASIS.items():
+    for name, (centres, width) in ((c, spec.basis) for c, spec in CANDIDATES.items() if spec.basis):
         B = shift_basis(t, centres, width)
         Bj = np.vstack([shift_basis(t - d, centres, width) for d in (-JITTER, 0.0, JITTER)])
         figures[f"basis_{name}_pulses"] = len(centres)
