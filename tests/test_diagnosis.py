@@ -281,15 +281,17 @@ def test_a_second_cause_not_significant_alone_is_named_only_if_it_removes_struct
     recs = json.loads((Path(__file__).parents[1] / "data/sweep/current/second_unseen.json").read_text())["cases"]
     tried = 0
     for rec in recs:
-        # these records were run with the pooled first round (before FIRST_STATISTIC was trimmed)
-        assert dg.replay(rec, second_unseen=None, first_statistic="pooled")["causes"] == rec["causes"]
+        # these records were run with the pooled first round at the null scale of their code (1.8, while
+        # the pull had five pulses): replayed under those rules
+        opts = {"first_statistic": "pooled", "null_scale": 1.8}
+        assert dg.replay(rec, second_unseen=None, **opts)["causes"] == rec["causes"]
         for c in rec["second_round"]["candidates"]:
             if not c["unseen_second"]:
                 continue
             assert c["gain_alone"] is None and c["heldout_gain"] > c["second_threshold"] and c["physical"]
             kept = c["structure_kept"]
-            below = dg.replay(rec, second_unseen=kept * (1 - 1e-9), first_statistic="pooled")["causes"]
-            above = dg.replay(rec, second_unseen=kept * (1 + 1e-9), first_statistic="pooled")["causes"]
+            below = dg.replay(rec, second_unseen=kept * (1 - 1e-9), **opts)["causes"]
+            above = dg.replay(rec, second_unseen=kept * (1 + 1e-9), **opts)["causes"]
             assert c["cause"] not in below
             assert below[:1] == above[:1] == rec["second_round"]["given"]
             # named, unless another candidate passes as well and is preferred (_name)
@@ -313,15 +315,17 @@ def test_a_second_held_back_by_retain_is_admitted_only_by_the_what_if_and_by_its
     for rec in recs:
         if not rec.get("second_round"):
             continue
-        assert dg.replay(rec)["causes"] == rec["causes"]
+        # replayed under the first round's rule that made the record (its statistic and null scale)
+        opts = {"first_statistic": rec["first_round"]["statistic"], "null_scale": rec["first_round"]["scale"]}
+        assert dg.replay(rec, **opts)["causes"] == rec["causes"]
         for c in rec["second_round"]["candidates"]:
             kept = (c.get("below_retain") or {}).get("structure_kept")
             if kept is None:
                 continue
             assert not c["passes_second"] and c["heldout_gain"] > c["second_threshold"]
             eps = 1e-9 * max(abs(kept), 1e-6)          # a share kept can be 0 (the candidate left no structure)
-            below = dg.replay(rec, admit_held_back=kept - eps)["causes"]
-            above = dg.replay(rec, admit_held_back=kept + eps)["causes"]
+            below = dg.replay(rec, admit_held_back=kept - eps, **opts)["causes"]
+            above = dg.replay(rec, admit_held_back=kept + eps, **opts)["causes"]
             assert c["cause"] not in below
             assert below[:1] == above[:1] == rec["causes"][:1]
             # admitted, unless another admitted candidate is preferred (_name)

@@ -3,13 +3,17 @@
 For each lab session (``gymbar.lab.sweep.case(SEED)``) the session is made again without noise and
 fitted by the base model and by the base model with each candidate, one at a time
 (:func:`gymbar.lab.sessions.candidate_residuals`): the stiffening, the spine and the pull with the
-basis it has (``gymbar.analysis.fitting.SHIFT_CENTRES``, ``SHIFT_WIDTH``), then the pull again with
-two other bases (:func:`gymbar.analysis.fitting.with_pulses`, a what-if: the diagnosis itself is
-not changed), all from one base fit:
+basis it has (``gymbar.analysis.fitting.SHIFT_CENTRES``, ``SHIFT_WIDTH``: nine pulses every 0.1 s
+from -0.4 to 0.4 s, 0.08 s wide, then the held step), then the pull again with two other bases
+(:func:`gymbar.analysis.fitting.with_pulses`, a what-if: the diagnosis itself is not changed), all
+from one base fit:
 
-* ``nine``: nine pulses every 0.1 s from -0.4 to 0.4 s, 0.08 s wide, then the held step;
+* ``five``: the basis it had until 2026-12-23, five pulses 0.2 s apart, 0.12 s wide, then the held step;
 * ``thirteen``: the spine's basis (``SPINE_CENTRES``, ``SPINE_WIDTH``: thirteen pulses every 0.1 s
   from -0.6 to 0.6 s, 0.08 s wide), then the held step.
+
+``data/sweep/current/pull_basis.json`` was made when the pull had five pulses (its ``bases_s``
+names each column's basis: ``present`` was five, and nine was the what-if).
 
 What a candidate leaves of noise-free data no amount of such data removes: a pull candidate that
 leaves nearly what the stiffening leaves cannot be told from it.  Residuals in noise units (the
@@ -28,7 +32,7 @@ from gymbar.lab import sweep
 from gymbar.lab.sessions import candidate_residuals
 
 STAMP = "tools/pull_basis.py"
-BASES = {"nine": (tuple(i / 10 for i in range(-4, 5)), 0.08),
+BASES = {"five": ((-0.4, -0.2, 0.0, 0.2, 0.4), 0.12),
          "thirteen": (fitting.SPINE_CENTRES, fitting.SPINE_WIDTH)}
 
 

@@ -56,6 +56,10 @@ from gymbar.core.markers import MARKER_COLUMNS
 from gymbar.precision import decimals_one, sd, whole
 
 plt.rcParams.update({"figure.dpi": 110})
+# every sweep record this chapter replays was fitted while the pull candidate had five pulses, and
+# judged at that time's null scale (1.8); a replay of such a record applies that scale (the last
+# section tells why the pull now has nine, and NULL_SCALE is 1.9)
+FIVE_PULSES = {"pooled_scale": 1.8}
 S = read_session(session)
 print(f"{len(S.trials)} trials; model.json version {S.model.get('version', 1)}; "
       f"uncertainty block: {'yes' if S.model.get('uncertainty') else 'no (the analysis uses its defaults)'}")
@@ -131,18 +135,21 @@ trials:
 | --- | --- | --- |
 | `bar_damping` | viscous damping of the bar, horizontal and vertical apart | two damping coefficients (N s/m) |
 | `nonlinear_shoulder` | the shoulder spring stiffens: $k_2 e\lvert e\rvert + k_3 e^3$ on top of $k_s e$ | extra tension at 5 cm, as fractions of the linear spring's |
-| `active_shoulder` | the spring's rest length is pulled in or let out over the swing | 5 pulses (0.12 s wide, at the bottom, ±0.2 s, ±0.4 s) and a held step, m |
+| `active_shoulder` | the spring's rest length is pulled in or let out over the swing | 9 pulses (0.08 s wide, every 0.1 s from −0.4 s to +0.4 s) and a held step, m |
 | `two_segment_torso` | a spine joint off the shoulder–hip line bends over the swing | 13 narrower pulses (0.08 s wide, every 0.1 s from −0.6 s to +0.6 s) and a held step, rad; the joint's offset from the line (m, from 2 cm behind it) |
 
 The pulses are what a candidate can represent. `bench/bench_basis.py` (`make bench`) fits each lab
-law's profile with its candidate's basis: the shoulder's five pulses leave a largest error of
-about a quarter of the peak on a lab pulse (median over 200 draws; a tenth on a ramp), the spine's
-thirteen about 1.5 % of an arch-and-hollow. The spine's basis was five pulses too; with it one
-calibration session's arch-and-hollow could only be fitted by moving the hands' friction 22
-standard errors, and the session was flagged unexplained. The shoulder keeps five: thirteen for it
-as well cost correct verdicts on the calibration sweep (43 of 47, against 46): a freer pulse also
-gains more on the null draws (in one session its threshold rose to its gain), and in cross-validation
-it gains less on held-out trials (in another, 0.036 alone instead of 0.087).
+law's profile with its candidate's basis: the shoulder's nine pulses leave a largest error of 4 %
+of the peak on a lab pulse (median over 200 draws; 2 % on a ramp; 11 % when one set of amplitudes
+serves trials whose bottoms are 10 ms apart), the spine's thirteen about 1.5 % of an
+arch-and-hollow. Both candidates had five pulses 0.12 s wide at first. On a lab pulse those leave
+about a quarter of the peak (27 %), and with them one calibration session's arch-and-hollow could
+only be fitted by moving the hands' friction 22 standard errors, and the session was flagged
+unexplained. The shoulder kept five longer: thirteen for it as well cost correct verdicts on the
+calibration sweep of that time (43 of 47, against 46): a freer pulse also gains more on the null
+draws (in one session its threshold rose to its gain), and in cross-validation it gains less on
+held-out trials (in another, 0.036 alone instead of 0.087). Nine were measured, noise-free and on
+both calibration splits, before they replaced the five (the last section).
 
 Only what changes the dynamics may be named: a skin marker's slide is a nuisance, not an effect.
 
@@ -497,9 +504,13 @@ Twenty of their sessions were run again first, on code that records what the old
 tested (`data/sweep/current/second_unseen.json`). Having shaped the rules, the split of seeds
 110000 and up became `development4` (`gymbar sweep --split development4`), and the test split moved
 to seeds 130000 and up. It was run once, on the code of `73e8783`: its figures below are the blind
-measurement of the current diagnosis. For every other split the chapter also shows what the frozen
-rules give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`); on the former
-test splits that replay is **not** a blind measurement.
+measurement of the diagnosis as it was then, with the pull candidate's five pulses. Its misses were
+read in turn, and they showed the five pulses short (the last section): the pull now has nine, and
+`NULL_SCALE` was chosen again for them on the calibration splits alone (1.9). That diagnosis has
+not been measured blind yet; its test split will be seeds 150000 and up, and the split of seeds
+130000 and up will become `development5`. For every other split the chapter also shows what the
+rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
+on the former test splits that replay is **not** a blind measurement.
 ''')
 
 code(r'''
@@ -545,8 +556,9 @@ split of seeds 90000 and up was run, and none touches a threshold:
   whichever way it bends, and one behind it, whose chord grows as well. With the wrong one the
   torso's rigidity test kept its flag after the spine was named (five of that split's nine
   in-vocabulary sessions flagged `unexplained` were spine sessions named right);
-* the spine's bend is a sum of 13 pulses 0.08 s wide, every 0.1 s, instead of the shoulder's five
-  0.12 s wide (`fitting.SPINE_CENTRES`, `SPINE_WIDTH`; the candidate table above says why).
+* the spine's bend is a sum of 13 pulses 0.08 s wide, every 0.1 s, instead of the five 0.12 s wide
+  that the shoulder then had as well (`fitting.SPINE_CENTRES`, `SPINE_WIDTH`; the candidate table
+  above says why).
 
 What the changes do is measured twice. On calibration seeds: both calibration splits (54 and 104
 sessions), run again on that code (`b3f89d9`, whose fits are still today's) and compared, seed by
@@ -556,7 +568,7 @@ And blind: the test split of seeds 110000 and up (now `development4`) ran on tha
 
 code(r'''
 # the rules of the code that made the re-runs (1c059f3's; the last two thresholds came after them)
-RERUN_RULES = {"remain_share": 0.7, "second_unseen": None}
+RERUN_RULES = {"remain_share": 0.7, "second_unseen": None, **FIVE_PULSES}
 
 def compare(old, new_file):
     """Seed by seed: the re-runs' rules replayed on the old record (its verdict as run where the
@@ -673,8 +685,10 @@ the distance to the null's 99 % quantile: a candidate is named when its margin e
 `NULL_SCALE`. The largest margin of each `none` session decides whether it would have been a false
 alarm. On the first calibration split (10 sessions) no margin reached 0.8, and `NULL_SCALE` was 1.
 The second split's 20 added three margins between 1.2 and 1.8: the linearised null is too narrow
-for what a real lab's errors leave. `NULL_SCALE` is now the smallest tenth above the largest margin
-of the 30 calibration `none` sessions (the eight largest are shown). The sweeps' detection costs
+for what a real lab's errors leave. `NULL_SCALE` became the smallest tenth above the largest margin
+of the 30 calibration `none` sessions: 1.8, on the records below (the eight largest are shown),
+fitted while the pull candidate had five pulses. With its nine pulses the same rule, on both
+calibration splits diagnosed again, gives 1.9 (the last section). The sweeps' detection costs
 little at that scale: the table of the frozen rules, further below, counts it.
 ''')
 
@@ -698,8 +712,8 @@ def margins(sweep, kind="none"):
 if pooled["cases"]:
     cm = margins(pooled)
     display(cm.sort_values("largest margin", ascending=False).head(8).round(2))
-    print(f"{len(cm)} calibration 'none' sessions; largest margin {cm['largest margin'].max():.2f}; "
-          f"NULL_SCALE = {dg.NULL_SCALE:g}")
+    print(f"{len(cm)} calibration 'none' sessions (five-pulse pull); largest margin {cm['largest margin'].max():.2f}; "
+          f"NULL_SCALE {FIVE_PULSES['pooled_scale']:g} with these fits, {dg.NULL_SCALE:g} now")
 ''')
 
 md(r'''
@@ -823,7 +837,7 @@ if unseen_runs is not None:
                              "a hidden effect": c["cause"] in rec["hidden"],
                              "gain on top (%)": 100 * c["heldout_gain"],
                              "its null (%)": 100 * c["second_threshold"], "structure kept": c["structure_kept"],
-                             "named now": c["cause"] in dg.replay(rec)["causes"]})
+                             "named now": c["cause"] in dg.replay(rec, **FIVE_PULSES)["causes"]})
     unseen_tab = pd.DataFrame(rows).set_index("seed")
     display(unseen_tab.sort_values("structure kept").round(2))
     print(f"SECOND_UNSEEN = {dg.SECOND_UNSEEN}: such a candidate is named second if its structure kept is at most this")
@@ -876,7 +890,7 @@ if test is not None:
                            for rec in rs if not rec["unexplained"]) or "none"))
     before, lost = [], 0
     for rec in test["cases"]:
-        rp = dg.replay(rec, remain_share=0.7, second_unseen=None) if "error" not in rec else None
+        rp = dg.replay(rec, remain_share=0.7, second_unseen=None, **FIVE_PULSES) if "error" not in rec else None
         if rp is None:
             lost += 1
         else:
@@ -935,7 +949,7 @@ def replayed(sw):
     for rec in sw["cases"]:
         if "error" in rec:
             continue
-        r = dg.replay(rec)
+        r = dg.replay(rec, **FIVE_PULSES)
         if r is None:
             lost += 1
         else:
@@ -1062,7 +1076,7 @@ if trimmed_runs is not None:
     for stat, scale in [("pooled", None), ("trimmed", 1.8), ("trimmed", 2.2), ("trimmed", 2.6), ("rescued", 1.0), ("rescued", 1.8)]:
         right = right2 = n_in = n2 = alarms = outside_named = unknown = 0
         for r in recs:
-            got = dg.first_round(r, stat, scale)
+            got = dg.first_round(r, stat, scale, **FIVE_PULSES)
             if got is None:
                 unknown += 1
                 continue
@@ -1077,11 +1091,11 @@ if trimmed_runs is not None:
                 if r["signature_over_noise"] >= 2:
                     n2 += 1
                     right2 += cause in hidden
-            if stat != "pooled" and cause != dg.first_round(r, "pooled")[0]:
+            if stat != "pooled" and cause != dg.first_round(r, "pooled", **FIVE_PULSES)[0]:
                 changes.setdefault(f"{stat} x{scale:g}", []).append(
                     f"{r['seed']} ({' + '.join(r['hidden']) or r['kind']}): "
-                    f"{dg.first_round(r, 'pooled')[0] or 'nothing'} -> {cause or 'nothing'}")
-        rows.append({"statistic": stat, "null scale": dg.NULL_SCALE if scale is None else scale,
+                    f"{dg.first_round(r, 'pooled', **FIVE_PULSES)[0] or 'nothing'} -> {cause or 'nothing'}")
+        rows.append({"statistic": stat, "null scale": FIVE_PULSES["pooled_scale"] if scale is None else scale,
                      "first cause right": f"{right}/{n_in}", "right at signature >= 2": f"{right2}/{n2}",
                      "'none' sessions naming a cause": alarms, "outside sessions naming a cause": outside_named,
                      "not replayable": unknown})
@@ -1141,7 +1155,7 @@ for split, base, runs in (("calibration2", trimmed_runs, {"pooled": (), "trimmed
         continue
     recs = [r for r in base["cases"] if "error" not in r]
     for stat in ("pooled", "trimmed"):
-        s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat])
+        s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat], **FIVE_PULSES)
         rule_rows[(split, stat)] = {**summary_row(s_), "from a run": len(from_runs), "not known": len(lost)}
 display(pd.DataFrame(rule_rows).T)
 for split in ("calibration2", "calibration"):
@@ -1203,10 +1217,10 @@ for split, base in (("calibration2", trimmed_runs), ("calibration", cal_trimmed)
     if base is None:
         continue
     recs = [r for r in base["cases"] if "error" not in r]
-    for stat, scale in (("pooled", dg.NULL_SCALE), ("trimmed", dg.TRIMMED_SCALE), ("trimmed", 2.6), ("trimmed", 3.0)):
+    for stat, scale in (("pooled", FIVE_PULSES["pooled_scale"]), ("trimmed", dg.TRIMMED_SCALE), ("trimmed", 2.6), ("trimmed", 3.0)):
         out = []
         for rec in recs:
-            v = dg.replay(rec, first_statistic=stat, null_scale=scale)
+            v = dg.replay(rec, first_statistic=stat, null_scale=scale, **FIVE_PULSES)
             if v is not None:
                 out.append(lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])["correct"])
         scale_rows[(split, stat, scale)] = {"replayed": len(out), "right": sum(out), "not known": len(recs) - len(out)}
@@ -1262,7 +1276,7 @@ if below_runs is not None:
     def with_below(rec, share):
         # the causes if the candidates held back by SECOND_RETAIN alone were admitted when their
         # extended model keeps at most `share` of the first cause's structure (dg.replay's what-if)
-        return dg.replay(rec, admit_held_back=share)["causes"]
+        return dg.replay(rec, admit_held_back=share, **FIVE_PULSES)["causes"]
 
     for share in (0.3, dg.SECOND_STRUCTURE):
         moved = [(rec["seed"], sorted(rec["causes"]) == sorted(rec["hidden"]),
@@ -1298,8 +1312,8 @@ their noise. Each session below was made again without noise (the same trials, e
 markers and filter) and fitted by the base model and by the base model with one candidate at a
 time, each from the base fit as the diagnosis fits it (`gymbar.lab.sessions.candidate_residuals`).
 What a candidate leaves there no amount of such data removes. The pull was fitted three times:
-with its basis (five pulses 0.2 s apart, 0.12 s wide, then a held step), and with two denser ones
-swapped in for the run (nine pulses every 0.1 s from -0.4 to 0.4 s, 0.08 s wide; the spine's
+with the basis it had then (five pulses 0.2 s apart, 0.12 s wide, then a held step), and with two
+denser ones (nine pulses every 0.1 s from -0.4 to 0.4 s, 0.08 s wide, its basis now; the spine's
 thirteen, from -0.6 to 0.6 s), by `tools/pull_basis.py` (`data/sweep/current/pull_basis.json`;
 read sessions of the second calibration split and four misses of the test split of seeds 130000
 up). Residual RMS over the session's noise:
@@ -1308,9 +1322,11 @@ up). Residual RMS over the session's noise:
 code(r'''
 pull_basis = load(Path(current_dir) / "pull_basis.json")
 if pull_basis is not None:
+    # each pull column by its basis as the file records it ("present": the pull's basis when it was made)
+    pulls = sorted(pull_basis["bases_s"].items(), key=lambda kv: len(kv[1][0]))
     cols = {"base": "base model", "nonlinear_shoulder": "stiffening", "two_segment_torso": "spine",
-            "active_shoulder": "pull, 5 pulses", "active_shoulder_nine": "pull, 9",
-            "active_shoulder_thirteen": "pull, 13"}
+            **{("active_shoulder" if name == "present" else f"active_shoulder_{name}"): f"pull, {len(centres)} pulses"
+               for name, (centres, width) in pulls}}
     rows = []
     for pb in pull_basis["sessions"]:
         row = {"seed": pb["seed"], "hidden": " + ".join(pb["hidden"]) or pb["kind"]}
@@ -1341,58 +1357,76 @@ where it stopped: the candidate can leave that much or less.
 An earlier measurement kept the coarse basis: with the spine's thirteen pulses for the shoulder as
 well, the calibration sweep of that time lost detections (43 of 47 right against 46 of 47, under
 the rules of that time; the comment on `SHIFT_CENTRES` in `gymbar.analysis.fitting`). That was a measure of the
-verdicts, not of the fit; the one below asks again, with nine pulses and the present rules.
+verdicts, not of the fit; the one below asks again, with nine pulses and the rules of today.
 ''')
 
 md(r'''
-### The pull with nine pulses, on the second calibration split (a calibration, not a result)
+### Nine pulses on both calibration splits, and the null scale chosen again
 
-The whole second calibration split was diagnosed again with the nine-pulse basis swapped in and
-nothing else changed (the code of `67e89d2` with `SHIFT_CENTRES` and `SHIFT_WIDTH` set to the
-nine pulses; `data/sweep/current/calibration2_nine.json`). Beside it, the same split diagnosed by
-the current rules (`data/sweep/current/calibration2.json`), and the nine-pulse records replayed at
-larger null scales (`dg.replay(rec, null_scale=...)`; a session whose first cause would change
-to one whose second round was never run cannot be replayed and is left out):
+Both calibration splits were diagnosed again with the nine-pulse basis and nothing else changed
+(`data/sweep/current/calibration_nine.json`, `calibration2_nine.json`: the rules of the time,
+`NULL_SCALE` 1.8, as run). Beside them, the same splits diagnosed with five pulses
+(`data/sweep/current/calibration.json`, `calibration2.json`), and the nine-pulse records replayed
+at larger null scales (`dg.replay(rec, null_scale=...)`; a session whose first cause would change
+to one whose second round was never run cannot be replayed and is left out). `NULL_SCALE` is then
+chosen again as it was before: the smallest tenth above the largest margin of a candidate in the 30
+`none` sessions.
 ''')
 
 code(r'''
-nine = load(Path(current_dir) / "calibration2_nine.json")
-five = load(Path(current_dir) / "calibration2.json")
-if nine is not None and five is not None:
-    basis_rows = {f"5 pulses, NULL_SCALE {dg.NULL_SCALE:g} (the diagnosis)": summary_row(lab_sweep.summarize(five["cases"])),
-                  f"9 pulses, NULL_SCALE {dg.NULL_SCALE:g} (as run)": summary_row(lab_sweep.summarize(nine["cases"]))}
-    for scale in (2.0, 2.2):
-        basis_rows[f"9 pulses, NULL_SCALE {scale:g} (replayed)"] = summary_row(
-            verdicts(nine["cases"], "pooled", null_scale=scale)[0])
-    display(pd.DataFrame(basis_rows).T)
-    worst = max(((margin(c), x["seed"], c["cause"]) for x in nine["cases"] if x["kind"] == "none"
-                 for c in x["candidates"]), key=lambda m: m[0])
-    print(f"largest margin of a candidate in a 'none' session with 9 pulses: {worst[0]:.2f} "
-          f"(seed {worst[1]}, {worst[2]})")
-    by_seed5 = {x["seed"]: x for x in five["cases"]}
-    moved = [f"{x['seed']} ({' + '.join(x['hidden']) or x['kind']}): {by_seed5[x['seed']]['causes'] or '[]'} -> "
-             f"{x['causes'] or '[]'}" + ("" if by_seed5[x["seed"]]["correct"] == x["correct"]
-                                          else (" (now right)" if x["correct"] else " (now wrong)"))
-             for x in nine["cases"]
-             if (x["causes"], x["unexplained"]) != (by_seed5[x["seed"]]["causes"], by_seed5[x["seed"]]["unexplained"])]
-    print("verdicts that move, 5 -> 9 pulses as run: " + ("; ".join(moved) or "none"))
+nine_runs = {"calibration": load(Path(current_dir) / "calibration_nine.json"),
+             "calibration2": load(Path(current_dir) / "calibration2_nine.json")}
+five_runs = {"calibration": load(Path(current_dir) / "calibration.json"),
+             "calibration2": load(Path(current_dir) / "calibration2.json")}
+if all(v is not None for v in (*nine_runs.values(), *five_runs.values())):
+    basis_rows, worst = {}, []
+    for split in ("calibration", "calibration2"):
+        nine, five = nine_runs[split], five_runs[split]
+        basis_rows[(split, "5 pulses, 1.8 (as run)")] = summary_row(lab_sweep.summarize(five["cases"]))
+        basis_rows[(split, "9 pulses, 1.8 (as run)")] = summary_row(lab_sweep.summarize(nine["cases"]))
+        for scale in (dg.NULL_SCALE, 2.0, 2.2):
+            s_, _, lost, _ = verdicts(nine["cases"], "pooled", null_scale=scale)
+            label = f"9 pulses, {scale:g} (replayed" + ("; the diagnosis)" if scale == dg.NULL_SCALE else ")")
+            basis_rows[(split, label)] = {**summary_row(s_), "not replayable": ", ".join(map(str, lost)) or "-"}
+        worst += [(margin(c), x["seed"], c["cause"]) for x in nine["cases"] if x["kind"] == "none"
+                  for c in x["candidates"]]
+        by_seed5 = {x["seed"]: x for x in five["cases"]}
+        said = lambda x: f"{x['causes'] or '[]'}" + (" unexplained" if x["unexplained"] else "")
+        moved = [f"{x['seed']} ({' + '.join(x['hidden']) or x['kind']}): {said(by_seed5[x['seed']])} -> {said(x)}"
+                 + ("" if by_seed5[x["seed"]]["correct"] == x["correct"] else (" (now right)" if x["correct"] else " (now wrong)"))
+                 for x in nine["cases"] if said(x) != said(by_seed5[x["seed"]])]
+        print(f"{split}, verdicts that move, 5 -> 9 pulses as run: " + ("; ".join(moved) or "none"))
+    display(pd.DataFrame(basis_rows).T.fillna(""))
+    top = sorted(worst, reverse=True)[:3]
+    print(f"largest margins of a candidate in the 30 'none' sessions with 9 pulses: "
+          + "; ".join(f"{m:.2f} (seed {seed}, {cause})" for m, seed, cause in top)
+          + f"; NULL_SCALE = {dg.NULL_SCALE:g}")
 else:
-    print("data/sweep/current/calibration2_nine.json is not there (data/README.md names its command)")
+    print("a nine- or five-pulse calibration run is not there (data/README.md names their commands)")
 ''')
 
 md(r'''
-On the split the thresholds were chosen on, the nine-pulse pull names no more causes right in all
-(93 of 104), but two more at a signature of twice the noise or more (57 of 61 against 55: a pull
-named nothing, 30054, and the pull of a pull-and-damping pair, 30081, whose pooled gain the five
-pulses had sunk to -0.79), and it flags one in-vocabulary session `unexplained` instead of three.
-It costs a false alarm: a `none` session's pull at a margin of 1.84, just above `NULL_SCALE`; at
-a scale of 2.0 (replayed) that alarm goes, and a spine at a signature of 1.1 (30065, right as run)
-would lose its spine to a stiffening as first cause (not replayable beyond that: that second round
-never ran, so it is left out of the count). A spine at a signature of 1.3
-gets a pull as a false second (30066). These are read data and the scale would be chosen on them,
-so this is a calibration, not a result: the basis of the diagnosis stays the five pulses, and the
-test figures above are theirs. What would make it a result: the first calibration split with nine
-pulses, the null scale chosen on both splits' `none` sessions, then a test split of new seeds.
+On the 158 calibration sessions together, nine pulses at `NULL_SCALE` 1.9 name the right causes
+in 144 (five pulses at 1.8: 142) and in 84 of 91 at a signature of twice the noise or more (82),
+with no false alarm in 30 `none` sessions (none), and they flag 2 of the 140 in-vocabulary
+sessions `unexplained` instead of 6. What moves, as run (the lines above the table): on the first
+split a pull at a signature of 1.9 (10027) is no longer flagged, an elbow that gives (10050,
+outside the vocabulary), named a pull and not flagged, is now flagged, and a stiffening with a pull
+(10045) is named its pull instead of its stiffening, one of its two causes either way. On the second, a pull named nothing (30054) and the
+pull of a pull-and-damping pair (30081, whose pooled gain the five pulses had sunk to -0.79 by one
+fold) are now named; a spine at a signature of 1.3 (30066) gets a false second pull; and a `none`
+session (30019) got a pull at a margin of 1.84. That is the largest margin of the 30 `none`
+sessions, so `NULL_SCALE` is now the smallest tenth above it, 1.9, by the rule it was chosen by
+before; replayed at 1.9 the alarm goes and nothing else moves on either split. Larger scales cost:
+at 2.0 a spine at a signature of 1.1 (30065) and a stiffening at 5.6 (10025), both right, would
+change their first cause to one whose second round never ran (left out of the count), and at 2.2
+(as at 2.1) a right verdict of the first split is lost.
+
+The pull that stiffens looked like the risk (noise-free, nine pulses come closer to a stiffening);
+on the calibration splits no session with a stiffening alone moved. These are read sessions and the choice was
+made on them, so no rate here is a test figure. The diagnosis now has nine pulses and `NULL_SCALE`
+1.9; the test figures at the top of the chapter are of the five-pulse diagnosis, and the test
+split that will measure this one (seeds 150000 and up) has not been run.
 ''')
 
 md(r'''

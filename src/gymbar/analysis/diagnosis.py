@@ -75,11 +75,13 @@ __all__ = ["NULL_QUANTILE", "NULL_SCALE", "FIRST_STATISTIC", "TRIMMED_SCALE", "S
 #: starts near the handstand) it is narrower than the truth, and so it is where a real lab's errors
 #: (skin that slides, values off by their uncertainty) leave a misfit the linearised noise does not
 #: contain.  NULL_SCALE widens it: the smallest tenth above the largest margin (g - median) /
-#: (q99 - median) of the 30 ``none`` sessions of the two calibration sweeps (1.73; ``make sweep``,
-#: chapter 7).  It was 1.0, chosen on the first calibration sweep's 10, until the second's 20
-#: showed three false alarms at that value
+#: (q99 - median) of the 30 ``none`` sessions of the two calibration sweeps, diagnosed with the pull's
+#: nine pulses (1.84, a pull, seed 30019; ``data/sweep/current/calibration_nine.json``,
+#: ``calibration2_nine.json``, chapter 7).  It was 1.0, chosen on the first calibration sweep's 10,
+#: until the second's 20 showed three false alarms at that value, then 1.8 (the largest margin 1.73)
+#: while the pull had five pulses
 NULL_QUANTILE = 0.99
-NULL_SCALE = 1.8
+NULL_SCALE = 1.9
 #: the first round's statistic (:func:`first_round` says what each means): ``"pooled"``, the held-out
 #: gain over every trial (:func:`gymbar.analysis.crossval.gain`), or ``"trimmed"``, the gain with the
 #: trial the candidate predicts worst left out (:func:`gymbar.analysis.crossval.trimmed_gain`),
@@ -753,7 +755,8 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
            second_share: float | None = None, friction_deficit: float | None = None,
            fail_shift: float | None = None, remain_share: float | None = None,
            second_structure: float | None = None, second_unseen=MODULE_VALUE,
-           first_statistic: str | None = None, admit_held_back: float | None = None) -> dict | None:
+           first_statistic: str | None = None, admit_held_back: float | None = None,
+           pooled_scale: float | None = None) -> dict | None:
     """What the decision rules give on a diagnosis ``result`` (``RESULT.json``'s content, or a sweep
     record, which has the same keys) with other thresholds, without fitting anything again: the
     thresholds' sensitivity, read off recorded cases.  Each keyword that is None takes the module's
@@ -763,7 +766,10 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     None there means the rule not applied).  ``first_statistic``: the first round's statistic
     (:func:`first_round`; :data:`FIRST_STATISTIC` unless given), ``null_scale`` that statistic's
     scale (:func:`_first_scale` unless given); the second round's ``gain_alone`` (:func:`_alone`)
-    and the first cause's gain stay the pooled gains.  ``admit_held_back`` (not a rule of the
+    and the first cause's gain stay the pooled gains.  ``pooled_scale``: the pooled gain's scale
+    wherever it judges (:data:`NULL_SCALE` unless given), the first round's too when that is judged
+    by the pooled gain and ``null_scale`` is not given: to replay a record under the null scale of
+    the rules that made it (its ``first_round.scale``, recorded since that key was).  ``admit_held_back`` (not a rule of the
     diagnosis; None: not applied): a what-if that also admits the second-round candidates held back
     by :data:`SECOND_RETAIN` alone whose recorded ``below_retain.structure_kept`` is at most this,
     tested by that entry's structure (the set recorded under the module's thresholds).
@@ -776,10 +782,10 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     import copy
 
     statistic = FIRST_STATISTIC if first_statistic is None else first_statistic
-    scale = _first_scale(statistic) if null_scale is None else null_scale
+    scale = _given_scale(statistic, null_scale, pooled_scale)
     if result.get("fit_failed") and not result.get("causes") and not result.get("base_structure"):
         return {"causes": [], "unexplained": True, "fit_failed": True}      # the base fit failed
-    found = _first_significant(result["candidates"], statistic, scale)
+    found = _first_significant(result["candidates"], statistic, scale, pooled_scale)
     if found is None:
         return None
     causes, final = [], None
@@ -794,7 +800,7 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         _, src, rec = found[first]
         causes = [first]
         final = {"structure": src["structure"], "shifts_se": rec.get("shifts_se")}
-        alone = _alone(result["candidates"], statistic, scale)
+        alone = _alone(result["candidates"], statistic, scale, pooled_scale)
         seconds = (result.get("second_round") or {}).get("candidates") or []
         passed, unseen = _second_gated(seconds, alone, rec["heldout_gain"], second_retain, second_share)
         if (SECOND_UNSEEN if second_unseen is MODULE_VALUE else second_unseen) is None:
@@ -850,32 +856,44 @@ def _first_scale(statistic: str) -> float:
     return NULL_SCALE if statistic == "pooled" else TRIMMED_SCALE
 
 
-def _deciding(r: dict, statistic: str, scale: float) -> tuple:
+def _given_scale(statistic: str, scale: float | None, pooled_scale: float | None) -> float:
+    """The first round's scale for ``statistic``: ``scale`` if given, else ``pooled_scale`` for the
+    pooled gain if given, else the module's (:func:`_first_scale`)."""
+    if scale is not None:
+        return scale
+    if statistic == "pooled" and pooled_scale is not None:
+        return pooled_scale
+    return _first_scale(statistic)
+
+
+def _deciding(r: dict, statistic: str, scale: float, pooled_scale: float | None = None) -> tuple:
     """``(entry, scale)``: what judges a first-round candidate's record ``r`` under ``statistic`` at
     ``scale`` (:func:`first_round` says what each means): its ``trimmed`` entry for the trimmed
     statistic, and for the rescued one when a fold diverged, else the record itself (the pooled
-    gain; at :data:`NULL_SCALE` for the rescued statistic).  Raises KeyError when the statistic
-    needs the ``trimmed`` entry and the record lacks it."""
+    gain; for the rescued statistic at ``pooled_scale``, :data:`NULL_SCALE` unless given).  Raises
+    KeyError when the statistic needs the ``trimmed`` entry and the record lacks it."""
     if statistic == "trimmed" or (statistic == "rescued" and bool(r.get("diverged_folds"))):
         return r["trimmed"], scale
-    return r, (NULL_SCALE if statistic == "rescued" else scale)
+    if statistic == "rescued":
+        return r, (NULL_SCALE if pooled_scale is None else pooled_scale)
+    return r, scale
 
 
-def _first_gain(r: dict, statistic: str, scale: float):
+def _first_gain(r: dict, statistic: str, scale: float, pooled_scale: float | None = None):
     """The gain a first-round candidate's record ``r`` is ranked by if it is significant by
     ``statistic`` at ``scale`` (:func:`_deciding`: physical, and beyond that entry's threshold), else
     None; raises KeyError when the statistic needs the ``trimmed`` entry and the record lacks it."""
-    src, s = _deciding(r, statistic, scale)
+    src, s = _deciding(r, statistic, scale, pooled_scale)
     return src["heldout_gain"] if r["physical"] and src["heldout_gain"] > _recorded_threshold(src, s) else None
 
 
-def _alone(records: list, statistic: str, scale: float) -> dict:
+def _alone(records: list, statistic: str, scale: float, pooled_scale: float | None = None) -> dict:
     """``{cause: pooled held-out gain}`` of the first-round candidates (records) that are
     significant *alone* as the second round means it: by the pooled gain, at ``scale`` if the first
-    round's ``statistic`` is the pooled gain, else at :data:`NULL_SCALE`.  The second round's tests
-    (:data:`SECOND_RETAIN`, :data:`SECOND_UNSEEN`) were chosen on pooled gains; whichever statistic
-    names the first cause, they keep them."""
-    s = scale if statistic == "pooled" else NULL_SCALE
+    round's ``statistic`` is the pooled gain, else at ``pooled_scale`` (:data:`NULL_SCALE` unless
+    given).  The second round's tests (:data:`SECOND_RETAIN`, :data:`SECOND_UNSEEN`) were chosen on
+    pooled gains; whichever statistic names the first cause, they keep them."""
+    s = scale if statistic == "pooled" else (NULL_SCALE if pooled_scale is None else pooled_scale)
     return {r["cause"]: r["heldout_gain"] for r in records if _first_gain(r, "pooled", s) is not None}
 
 
@@ -889,7 +907,7 @@ def deciding_gain(candidate: dict, result: dict) -> tuple:
     return src["heldout_gain"], _recorded_threshold(src, scale)
 
 
-def _first_significant(records: list, statistic: str, scale: float) -> dict | None:
+def _first_significant(records: list, statistic: str, scale: float, pooled_scale: float | None = None) -> dict | None:
     """The first-round candidates (their records) significant by ``statistic`` at ``scale``
     (:func:`first_round` says what each means): ``{cause: (gain it is ranked by, where its structure
     test is recorded, record)}``; None when a record lacks the ``trimmed`` entry the statistic needs.
@@ -900,7 +918,7 @@ def _first_significant(records: list, statistic: str, scale: float) -> dict | No
     out = {}
     for r in records:
         try:
-            gain = _first_gain(r, statistic, scale)
+            gain = _first_gain(r, statistic, scale, pooled_scale)
         except KeyError:
             return None
         if gain is not None:
@@ -908,7 +926,8 @@ def _first_significant(records: list, statistic: str, scale: float) -> dict | No
     return out
 
 
-def first_round(result: dict, statistic: str = "pooled", scale: float | None = None) -> tuple | None:
+def first_round(result: dict, statistic: str = "pooled", scale: float | None = None,
+                pooled_scale: float | None = None) -> tuple | None:
     """The first cause a diagnosis ``result`` (or sweep record) names with the first round judged by
     another held-out statistic, from the recorded numbers: ``(cause or None, significant)``, where
     ``significant`` maps each significant candidate to ``(gain, explains_structure, structure_left)``
@@ -922,10 +941,13 @@ def first_round(result: dict, statistic: str = "pooled", scale: float | None = N
     by its trimmed gain (a fold that diverged is no evidence against it).  ``scale`` multiplies the
     null's distance to its :data:`NULL_QUANTILE` quantile for the statistic judged (unless given,
     :data:`NULL_SCALE` for the pooled gain, :data:`TRIMMED_SCALE` for the trimmed; with
-    ``"rescued"``, for the trimmed gains only: the pooled keep :data:`NULL_SCALE`); records keep the
-    trimmed statistic's structure from a scale of :data:`TRIMMED_RECORD_SCALE` up.  For choosing a
-    rule on calibration records: the diagnosis itself uses :data:`FIRST_STATISTIC`."""
-    found = _first_significant(result["candidates"], statistic, _first_scale(statistic) if scale is None else scale)
+    ``"rescued"``, for the trimmed gains only: the pooled keep ``pooled_scale``).  ``pooled_scale``
+    is the pooled gain's scale (:data:`NULL_SCALE` unless given; it is also the pooled statistic's
+    when ``scale`` is not given): the scale of the rules a record was made by, to read it under them.
+    Records keep the trimmed statistic's structure from a scale of :data:`TRIMMED_RECORD_SCALE` up.
+    For choosing a rule on calibration records: the diagnosis itself uses :data:`FIRST_STATISTIC`."""
+    found = _first_significant(result["candidates"], statistic, _given_scale(statistic, scale, pooled_scale),
+                               pooled_scale)
     if found is None or any("structure_left" not in src for _, src, _ in found.values()):
         return None
     sig = {c: (gain, src["explains_structure"], src["structure_left"]) for c, (gain, src, _) in found.items()}

@@ -102,22 +102,24 @@ CAUSE_PRIOR = 5.0
 SKIN_FRAME = {"shoulder": ("torso", "phi_s"), "hip": ("legs", "phi_h"), "ankle": ("legs", None)}
 
 #: the active shoulder's shift, and the spine's bend, are sums of these basis functions of the time
-#: from the bottom of the swing (s), their amplitudes shared by every trial
-SHIFT_CENTRES = (-0.4, -0.2, 0.0, 0.2, 0.4)
-SHIFT_WIDTH = 0.12
-#: ... except the spine's bend, which is a sum of these narrower, denser pulses (13, every 0.1 s,
-#: 0.08 s wide).  The five pulses above follow a lab spine profile (an arch then a hollow, one bend,
-#: an offline bend) with a median largest error of 18-28 % of its peak, and the misfit then goes
-#: into the base values (one arch-and-hollow session needed the hands' friction 21.7 SE off, and was
-#: flagged "unexplained"); these follow it within 1.2-1.5 % (median; 5.7-5.9 % when one set of
-#: amplitudes serves trials whose bottoms are 10 ms apart; ``make bench``, ``bench/bench_basis.py``).
-#: The shoulder's shift keeps the coarser basis: with the dense one as well, its extra freedom cost
-#: detection, alone and in cross-validation, on the calibration sweep (43 of 47 correct against 46
-#: of 47); with the spine's alone, 49 of 54 correct, as before, and 3 of 48 in-vocabulary sessions
-#: flagged against 5 (chapter 7).  Noise-free, though, the five pulses leave 0.07-0.74 of the noise
-#: of the lab's pulls unfitted where nine (every 0.1 s from -0.4 to 0.4 s, 0.08 s wide) leave
-#: 0.03-0.25 (``tools/pull_basis.py``); the second calibration split run with nine is a
-#: calibration, not yet a rule (``data/sweep/current/calibration2_nine.json``, chapter 7)
+#: from the bottom of the swing (s), their amplitudes shared by every trial: for the shift, nine
+#: pulses every 0.1 s from -0.4 to 0.4 s, 0.08 s wide.  It was five, 0.2 s apart and 0.12 s wide,
+#: until noise-free fits of read lab sessions showed them unable to follow the lab's narrower pulls:
+#: they left 0.07-0.74 of the noise unfitted (median 0.26 on 11 pulls), nine leave 0.03-0.25
+#: (median 0.11; ``tools/pull_basis.py``, ``data/sweep/current/pull_basis.json``), and three pulls
+#: of the test split of seeds 130000+ named a stiffening were the five pulses' doing.  Both
+#: calibration splits were then diagnosed with nine (``data/sweep/current/calibration_nine.json``,
+#: ``calibration2_nine.json``; chapter 7) and :data:`gymbar.analysis.diagnosis.NULL_SCALE` chosen
+#: again on them.  An earlier trial of the spine's 13 pulses for the shift too, under the rules of
+#: that time, had cost detections on the calibration sweep (43 of 47 correct against 46 of 47)
+SHIFT_CENTRES = tuple(i / 10 for i in range(-4, 5))
+SHIFT_WIDTH = 0.08
+#: ... and the spine's bend a sum of these (13, every 0.1 s, 0.08 s wide).  Five pulses 0.12 s wide
+#: follow a lab spine profile (an arch then a hollow, one bend, an offline bend) with a median
+#: largest error of 18-28 % of its peak, and the misfit then goes into the base values (one
+#: arch-and-hollow session needed the hands' friction 21.7 SE off, and was flagged "unexplained");
+#: these follow it within 1.2-1.5 % (median; 5.7-5.9 % when one set of amplitudes serves trials
+#: whose bottoms are 10 ms apart; ``make bench``, ``bench/bench_basis.py``)
 SPINE_CENTRES = tuple(i / 10 for i in range(-6, 7))
 SPINE_WIDTH = 0.08
 #: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
