@@ -769,10 +769,11 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     and the first cause's gain stay the pooled gains.  ``pooled_scale``: the pooled gain's scale
     wherever it judges (:data:`NULL_SCALE` unless given), the first round's too when that is judged
     by the pooled gain and ``null_scale`` is not given: to replay a record under the null scale of
-    the rules that made it (its ``first_round.scale``, recorded since that key was).  ``admit_held_back`` (not a rule of the
-    diagnosis; None: not applied): a what-if that also admits the second-round candidates held back
-    by :data:`SECOND_RETAIN` alone whose recorded ``below_retain.structure_kept`` is at most this,
-    tested by that entry's structure (the set recorded under the module's thresholds).
+    the rules that made it (its ``first_round.scale``, recorded since that key was).
+    ``admit_held_back`` (not a rule of the diagnosis; None: not applied): a what-if that also
+    admits the second-round candidates held back by :data:`SECOND_RETAIN` alone whose recorded
+    ``below_retain.structure_kept`` is at most this, tested by that entry's structure (the set
+    recorded under the module's thresholds).
 
     Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
     or a structure test the diagnosis never ran (another first cause, whose second round was not

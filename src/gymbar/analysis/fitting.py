@@ -186,6 +186,11 @@ CANDIDATES = {
 }
 
 
+def _spec(cause) -> CandidateSpec:
+    """A cause's candidate: ``cause`` itself if it is a CandidateSpec, else its :data:`CANDIDATES` entry."""
+    return cause if isinstance(cause, CandidateSpec) else CANDIDATES[cause]
+
+
 def spine_offset(values) -> float:
     """The spine candidate's joint offset (m, along the upper torso's lateral vector; negative:
     behind the shoulder-hip line) from its parameter values (physical units, :data:`CANDIDATES`
@@ -427,9 +432,9 @@ class Problem:
         # each problem its own copies: the prescribed angles follow this problem's skin estimate
         self.trials = [copy.copy(tr) for tr in trials]
         # a cause is named (its :data:`CANDIDATES` entry) or given as a CandidateSpec (a what-if)
-        self.cand = [c if isinstance(c, CandidateSpec) else CANDIDATES[c] for c in causes]
+        self.cand = [_spec(c) for c in causes]
         self.causes = tuple(c.cause for c in self.cand)
-        self.options = ModelOptions(**{c.cause: c.law for c in self.cand})
+        self.options = self.options_for(self.cand)
         self.cm = fit_model(self.options)
         self.noise = noise
         self.weight = 1.0 / (noise.white_sd if noise is not None else 0.002)
@@ -467,8 +472,9 @@ class Problem:
 
     @staticmethod
     def options_for(causes) -> ModelOptions:
-        """The model variant of the base model with ``causes`` (names of :data:`CANDIDATES`)."""
-        return ModelOptions(**{c: CANDIDATES[c].law for c in causes})
+        """The model variant of the base model with ``causes`` (names of :data:`CANDIDATES`, or
+        CandidateSpecs)."""
+        return ModelOptions(**{c.cause: c.law for c in map(_spec, causes)})
 
     # -- layout ----------------------------------------------------------------------------------
     def split(self, z):
