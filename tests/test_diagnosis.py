@@ -406,3 +406,21 @@ def test_replay_follows_the_first_rounds_statistic_and_keeps_the_pooled_gains_fo
     run["second_round"]["candidates"][0]["heldout_gain"] = 0.06
     run["causes"] = ["active_shoulder", "nonlinear_shoulder"]
     assert dg.replay(run, first_statistic="trimmed")["causes"] == ["active_shoulder", "nonlinear_shoulder"]
+
+
+def test_a_record_is_replayed_under_the_null_scale_it_was_made_with():
+    """``pooled_scale``: a stiffening whose pooled gain lies between 1.8 and 1.9 times its null's
+    distance to the 99 % quantile (named by rules at 1.8, not at 1.9) is named by the replay at
+    ``pooled_scale=1.8`` and by ``first_round`` too, not at 2.0; for a first round judged by the
+    trimmed gain, "significant alone" in the second round follows ``pooled_scale`` as well."""
+    stiff = _cand("nonlinear_shoulder", 0.0185, 0.0185, significant=True, left=0.5)
+    stiff.update({"structure": {}, "shifts_se": {}})
+    run = {"causes": ["nonlinear_shoulder"], "candidates": [stiff], "fit_failed": False, "structure": {},
+           "base_structure": {}, "parameters": {}, "second_round": {"given": ["nonlinear_shoulder"], "candidates": []}}
+    assert dg.replay(run, pooled_scale=1.8, first_statistic="pooled")["causes"] == ["nonlinear_shoulder"]
+    assert dg.first_round(run, "pooled", pooled_scale=1.8)[0] == "nonlinear_shoulder"
+    assert dg.first_round(run, "pooled", pooled_scale=2.0)[0] is None
+    # an explicit null_scale wins over pooled_scale for the statistic judged
+    assert dg.first_round(run, "pooled", 2.0, pooled_scale=1.8)[0] is None
+    assert dg._alone(run["candidates"], "trimmed", dg.TRIMMED_SCALE, pooled_scale=1.8) == {"nonlinear_shoulder": 0.0185}
+    assert dg._alone(run["candidates"], "trimmed", dg.TRIMMED_SCALE, pooled_scale=2.0) == {}
