@@ -48,7 +48,7 @@ def test_the_test_split_has_the_stated_composition():
         assert [int((x - 1.0) / (5.0 / 15)) for x in r] == list(range(15))
     calib = sweep.plan("calibration")
     assert Counter(c["kind"] for c in calib) == {"none": 10, "single": 32, "two": 6, "outside": 6}
-    for split in ("development", "development2", "development3", "development4", "calibration2"):
+    for split in ("development", "development2", "development3", "development4", "development5", "calibration2"):
         assert Counter(c["kind"] for c in sweep.plan(split)) == Counter(c["kind"] for c in p)
     # every effect drawn can be built for the true gymnast (no torso split without inertia left)
     model = example_model()
@@ -60,19 +60,20 @@ def test_the_test_split_has_the_stated_composition():
 def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone():
     test, calib, dev = sweep.plan("test"), sweep.plan("calibration"), sweep.plan("development")
     calib2, dev2, dev3 = sweep.plan("calibration2"), sweep.plan("development2"), sweep.plan("development3")
-    dev4 = sweep.plan("development4")
+    dev4, dev5 = sweep.plan("development4"), sweep.plan("development5")
     seeds = {s: [c["seed"] for c in sweep.plan(s)] for s in sweep.SEEDS}
     assert all(len(set(v)) == len(v) for v in seeds.values())
     for a, b in itertools.combinations(seeds, 2):
         assert not set(seeds[a]) & set(seeds[b]), (a, b)
-    assert min(seeds["test"]) > max(seeds["development4"]) > min(seeds["development4"]) > max(seeds["development3"])
+    assert min(seeds["test"]) > max(seeds["development5"]) > min(seeds["development5"]) > max(seeds["development4"])
+    assert max(seeds["development4"]) > min(seeds["development4"]) > max(seeds["development3"])
     assert max(seeds["development3"]) > min(seeds["development3"]) > max(seeds["development2"])
     assert max(seeds["development2"]) > min(seeds["development2"]) > max(seeds["development"])
     assert max(seeds["development"]) > min(seeds["development"]) > max(seeds["calibration2"])
     assert min(seeds["calibration2"]) > max(seeds["calibration"])
-    for c in reversed(test + calib + dev + calib2 + dev2 + dev3 + dev4):     # drawn in another order, one by one: the same cases
+    for c in reversed(test + calib + dev + calib2 + dev2 + dev3 + dev4 + dev5):     # drawn in another order, one by one: the same cases
         assert sweep.case(c["seed"]) == c
-    keys = [sweep.case_key(c) for c in test + calib + dev + calib2 + dev2 + dev3 + dev4]
+    keys = [sweep.case_key(c) for c in test + calib + dev + calib2 + dev2 + dev3 + dev4 + dev5]
     assert len(set(keys)) == len(keys) and all(batch.KEY.fullmatch(k) for k in keys)
     with pytest.raises(ValueError, match="no split"):
         sweep.case(max(seeds["test"]) + 1)

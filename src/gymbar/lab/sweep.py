@@ -1,15 +1,16 @@
 """The blind sweep: the diagnosis on virtual-lab sessions it has never seen (``gymbar sweep``).
 
-**The plan** (:func:`plan`).  Seven splits with disjoint seeds: ``calibration`` and ``calibration2``
+**The plan** (:func:`plan`).  Eight splits with disjoint seeds: ``calibration`` and ``calibration2``
 (seeds from :data:`SEEDS` ``["calibration"]`` and ``["calibration2"]``, to tune the diagnosis's
 thresholds on; the second, added on 2026-12-20 because a gap seen on the first's 54 sessions did not
 hold on new seeds, has the test split's composition), ``test`` (seeds from ``SEEDS["test"]``, to
-measure it once they are fixed), ``development``, ``development2``, ``development3`` and
-``development4``.  These four are former test splits: ``development`` (seeds from 50000) was the test
+measure it once they are fixed), ``development``, ``development2``, ``development3``,
+``development4`` and ``development5``.  These five are former test splits: ``development`` (seeds from 50000) was the test
 split of the sweeps before 2026-12-20, ``development2`` (seeds from 70000) the one of the rules frozen
 on 2026-12-20 before the second calibration split, ``development3`` (seeds from 90000) the one of the
 code of 2026-12-20 (``ec3377d``), ``development4`` (seeds from 110000) the one of the code of
-2026-12-21 (``1c059f3``); the misses of each were then read.  Their records were read while the diagnosis was being
+2026-12-21 (``1c059f3``), ``development5`` (seeds from 130000) the one of the code of 2026-12-21
+(``73e8783``, five pulses); the misses of each were then read.  Their records were read while the diagnosis was being
 changed, so they can no longer measure it blind; each was replaced by fresh seeds, and is kept so
 that its cases can be run again.  The test split holds
 
@@ -23,7 +24,7 @@ that its cases can be run again.  The test split holds
   ratios stratified over 1-6);
 
 the calibration split the same at about half the size (10, 8 per effect, 6, 2 per outside kind),
-the calibration2 and the four development splits the same as the test split.
+the calibration2 and the five development splits the same as the test split.
 A case is a function of its seed alone (:func:`case`): its slot in the split (seed - first seed)
 fixes what is hidden, the ratio's stratum, whether the data are filtered (half of the ``none``
 sessions, a third of the others) and whether ``model.json`` states its uncertainties (every other
@@ -82,7 +83,7 @@ __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "labe
 
 #: the first seed of each split (the splits' seed ranges are disjoint)
 SEEDS = {"calibration": 10000, "calibration2": 30000, "development": 50000, "development2": 70000,
-         "development3": 90000, "development4": 110000, "test": 130000}
+         "development3": 90000, "development4": 110000, "development5": 130000, "test": 150000}
 #: sessions per group: none, per vocabulary effect, two-effect, per outside kind
 COMPOSITION = {"test": {"none": 20, "single": 15, "two": 12, "outside": 4},
                "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2}}
@@ -90,6 +91,7 @@ COMPOSITION["development"] = dict(COMPOSITION["test"])         # former test spl
 COMPOSITION["development2"] = dict(COMPOSITION["test"])
 COMPOSITION["development3"] = dict(COMPOSITION["test"])
 COMPOSITION["development4"] = dict(COMPOSITION["test"])
+COMPOSITION["development5"] = dict(COMPOSITION["test"])
 COMPOSITION["calibration2"] = dict(COMPOSITION["test"])        # the second calibration split
 #: where each split's results go by default: data/sweep/<split>.json, the test split's data/sweep/sweep.json
 OUT = {split: f"data/sweep/{'sweep' if split == 'test' else split}.json" for split in SEEDS}
@@ -475,7 +477,7 @@ def main(argv=None, prog: str = "gymbar sweep") -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--split", choices=list(SEEDS), default="test",
                     help="which cases: 'test' (104 sessions), 'calibration' (54), 'calibration2' (104: more "
-                         "sessions to tune on), 'development' to 'development4' (104 each: former test splits, "
+                         "sessions to tune on), 'development' to 'development5' (104 each: former test splits, "
                          "read, no longer blind); disjoint seeds")
     ap.add_argument("--out", type=Path, default=None,
                     help="summary + records (default data/sweep/sweep.json; data/sweep/SPLIT.json for the "
