@@ -56,9 +56,9 @@ from gymbar.core.markers import MARKER_COLUMNS
 from gymbar.precision import decimals_one, sd, whole
 
 plt.rcParams.update({"figure.dpi": 110})
-# every sweep record this chapter replays was fitted while the pull candidate had five pulses, and
-# judged at that time's null scale (1.8); a replay of such a record applies that scale (the last
-# section tells why the pull now has nine, and NULL_SCALE is 1.9)
+# every sweep record this chapter replays, but the test split's (seeds 150000+), was fitted while the
+# pull candidate had five pulses, and judged at that time's null scale (1.8); a replay of such a
+# record applies that scale (the last section tells why the pull now has nine, and NULL_SCALE is 1.9)
 FIVE_PULSES = {"pooled_scale": 1.8}
 S = read_session(session)
 print(f"{len(S.trials)} trials; model.json version {S.model.get('version', 1)}; "
@@ -445,11 +445,12 @@ The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE
 also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
 the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 130000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 150000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
-test split's from `73e8783` (the rules frozen in `e2d370c`, the lab mended as told next, the three
-changes told further below, and the two thresholds chosen last). Every
+test split's from `34f46ce` (the rules frozen in `e2d370c`, the lab mended as told next, the three
+changes told further below, the two thresholds chosen after them, and the pull's nine pulses with
+`NULL_SCALE` chosen again for them, in the last sections). Every
 fit there runs to convergence on frozen integrator steps, so that no verdict depends on the CPU.
 
 **A fault in the lab, found before the test split was read.** Every pair of an active shoulder with
@@ -503,12 +504,15 @@ three made by the same fits: the new `SECOND_UNSEEN`, and `REMAIN_SHARE`, lowere
 Twenty of their sessions were run again first, on code that records what the old code never
 tested (`data/sweep/current/second_unseen.json`). Having shaped the rules, the split of seeds
 110000 and up became `development4` (`gymbar sweep --split development4`), and the test split moved
-to seeds 130000 and up. It was run once, on the code of `73e8783`: its figures below are the blind
-measurement of the diagnosis as it was then, with the pull candidate's five pulses. Its misses were
-read in turn, and they showed the five pulses short (the last section): the pull now has nine, and
-`NULL_SCALE` was chosen again for them on the calibration splits alone (1.9). That diagnosis has
-not been measured blind yet; its test split will be seeds 150000 and up, and the split of seeds
-130000 and up will become `development5`. For every other split the chapter also shows what the
+to seeds 130000 and up. It was run once, on the code of `73e8783`: the blind measurement of the
+diagnosis as it was then, with the pull candidate's five pulses.
+
+**And a fifth time.** Those records were read in turn, and they showed the five pulses short (the
+last sections): the pull now has nine, and `NULL_SCALE` was chosen again for them on the
+calibration splits alone (1.9). The split of seeds 130000 and up became `development5` (`gymbar
+sweep --split development5`), and the test split moved to seeds 150000 and up. It was run once, on
+the code of `34f46ce`, before any of its records was read: its figures are the blind measurement of
+the diagnosis as it is now (read near the end of the chapter, after the nine pulses are told). For every other split the chapter also shows what the
 rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
 on the former test splits that replay is **not** a blind measurement.
 ''')
@@ -521,7 +525,8 @@ def load(path):
 cal, cal2, test = load(calibration_file), load(calibration2_file), load(sweep_file)
 former = load(Path(sweep_file).with_name("development2.json"))   # a former test split (seeds 70000+)
 former3 = load(Path(sweep_file).with_name("development3.json"))  # a former test split (seeds 90000+)
-former4 = load(Path(sweep_file).with_name("development4.json"))  # the last former test split (seeds 110000+)
+former4 = load(Path(sweep_file).with_name("development4.json"))  # a former test split (seeds 110000+)
+former5 = load(Path(sweep_file).with_name("development5.json"))  # the last former test split (seeds 130000+)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -532,7 +537,7 @@ print("the verdicts of the code that ran each sweep:")
 # every split, in the order they were made (the former test splits were read: not blind)
 splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
           ("former test (90000+), read", former3), ("former test (110000+), read", former4),
-          ("test (130000+), blind", test)]
+          ("former test (130000+), read", former5), ("test (150000+), blind", test)]
 for name, sw in splits:
     if sw is None:
         print(f"{name}: not run (make sweep)")
@@ -852,7 +857,7 @@ calibration splits it changes no verdict: all their such candidates were false, 
 than 0.59. The three true ones all come from the split of seeds 110000 and up, which had been read,
 so the test split moved once more (above); how the rule does on unseen seeds is its blind figure.
 
-**Blind, on seeds 130000 and up.** The test split ran once on the code of `73e8783`, with both
+**Blind, on seeds 130000 and up (now `development5`).** The test split ran once on the code of `73e8783`, with both
 thresholds frozen (its rows in the tables above and below). It did worse than the split before it,
 and mostly not where the two new rules act:
 
@@ -881,15 +886,24 @@ do; their intervals, wide as they are, say so.
 code(r'''
 from gymbar.lab import sweep as lab_sweep
 
-if test is not None:
-    out_rows = [rec for rec in test["cases"] if rec["kind"] == "outside" and "error" not in rec]
+def outside_by_kind(sw):
+    """Print, for each kind outside the vocabulary, how many sessions were flagged and the others' verdicts."""
+    out_rows = [rec for rec in sw["cases"] if rec["kind"] == "outside" and "error" not in rec]
     for kind in sorted({rec["outside"][0] for rec in out_rows}):
         rs = [rec for rec in out_rows if rec["outside"][0] == kind]
         print(f"{kind}: flagged {sum(rec['unexplained'] for rec in rs)} of {len(rs)}; not flagged: "
               + (", ".join(f"{rec['seed']} ({' + '.join(rec['causes']) or 'nothing named'})"
                            for rec in rs if not rec["unexplained"]) or "none"))
+
+def inside_flagged_by_verdict(sw):
+    st = lab_sweep.summarize(sw["cases"])
+    print(f"inside flagged, by the verdict: right {fmt(st['unexplained_inside_right'])}, "
+          f"wrong {fmt(st['unexplained_inside_wrong'])}")
+
+if former5 is not None:
+    outside_by_kind(former5)
     before, lost = [], 0
-    for rec in test["cases"]:
+    for rec in former5["cases"]:
         rp = dg.replay(rec, remain_share=0.7, second_unseen=None, **FIVE_PULSES) if "error" not in rec else None
         if rp is None:
             lost += 1
@@ -899,9 +913,7 @@ if test is not None:
     print(f"the rules before the two changes, replayed ({lost} not replayable): accuracy {fmt(sb['accuracy'])}; "
           f"false alarms {fmt(sb['false_alarm_rate'])}; right at signature >= 2 {fmt(sb['accuracy_signature_ge_2'])}; "
           f"outside flagged (sig >= 2) {fmt(sb['unexplained_outside_ge_2'])}; inside flagged {fmt(sb['unexplained_inside'])}")
-    st = lab_sweep.summarize(test["cases"])
-    print(f"inside flagged, by the verdict: right {fmt(st['unexplained_inside_right'])}, "
-          f"wrong {fmt(st['unexplained_inside_wrong'])}")
+    inside_flagged_by_verdict(former5)
 ''')
 
 md(r"""
@@ -946,10 +958,11 @@ from gymbar.lab import sweep as lab_sweep
 
 def replayed(sw):
     recs, lost = [], 0
+    rules = {} if sw is test else FIVE_PULSES          # the test split was fitted with nine pulses, at 1.9
     for rec in sw["cases"]:
         if "error" in rec:
             continue
-        r = dg.replay(rec, **FIVE_PULSES)
+        r = dg.replay(rec, **rules)
         if r is None:
             lost += 1
         else:
@@ -1042,7 +1055,8 @@ if view is not None:
 md(r'''
 ### A fold that diverged is no evidence: the trimmed gain (recorded, not the rule)
 
-Of the wrong verdicts above and on the earlier splits, several have one thing in common: the true
+Of the wrong verdicts on the earlier splits (seeds 130000 and up, five pulses, above all), several
+have one thing in common: the true
 cause fitted all trials better than the base model, yet its held-out gain was far below zero
 (-0.74 for the pull of seed 130057). One trial did it. Its fold, the candidate's parameters
 fitted on the other trials, predicted it more than ten times worse than the base model did (the
@@ -1242,8 +1256,8 @@ its gain alone: a stiffening after a pull, a pull after a spine. False seconds d
 more often. `SECOND_STRUCTURE` and `SECOND_UNSEEN` tell a genuine second from a mimic by the
 structure it removes; could the same test rescue these? The code never tested their structure.
 Every session of the two calibration splits, of the former test split of seeds 110000 up, and of
-the test split of seeds 130000 up (read: its blind figures stand above, and the next test split
-draws new seeds) in which such a candidate appeared was run again on code that tests and records
+the former test split of seeds 130000 up (`development5`, read after its blind figures; the next
+test split drew new seeds) in which such a candidate appeared was run again on code that tests and records
 it (`below_retain`), with null draws of its own, so that nothing else moved (on the second
 calibration split the records are bit-identical to `calibration2_trimmed.json`'s, made by the same
 rules; the split of seeds 90000 up was not run again). Each such candidate, with the share of the first cause's structure its extended
@@ -1315,7 +1329,7 @@ What a candidate leaves there no amount of such data removes. The pull was fitte
 with the basis it had then (five pulses 0.2 s apart, 0.12 s wide, then a held step), and with two
 denser ones (nine pulses every 0.1 s from -0.4 to 0.4 s, 0.08 s wide, its basis now; the spine's
 thirteen, from -0.6 to 0.6 s), by `tools/pull_basis.py` (`data/sweep/current/pull_basis.json`;
-read sessions of the second calibration split and four misses of the test split of seeds 130000
+read sessions of the second calibration split and four misses of the former test split of seeds 130000
 up). Residual RMS over the session's noise:
 ''')
 
@@ -1424,9 +1438,65 @@ change their first cause to one whose second round never ran (left out of the co
 
 The pull that stiffens looked like the risk (noise-free, nine pulses come closer to a stiffening);
 on the calibration splits no session with a stiffening alone moved. These are read sessions and the choice was
-made on them, so no rate here is a test figure. The diagnosis now has nine pulses and `NULL_SCALE`
-1.9; the test figures at the top of the chapter are of the five-pulse diagnosis, and the test
-split that will measure this one (seeds 150000 and up) has not been run.
+made on them, so no rate here is a test figure. That is the next section's.
+''')
+
+md(r'''
+### Blind, on seeds 150000 and up: nine pulses
+
+The test split of seeds 150000 and up ran once on the code of `34f46ce` (nine pulses, `NULL_SCALE`
+1.9, every other rule as on seeds 130000 and up), and its figures were printed before any of its
+records was read. Beside it, the split of seeds 130000 and up, the five-pulse diagnosis's blind
+figures (now `development5`): two draws of 104 sessions by the same plan, each measured by its own
+code.
+''')
+
+code(r'''
+if test is not None and former5 is not None:
+    blind = {}
+    for name, sw in (("seeds 130000+, five pulses", former5), ("seeds 150000+, nine pulses", test)):
+        s_ = sw["summary"]
+        blind[name] = {"accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
+                       **{f"right, {k}": fmt(s_["accuracy_by_kind"][k]) for k in ("single", "two", "outside")},
+                       "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
+                       "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
+                       "inside flagged": fmt(s_["unexplained_inside"])}
+    display(pd.DataFrame(blind))
+    print("seeds 150000+, outside the vocabulary:")
+    outside_by_kind(test)
+    inside_flagged_by_verdict(test)
+    ft = friction(test)
+    slips = ft[ft.group == "hand_slip"]
+    print("friction shift (SE) of the hand slips: "
+          + ", ".join(f"{seed}: {v:.1f}" for seed, v in zip(slips["seed"], slips["friction shift (SE)"]))
+          + f"; FRICTION_DEFICIT = {dg.FRICTION_DEFICIT:g}")
+''')
+
+md(r'''
+What the nine pulses did, on seeds no rule was chosen on (its wrong verdicts are the table of
+wrong cases further up, which shows the test split):
+
+* **single effects: 58 of 60 right** [0.89, 0.99], against 52 of 60 with five pulses. Every pull
+  was named (15 of 15), none as a stiffening. The first round missed one session, a stiffening at
+  a signature of 1.3 named nothing (150035); a spine got a false second stiffening (150078);
+* **no false alarm in 20 `none` sessions**, for the third blind split running;
+* **two effects: 5 of 12 right, as before**: each of the seven misses names one of its two hidden
+  effects and not the other. The second round's gates, which the pulses do not touch, held the
+  second back;
+* **outside the vocabulary: worse.** Every knee bend is flagged (4 of 4), but two of the four
+  elbows are named a stiffening shoulder and not flagged (150097, 150098), where on seeds 130000
+  and up all four were flagged; and three of the four hand slips pass unseen, their friction shifts
+  short of `FRICTION_DEFICIT` (on seeds 130000 and up two of four did). Flagged at a signature of
+  twice the noise or more: 5 of 9 [0.27, 0.81], against the goal of 90 %;
+* **flagged `unexplained` inside the vocabulary: 9 of 92** [0.05, 0.18], against the goal of 5 %:
+  4 of the 83 sessions whose causes were right (two dampings, a pull and a spine, each named with a
+  remainder its null does not explain), 5 of the 9 whose causes were wrong.
+
+So the denser pull fixed what it was made for, on sessions it had never seen. The goals that stay
+unmet are the second cause of two-effect sessions and the flag: an elbow that a stiffening shoulder
+mimics, a slip that the friction coefficient absorbs. With four sessions per kind outside the
+vocabulary the intervals are wide, and the two splits differ there by about what one draw differs
+from another.
 ''')
 
 md(r'''
@@ -1459,11 +1529,13 @@ md(r'''
 
 - It can only **name** what it has a candidate for. Outside the vocabulary, the best it can do is
   "unexplained", and only when the missing effect leaves structure the null does not explain: a
-  small elbow give that looks like a shoulder pull is named as one (the sweep's `outside` rows).
+  small elbow give that looks like a shoulder effect is named as one (the sweep's `outside` rows; on
+  seeds 150000 and up two of the four elbows were named a stiffening shoulder, unflagged).
   A knee that bends is caught by the legs' rigidity test. Hands that slip round the bar leave no
   structure at all: the fitted friction coefficient absorbs nearly all of a slip (the four slips
   of the test split of seeds 110000 and up left residual signatures of 0.05-0.27 of the noise, where
-  their signatures were 1.8-5.5 times it). Only the friction check sees them, and only when the slip needs the coefficient
+  their signatures were 1.8-5.5 times it). Only the friction check sees them (on seeds 150000 and
+  up it saw one slip of four), and only when the slip needs the coefficient
   more than `FRICTION_DEFICIT` standard errors below its measurement: a mild slip, or a grip whose
   friction was measured loosely (a large standard error), passes unseen.
 - The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
@@ -1484,7 +1556,8 @@ md(r'''
 - Two effects at once are its weakest case: the second cause must pass a stricter test, and a
   first cause that partly mimics the second (a stiffening shoulder and a pull at the bottom) can
   hide it. On the test split of seeds 110000 and up it named one of the two hidden effects in all
-  twelve two-effect sessions, and missed the other in six (on seeds 130000 and up, in seven): six of its seven errors at a signature of twice the noise
+  twelve two-effect sessions, and missed the other in six (on seeds 130000 and up, and again on
+  150000 and up, in seven): six of its seven errors at a signature of twice the noise
   or more are these (on the single-effect sessions there it was right on 47 of 48). A stiffening
   together with a pull named as the pull alone (110089) is the commonest such miss, on every split:
   the stiffening on top of the pull keeps too little of its gain alone to pass `SECOND_RETAIN`, as
