@@ -1500,6 +1500,45 @@ from another.
 ''')
 
 md(r'''
+**Why the friction check cannot be stricter: the damping candidate is linear.** Two of the four
+sessions named right and flagged all the same (150032, 150033) are bar dampings, flagged by no
+structure test but by the friction check: their final models needed the hands' friction 6.3 and 6.5
+standard errors below its measurement, beyond `FRICTION_DEFICIT`. Both hide a *quadratic* damping
+(force growing with the bar's speed squared); the candidate's law is linear in the bar's velocity
+(anisotropic), and the hands' friction, the model's other loss, makes up the difference. Every split,
+by the law of the hidden damping (vocabulary sessions only):
+''')
+
+code(r'''
+def friction_by_damping_law(sw):
+    rows = {"quadratic damping": [], "other vocabulary sessions": []}
+    for rec in sw["cases"]:
+        if "error" in rec or rec["kind"] not in ("single", "two"):
+            continue
+        quadratic = rec["laws"].get("bar_damping") == "quadratic"
+        rows["quadratic damping" if quadratic else "other vocabulary sessions"].append(
+            rec["parameters"]["hand.friction_coefficient"]["shift_se"])
+    return {k: f"{len(v)}: {min(v):.1f} to {max(v):.1f}, median {np.median(v):.1f}" if v else "-" for k, v in rows.items()}
+
+nine = {name: load(Path(current_dir) / f"{name}_nine.json") for name in ("calibration", "calibration2")}
+laws_tab = {name: friction_by_damping_law(sw) for name, sw in
+            [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:] if sw is not None}
+display(pd.DataFrame(laws_tab).T.rename_axis("friction shift (SE): sessions, range"))
+''')
+
+md(r'''
+The other laws needed at most 3.5 standard errors less friction on the calibration splits (4.3 on
+any split); quadratic dampings needed up to 5.2 there and 7.6 on this test split (the positive
+shifts, models needing *more* friction, come from other laws). `FRICTION_DEFICIT` (6) was chosen
+beyond every calibration session, and even so this test split's quadratic dampings crossed it,
+while slips that needed less passed unseen: 150101 and 150103 needed -4.4 and -5.5. A damping
+candidate with a quadratic term would take that loss where it belongs; the threshold could then
+move towards the other laws' 3.5-4.3, within reach of such slips, though not of a slip as mild as
+150100's -1.7. It changes every fit, so its thresholds must be chosen again on the calibration
+splits and measured on a new test split: not done here.
+''')
+
+md(r'''
 ## Truth appendix (the analysis above never read this)
 
 The lab keeps what it hid in `data/truth/`. Only now, after the verdict, does the chapter open it,
