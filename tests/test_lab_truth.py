@@ -69,6 +69,10 @@ CASES = {
                     lambda m, p, f: replace(m, bar=replace(m.bar, damping=300.0))),
     "anisotropic_bar": (ModelOptions(bar_damping="anisotropic"), {"bar_damping": 300.0, "bar_damping_y": 120.0}, {},
                         lambda m, p, f: replace(m, bar=replace(m.bar, damping=300.0, damping_y=120.0))),
+    # the mixed law against the truth's own quadratic drag (-c2 |v| v, written apart in lab.truth)
+    "mixed_bar": (ModelOptions(bar_damping="mixed"), {"bar_damping": 300.0, "bar_damping_y": 120.0, "bar_damping_q": 900.0},
+                  {}, lambda m, p, f: replace(m, bar=replace(m.bar, damping=300.0, damping_y=120.0,
+                                                             damping_quadratic=900.0))),
     "two_segment_torso": (ModelOptions(two_segment_torso=True), split_torso(SEG["torso"]),
                           {"phi_p": lambda t: 0.25 * np.sin(3.0 * t)},
                           lambda m, p, f: replace(m, body=replace(m.body, torso=truth_torso(p)))),

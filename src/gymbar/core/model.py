@@ -131,8 +131,10 @@ def _used_parameters(o: ModelOptions) -> list:
                                              "spine_offset", "c_wl")]
     if not o.bar_damping:
         used.remove("bar_damping")
-    if o.bar_damping != "anisotropic":
+    if o.bar_damping not in ("anisotropic", "mixed"):
         used.remove("bar_damping_y")
+    if o.bar_damping != "mixed":
+        used.remove("bar_damping_q")
     if o.nonlinear_shoulder not in ("cubic", "poly"):
         used.remove("shoulder_k3")
     if o.nonlinear_shoulder != "poly":
@@ -259,8 +261,13 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     c_bx = c_by = 0
     if o.bar_damping == "viscous":
         c_bx = c_by = P["bar_damping"]
-    elif o.bar_damping == "anisotropic":
+    elif o.bar_damping in ("anisotropic", "mixed"):
         c_bx, c_by = P["bar_damping"], P["bar_damping_y"]
+    if o.bar_damping == "mixed":
+        # a quadratic drag adds |v| times the quadratic coefficient to both viscous ones
+        bar_speed = sm.sqrt(u[0] ** 2 + u[1] ** 2)
+        c_bx = c_bx + P["bar_damping_q"] * bar_speed
+        c_by = c_by + P["bar_damping_q"] * bar_speed
     if o.bar_damping:
         loads.append((B, -(c_bx * u[0] * N.x + c_by * u[1] * N.y)))
     for body in bodies:

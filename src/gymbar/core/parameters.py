@@ -10,7 +10,7 @@ import numpy as np
 from gymbar.core.options import PARAMETER_DOC
 
 #: values of the extension parameters at zero magnitude
-EXTENSION_DEFAULTS = {"bar_damping": 0.0, "bar_damping_y": 0.0, "shoulder_k2": 0.0, "shoulder_k3": 0.0, "shoulder_kn": 0.0,
+EXTENSION_DEFAULTS = {"bar_damping": 0.0, "bar_damping_y": 0.0, "bar_damping_q": 0.0, "shoulder_k2": 0.0, "shoulder_k3": 0.0, "shoulder_kn": 0.0,
                       "shoulder_e0": 0.02, "spine_offset": 0.0, "c_wl": 0.0}
 #: the sign() of the Coulomb friction is tanh(omega / friction_eps); 1e-3 rad/s is far below the
 #: arm angular speeds of a swing (several rad/s) except for the instant it turns.
