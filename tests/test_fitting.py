@@ -88,3 +88,35 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
     assert np.max(np.abs(u - expected)[inner]) < 0.02 * np.max(np.abs(expected))
     with pytest.raises(ValueError, match="bar_damping"):
         with_pulses(CANDIDATES["bar_damping"], centres, 0.08)
+
+
+def test_the_mixed_damping_candidate_is_the_linear_one_plus_a_quadratic_drag(tmp_path):
+    """:data:`MIXED_DAMPING` (a what-if): with its quadratic coefficient at zero it is the named
+    (anisotropic) damping candidate at the same viscous values, to rounding; its third parameter is
+    the model's ``bar_damping_q`` in N s^2/m^2 (its scale times the fitted number), and a non-zero
+    drag moves the markers."""
+    from gymbar.analysis.fitting import MIXED_DAMPING, Problem, prepare_trials
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.lab.sessions import SessionSpec, make_session
+    from gymbar.session import read_session
+
+    make_session(SessionSpec(seed=172, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    linear = Problem(s.model, prepare_trials(s), ("bar_damping",), nm)
+    mixed = Problem(s.model, prepare_trials(s), (MIXED_DAMPING,), nm)
+    assert mixed.causes == ("bar_damping",) and (linear.n_cause, mixed.n_cause) == (2, 3)
+    at = linear.n_nuis + linear.n_skin
+    z_lin = linear.z0()
+    z_lin[at:at + 2] = (3.0, 1.5)                          # 300 and 150 N s/m
+    z_mix = mixed.z0()
+    z_mix[at:at + 3] = (3.0, 1.5, 0.0)
+    # the residual's last rows are the causes' priors (one per parameter), the markers' before them
+    r_lin, r_mix = linear.residual(z_lin)[:-2], mixed.residual(z_mix)[:-3]
+    np.testing.assert_allclose(r_mix, r_lin, rtol=0, atol=1e-9 * np.max(np.abs(r_lin)))
+    z_mix[at + 2] = 2.0
+    names = mixed.cm.param_names
+    p = mixed.params(z_mix)
+    assert p[names.index("bar_damping_q")] == 2.0 * MIXED_DAMPING.scale[2] == 600.0      # N s^2/m^2
+    assert (p[names.index("bar_damping")], p[names.index("bar_damping_y")]) == (300.0, 150.0)
+    assert np.max(np.abs(mixed.residual(z_mix)[:-3] - r_lin)) > 1e3 * 1e-9 * np.max(np.abs(r_lin))

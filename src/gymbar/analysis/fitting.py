@@ -49,7 +49,7 @@ from gymbar.core.parameters import (default_split_offline, model_parameters, par
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "spine_offset", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "spine_offset", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -184,6 +184,15 @@ CANDIDATES = {
     "two_segment_torso": pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
                                          extra=(("spine_offset_change", 0.01, "m"),)),
 }
+
+
+#: the damping candidate with a quadratic drag besides its anisotropic viscous terms (the core's
+#: ``"mixed"`` law): a what-if for a study, not the diagnosis's candidate.  On the lab's quadratic
+#: dampings the linear candidate leaves the loss to the hands' friction (the test split of seeds
+#: 150000+ needed it 6.3-7.6 SE below its measurement, chapter 7), which the friction check then
+#: reads as a slipping grip.  Scale 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s
+MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y", "damping_quadratic"),
+                              (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), signs=(1, 1, 1))
 
 
 def _spec(cause) -> CandidateSpec:
@@ -542,7 +551,9 @@ class Problem:
                 split.pop("rest")
                 values.update(split)
             elif c.cause == "bar_damping":
-                values["bar_damping"], values["bar_damping_y"] = v
+                values["bar_damping"], values["bar_damping_y"] = v[:2]
+                if c.law == "mixed":
+                    values["bar_damping_q"] = v[2]
             elif c.cause == "nonlinear_shoulder":
                 values["shoulder_k2"] = v[0] * values["k_s"] / E_REF
                 values["shoulder_k3"] = v[1] * values["k_s"] / E_REF ** 2

@@ -302,7 +302,9 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     parameters at zero, as the diagnosis starts it (weighted as a session with ``spec``'s noise).
     ``causes``: candidates' names, or ``{label: name or CandidateSpec}`` (candidates of other forms,
     :func:`gymbar.analysis.fitting.with_pulses`, under labels of their own).
-    Returns ``{"base" or cause or label: {"rms_m", "converged", "iterations"}}``.
+    Returns ``{"base" or cause or label: {"rms_m", "converged", "iterations", "shifts_se"}}``,
+    ``shifts_se`` the fitted base values' shifts from their reported ones in standard errors
+    (``{"hand.friction_coefficient": ...}``, as the diagnosis's ``parameters`` report them).
 
     Noise-free, a candidate that leaves as little as the true one cannot be told from it by any
     amount of data like these: the two residual RMS values side by side measure, for each pair, how
@@ -311,7 +313,7 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     from dataclasses import replace
 
     from gymbar.analysis.diagnosis import FIT_MAX_ITER, FIT_TOL, fit_base
-    from gymbar.analysis.fitting import Problem, fit, prepare_trials
+    from gymbar.analysis.fitting import NUISANCE, Problem, fit, prepare_trials
     from gymbar.session import read_session
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -321,7 +323,8 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     nm = _noise_model(spec.noise, spec.rate, spec.cutoff)
     base_p = Problem(session.model, trials, (), nm)
     base, _ = fit_base(base_p)
-    entry = lambda f: {"rms_m": float(f.rms * nm.white_sd), "converged": bool(f.converged), "iterations": int(f.iterations)}
+    entry = lambda f: {"rms_m": float(f.rms * nm.white_sd), "converged": bool(f.converged), "iterations": int(f.iterations),
+                       "shifts_se": {key: float(zv) for (key, _), zv in zip(NUISANCE, f.z[:base_p.n_nuis])}}
     out = {"base": entry(base)}
     if not isinstance(causes, dict):
         causes = {c: c for c in causes}

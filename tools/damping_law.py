@@ -1,0 +1,67 @@
+"""Does a quadratic drag in the damping candidate take the loss off the hands' friction?  Noise-free fits.
+
+For each lab session (``gymbar.lab.sweep.case(SEED)``) the session is made again without noise and
+fitted by the base model and by the base model with the bar-damping candidate, once as the diagnosis
+has it (anisotropic viscous, ``fitting.CANDIDATES["bar_damping"]``) and once with a quadratic drag
+besides (``fitting.MIXED_DAMPING``, the core's ``"mixed"`` law: a what-if, the diagnosis itself is
+not changed), both from one base fit (:func:`gymbar.lab.sessions.candidate_residuals`).  Each fit's
+residual in noise units (the session's marker noise) and the shift of the hands' friction
+coefficient it needed, in standard errors of its measurement: what the diagnosis's friction check
+(``FRICTION_DEFICIT``) reads.  A slipping grip's session tells whether the drag would hide a slip.
+Usage (about a minute per session on one core):
+
+    .venv/bin/python tools/damping_law.py --out data/sweep/current/damping_law.json SEED [SEED ...]
+"""
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from gymbar.analysis import fitting
+from gymbar.files import OutputError, check_output, write_json_atomic
+from gymbar.lab import sweep
+from gymbar.lab.sessions import candidate_residuals
+
+STAMP = "tools/damping_law.py"
+FRICTION = "hand.friction_coefficient"
+
+
+def session(seed: int) -> dict:
+    """One session's noise-free residuals (noise units), friction shifts (SE) and convergence."""
+    t0 = time.perf_counter()
+    c = sweep.case(seed)
+    spec = sweep.session_spec(c)
+    fits = candidate_residuals(spec, {"linear": "bar_damping", "mixed": fitting.MIXED_DAMPING})
+    return {"seed": seed, "split": c["split"], "kind": c["kind"], "hidden": c["hidden"], "outside": c["outside"],
+            "laws": {e["name"]: e["law"] for e in c["effects"]}, "noise_m": spec.noise,
+            "residual_over_noise": {k: v["rms_m"] / spec.noise for k, v in fits.items()},
+            "friction_shift_se": {k: v["shifts_se"][FRICTION] for k, v in fits.items()},
+            "converged": {k: v["converged"] for k, v in fits.items()},
+            "seconds": time.perf_counter() - t0}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("seeds", nargs="+", type=int, metavar="SEED")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--force", action="store_true", help="replace a previous --out of this tool")
+    a = ap.parse_args(argv)
+    try:
+        check_output(a.out, STAMP, force=a.force)
+    except OutputError as err:
+        print(f"damping_law: {err}", file=sys.stderr)
+        return 1
+    rows = []
+    for seed in a.seeds:
+        rows.append(session(seed))
+        r, f = rows[-1]["residual_over_noise"], rows[-1]["friction_shift_se"]
+        what = " + ".join(rows[-1]["hidden"] + rows[-1]["outside"]) or rows[-1]["kind"]
+        print(f"{seed} ({what}, {rows[-1]['laws']}): "
+              + ", ".join(f"{k} {r[k]:.3f} (friction {f[k]:+.1f} SE)" for k in r), flush=True)
+    write_json_atomic(a.out, {"about": __doc__.splitlines()[0], "sessions": rows}, stamp=STAMP)
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
