@@ -1534,8 +1534,37 @@ beyond every calibration session, and even so this test split's quadratic dampin
 while slips that needed less passed unseen: 150101 and 150103 needed -4.4 and -5.5. A damping
 candidate with a quadratic term would take that loss where it belongs; the threshold could then
 move towards the other laws' 3.5-4.3, within reach of such slips, though not of a slip as mild as
-150100's -1.7. It changes every fit, so its thresholds must be chosen again on the calibration
-splits and measured on a new test split: not done here.
+150100's -1.7. Would it? Ten read sessions made again without noise (`tools/damping_law.py`,
+`data/sweep/current/damping_law.json`; five quadratic dampings, two linear or anisotropic ones and
+three slips), each fitted by the base model and by the damping candidate twice: as the diagnosis has
+it, and with a quadratic drag besides (`fitting.MIXED_DAMPING`, the core's `"mixed"` law, checked
+against the lab's own quadratic drag to 1e-9 m), with the friction coefficient's shift each fit
+needed:
+''')
+
+code(r'''
+damping_runs = load(Path(current_dir) / "damping_law.json")
+if damping_runs is not None:
+    rows = []
+    for run in damping_runs["sessions"]:
+        what = run["outside"][0] if run["outside"] else run["laws"]["bar_damping"] + " damping"
+        rows.append({"seed": run["seed"], "hidden": what,
+                     **{f"{k}: residual / noise": v for k, v in run["residual_over_noise"].items()},
+                     **{f"{k}: friction shift (SE)": v for k, v in run["friction_shift_se"].items()}})
+    display(pd.DataFrame(rows).set_index("seed").round(2))
+else:
+    print("data/sweep/current/damping_law.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+Noise-free, on the quadratic dampings the linear candidate leaves 0.20-0.28 of the noise and needs
+the friction 3.6-5.7 standard errors low; with the drag it leaves 0.02-0.15 and needs 0.1-1.6. On
+the linear and anisotropic dampings the drag changes nothing, and on the slips nothing either: a
+drag on the bar cannot take up a slip's loss at the hands (they still need 4.0-8.6 standard errors
+less friction). So the drag would take from the friction check exactly what it should. Adopting it
+changes every damping fit: the calibration splits must be diagnosed again with it, `FRICTION_DEFICIT`
+and `NULL_SCALE` chosen on them, and a new test split run. None of that is done here; the diagnosis
+still has the linear candidate.
 ''')
 
 md(r'''
