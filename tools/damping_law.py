@@ -12,13 +12,11 @@ Usage (about a minute per session on one core):
 
     .venv/bin/python tools/damping_law.py --out data/sweep/current/damping_law.json SEED [SEED ...]
 """
-import argparse
-import sys
 import time
-from pathlib import Path
+
+import _study
 
 from gymbar.analysis import fitting
-from gymbar.files import OutputError, check_output, write_json_atomic
 from gymbar.lab import sweep
 from gymbar.lab.sessions import candidate_residuals
 
@@ -40,27 +38,14 @@ def session(seed: int) -> dict:
             "seconds": time.perf_counter() - t0}
 
 
+def line(row: dict) -> str:
+    r, f = row["residual_over_noise"], row["friction_shift_se"]
+    what = " + ".join(row["hidden"] + row["outside"]) or row["kind"]
+    return f"{row['seed']} ({what}, {row['laws']}): " + ", ".join(f"{k} {r[k]:.3f} (friction {f[k]:+.1f} SE)" for k in r)
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("seeds", nargs="+", type=int, metavar="SEED")
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--force", action="store_true", help="replace a previous --out of this tool")
-    a = ap.parse_args(argv)
-    try:
-        check_output(a.out, STAMP, force=a.force)
-    except OutputError as err:
-        print(f"damping_law: {err}", file=sys.stderr)
-        return 1
-    rows = []
-    for seed in a.seeds:
-        rows.append(session(seed))
-        r, f = rows[-1]["residual_over_noise"], rows[-1]["friction_shift_se"]
-        what = " + ".join(rows[-1]["hidden"] + rows[-1]["outside"]) or rows[-1]["kind"]
-        print(f"{seed} ({what}, {rows[-1]['laws']}): "
-              + ", ".join(f"{k} {r[k]:.3f} (friction {f[k]:+.1f} SE)" for k in r), flush=True)
-    write_json_atomic(a.out, {"about": __doc__.splitlines()[0], "sessions": rows}, stamp=STAMP)
-    print(f"wrote {a.out}")
-    return 0
+    return _study.run(__doc__, STAMP, session, line, argv)
 
 
 if __name__ == "__main__":

@@ -21,13 +21,11 @@ session's marker noise).  Usage (about a minute per session on one core):
 
     .venv/bin/python tools/pull_basis.py --out data/sweep/current/pull_basis.json SEED [SEED ...]
 """
-import argparse
-import sys
 import time
-from pathlib import Path
+
+import _study
 
 from gymbar.analysis import fitting
-from gymbar.files import OutputError, check_output, write_json_atomic
 from gymbar.lab import sweep
 from gymbar.lab.sessions import candidate_residuals
 
@@ -53,29 +51,18 @@ def session(seed: int) -> dict:
             "seconds": time.perf_counter() - t0}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("seeds", nargs="+", type=int, metavar="SEED")
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--force", action="store_true", help="replace a previous --out of this tool")
-    a = ap.parse_args(argv)
-    try:
-        check_output(a.out, STAMP, force=a.force)
-    except OutputError as err:
-        print(f"pull_basis: {err}", file=sys.stderr)
-        return 1
-    rows = []
-    for seed in a.seeds:
-        rows.append(session(seed))
-        r = rows[-1]["residual_over_noise"]
-        print(f"{seed} ({' + '.join(rows[-1]['hidden']) or rows[-1]['kind']}): "
-              + ", ".join(f"{k} {v:.3f}" for k, v in r.items()), flush=True)
+def line(row: dict) -> str:
+    r = row["residual_over_noise"]
+    return f"{row['seed']} ({' + '.join(row['hidden']) or row['kind']}): " + ", ".join(f"{k} {v:.3f}" for k, v in r.items())
+
+
+def bases() -> dict:
     centres, width = fitting.CANDIDATES["active_shoulder"].basis
-    basis = {"present": (list(centres), width),
-             **{k: (list(c), w) for k, (c, w) in BASES.items()}}
-    write_json_atomic(a.out, {"about": __doc__.splitlines()[0], "bases_s": basis, "sessions": rows}, stamp=STAMP)
-    print(f"wrote {a.out}")
-    return 0
+    return {"bases_s": {"present": (list(centres), width), **{k: (list(c), w) for k, (c, w) in BASES.items()}}}
+
+
+def main(argv=None) -> int:
+    return _study.run(__doc__, STAMP, session, line, argv, extra=bases)
 
 
 if __name__ == "__main__":
