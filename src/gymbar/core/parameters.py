@@ -10,8 +10,12 @@ import numpy as np
 from gymbar.core.options import PARAMETER_DOC
 
 #: values of the extension parameters at zero magnitude
-EXTENSION_DEFAULTS = {"bar_damping": 0.0, "bar_damping_y": 0.0, "bar_damping_q": 0.0, "shoulder_k2": 0.0, "shoulder_k3": 0.0, "shoulder_kn": 0.0,
+EXTENSION_DEFAULTS = {"bar_damping": 0.0, "bar_damping_y": 0.0, "shoulder_k2": 0.0, "shoulder_k3": 0.0, "shoulder_kn": 0.0,
                       "shoulder_e0": 0.02, "spine_offset": 0.0, "c_wl": 0.0}
+#: extension parameters at zero magnitude that :func:`model_parameters` does not list (so the
+#: parameter sets the lab records in its truth files stay as they were made), filled in by
+#: :func:`parameter_vector` for a model that has them: the mixed bar damping's quadratic drag
+LATE_DEFAULTS = {"bar_damping_q": 0.0}
 #: the sign() of the Coulomb friction is tanh(omega / friction_eps); 1e-3 rad/s is far below the
 #: arm angular speeds of a swing (several rad/s) except for the instant it turns.
 FRICTION_EPS = 1e-3
@@ -137,11 +141,12 @@ def model_parameters(model: dict, **extra) -> dict:
 
 
 def parameter_vector(names, values: dict) -> np.ndarray:
-    """The numeric vector in the order ``names`` (a compiled model's ``param_names``)."""
-    missing = [n for n in names if n not in values]
+    """The numeric vector in the order ``names`` (a compiled model's ``param_names``); a name of
+    :data:`LATE_DEFAULTS` that ``values`` lacks takes its zero magnitude."""
+    missing = [n for n in names if n not in values and n not in LATE_DEFAULTS]
     if missing:
         raise KeyError(f"parameter(s) {missing} have no value")
-    return np.array([values[n] for n in names], dtype=float)
+    return np.array([values.get(n, LATE_DEFAULTS.get(n)) for n in names], dtype=float)
 
 
 def example_model() -> dict:
