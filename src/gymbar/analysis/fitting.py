@@ -190,7 +190,11 @@ CANDIDATES = {
 #: ``"mixed"`` law): a what-if for a study, not the diagnosis's candidate.  On the lab's quadratic
 #: dampings the linear candidate leaves the loss to the hands' friction (the test split of seeds
 #: 150000+ needed it 6.3-7.6 SE below its measurement, chapter 7), which the friction check then
-#: reads as a slipping grip.  Scale 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s
+#: reads as a slipping grip.  Scale 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s.  Not ready
+#: to be the candidate: tried so on 19 sessions of the first calibration split, its viscous and
+#: quadratic terms traded off over the swing's speeds (a quadratic damping fitted -7.8 and -5.3 N s/m
+#: with +29.6 N s^2/m^2), and the per-parameter sign test of ``diagnosis._physical`` then rejected
+#: two real dampings; a sum of such terms needs a test of its dissipation instead
 MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y", "damping_quadratic"),
                               (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), signs=(1, 1, 1))
 
