@@ -932,6 +932,7 @@ def friction(sweep):
             continue
         group = rec["outside"][0] if rec["kind"] == "outside" else ("none" if rec["kind"] == "none" else "vocabulary")
         rows.append({"seed": rec["seed"], "group": group, "signature": rec["signature_over_noise"],
+                     "quadratic damping": rec["laws"].get("bar_damping") == "quadratic",
                      "friction shift (SE)": rec["parameters"]["hand.friction_coefficient"]["shift_se"]})
     return pd.DataFrame(rows)
 
@@ -1511,14 +1512,11 @@ by the law of the hidden damping (vocabulary sessions only):
 
 code(r'''
 def friction_by_damping_law(sw):
-    rows = {"quadratic damping": [], "other vocabulary sessions": []}
-    for rec in sw["cases"]:
-        if "error" in rec or rec["kind"] not in ("single", "two"):
-            continue
-        quadratic = rec["laws"].get("bar_damping") == "quadratic"
-        rows["quadratic damping" if quadratic else "other vocabulary sessions"].append(
-            rec["parameters"]["hand.friction_coefficient"]["shift_se"])
-    return {k: f"{len(v)}: {min(v):.1f} to {max(v):.1f}, median {np.median(v):.1f}" if v else "-" for k, v in rows.items()}
+    voc = friction(sw).query("group == 'vocabulary'")
+    quad = voc["quadratic damping"]
+    return {name: (f"{len(v)}: {v.min():.1f} to {v.max():.1f}, median {v.median():.1f}" if len(v) else "-")
+            for name, v in (("quadratic damping", voc.loc[quad, "friction shift (SE)"]),
+                            ("other vocabulary sessions", voc.loc[~quad, "friction shift (SE)"]))}
 
 nine = {name: load(Path(current_dir) / f"{name}_nine.json") for name in ("calibration", "calibration2")}
 laws_tab = {name: friction_by_damping_law(sw) for name, sw in
