@@ -1490,8 +1490,8 @@ wrong cases further up, which shows the test split):
   short of `FRICTION_DEFICIT` (on seeds 130000 and up two of four did). Flagged at a signature of
   twice the noise or more: 5 of 9 [0.27, 0.81], against the goal of 90 %;
 * **flagged `unexplained` inside the vocabulary: 9 of 92** [0.05, 0.18], against the goal of 5 %:
-  4 of the 83 sessions whose causes were right (two dampings, a pull and a spine, each named with a
-  remainder its null does not explain), 5 of the 9 whose causes were wrong.
+  4 of the 83 sessions whose causes were right (a pull and a spine by a remainder their nulls do
+  not explain, two dampings by the friction check, next), 5 of the 9 whose causes were wrong.
 
 So the denser pull fixed what it was made for, on sessions it had never seen. The goals that stay
 unmet are the second cause of two-effect sessions and the flag: an elbow that a stiffening shoulder
