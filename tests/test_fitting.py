@@ -1,6 +1,8 @@
 """The fit's skin markers (:func:`gymbar.analysis.fitting.skin_displacement`) against a hand
-computation, and what a segment of zero length (a simulation that blew up) does to them."""
+computation, and what a segment of zero length (a simulation that blew up) does to them; the
+candidates' what-if forms; the bar damping's work against the generated code's energy."""
 import numpy as np
+import pytest
 
 from gymbar.analysis.fitting import SKIN, skin_displacement
 
@@ -120,3 +122,70 @@ def test_the_mixed_damping_candidate_is_the_linear_one_plus_a_quadratic_drag(tmp
     assert p[names.index("bar_damping_q")] == 2.0 * MIXED_DAMPING.scale[2] == 600.0      # N s^2/m^2
     assert (p[names.index("bar_damping")], p[names.index("bar_damping_y")]) == (300.0, 150.0)
     assert np.max(np.abs(mixed.residual(z_mix)[:-3] - r_lin)) > 1e3 * 1e-9 * np.max(np.abs(r_lin))
+
+
+def test_the_bar_work_basis_is_the_energy_a_damped_swing_loses():
+    """:func:`bar_work_basis` against the generated code's own energy (kinetic + potential, an
+    independent output): with the joints held and the hands' friction and the shoulder's damping
+    off, the bar damping is all that takes energy out, so the energy lost over a swing is
+    ``sum(W @ c)`` for the bar velocities the swing had -- also with a viscous term below zero that
+    the quadratic drag outweighs."""
+    from gymbar.analysis.fitting import bar_work_basis
+    from gymbar.core.channels import Channels
+    from gymbar.core.codegen import compiled_model
+    from gymbar.core.model import ModelOptions
+    from gymbar.core.parameters import example_model, model_parameters
+    from gymbar.core.simulate import initial_state, simulate
+
+    m = compiled_model(ModelOptions(bar_damping="mixed"))
+    ts = np.linspace(0.0, 2.0, 8001)
+    held = Channels.constant(["phi_s", "phi_h"], [0.3, -0.4])
+    for c in ((300.0, 150.0, 0.0), (-20.0, -10.0, 400.0), (0.0, 0.0, 250.0)):
+        p = model_parameters(example_model(), mu=0.0, b_s=0.0, bar_damping=c[0], bar_damping_y=c[1],
+                             bar_damping_q=c[2])
+        f = simulate(m, p, initial_state(m, theta_a=2.6, u_theta_a=-1.0), ts, held, rtol=1e-10, atol=1e-11).frame
+        lost = f["energy"].iloc[0] - f["energy"].iloc[-1]
+        W = bar_work_basis("mixed", f["u_x_b"], f["u_y_b"], ts)
+        assert f["y_b"].min() < -0.05                       # the bar was loaded: it moved
+        assert lost > 1.0                                    # joules
+        assert np.sum(W @ np.array(c)) == pytest.approx(lost, rel=1e-4), c
+        if c[2] == 0.0:                                      # the anisotropic law's columns are the mixed law's first two
+            np.testing.assert_allclose(bar_work_basis("anisotropic", f["u_x_b"], f["u_y_b"], ts), W[:, :2], rtol=1e-12)
+
+
+def test_a_damping_is_physical_by_the_work_it_does(tmp_path):
+    """``diagnosis._physical``: for the anisotropic law (one coefficient per axis) the test of the
+    work along the motion is the test of each coefficient against two of its standard errors; the
+    mixed law may have a viscous coefficient below zero when its quadratic drag takes out more than
+    it puts in.  The fit's covariance here is made up (a random Jacobian): the test is of the rule."""
+    from types import SimpleNamespace
+
+    from gymbar.analysis.diagnosis import Model, _physical
+    from gymbar.analysis.fitting import MIXED_DAMPING, Problem, prepare_trials
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.lab.sessions import SessionSpec, make_session
+    from gymbar.session import read_session
+
+    make_session(SessionSpec(seed=173, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    rng = np.random.default_rng(5)
+    for spec, n in (("bar_damping", 2), (MIXED_DAMPING, 3)):
+        p = Problem(s.model, prepare_trials(s), (spec,), nm)
+        at = p.n_nuis + p.n_skin
+        J = rng.normal(size=(3 * p.n_shared, p.n_shared))
+        se = np.sqrt(np.diag(np.linalg.pinv(J.T @ J)))[at:at + n]
+
+        def physical(ratios):
+            z = p.z0()
+            z[at:at + n] = np.asarray(ratios, float) * se
+            return _physical(Model(p, SimpleNamespace(z=z, jacobian=J), None), "bar_damping")
+
+        if n == 2:
+            assert physical((3.0, -1.9)) and physical((-1.9, 2.1))
+            assert not physical((3.0, -2.1)) and not physical((-2.1, 5.0))
+            assert not physical((1.9, 1.9))                  # neither beyond its error
+        else:
+            assert not physical((-5.0, -5.0, 0.0))           # a bar that feeds energy in
+            assert physical((-5.0, -5.0, 500.0))             # ... outweighed by its drag
+            assert not physical((0.0, 0.0, -500.0))

@@ -37,8 +37,9 @@ The method (the book's diagnosis chapter explains each step and measures it):
    least :data:`SECOND_RETAIN` of the gain it had alone, and leave at most
    :data:`SECOND_STRUCTURE` of the structure the first cause left).  The same rules re-applied to
    a recorded result, with other thresholds: :func:`replay`.  A candidate whose fitted
-   parameters are unphysical (a bar damping negative by more than two standard errors, or none
-   positive by more than two) is never significant.
+   parameters are unphysical (a bar damping whose work along the fitted motion feeds energy in,
+   along either of the bar's axes, by more than two standard errors, or takes out none beyond two)
+   is never significant.
 5. **Is anything left?**  The extended (or base) model's residual is tested for structure the null
    does not explain: the power of its slow part (below 2.5 Hz) overall, and the rigidity of each
    segment the markers span (hip-ankle, shoulder-hip, bar-shoulder distances against the model's),
@@ -62,7 +63,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gymbar.analysis import crossval, null
-from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, fit, prepare_trials, spine_offset
+from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, damping_work, fit, prepare_trials, spine_offset
 from gymbar.analysis.noise import estimate_noise
 from gymbar.precision import pm1, sig, whole
 
@@ -617,7 +618,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     rec["significant"] = _first_gain(rec, decided_by["statistic"], decided_by["scale"]) is not None
                 _say(f"    {' + '.join(key):40s} " + _gain_text(rec, decided_by if round_ == 0 else None)
                      + f" -> {'significant' if (rec['significant'] if round_ == 0 else g > q and phys) else 'not significant'}"
-                     + ("" if phys else " (unphysical: a damping that is negative, or not above zero)")
+                     + ("" if phys else " (unphysical: a damping that feeds energy in, or takes out none beyond its error)")
                      + _diverged_text(rec["diverged_folds"], current.causes), quiet)
                 if round_ > 0:
                     # the second round's own tests, recorded (alone: the first round's significant gains)
@@ -971,19 +972,24 @@ def diagnose_folder(folder) -> dict:
 
 
 def _physical(m: Model, cause: str) -> bool:
-    """Whether the candidate's fitted parameters that physics keeps non-negative
-    (:attr:`gymbar.analysis.fitting.CandidateSpec.signs`) are none negative by more than two of
-    their standard errors (from the fit's Jacobian), and one positive by more than two.  A bar
-    that feeds energy into the swing is no bar damping, however much it gains; nor is a gain
-    whose damping is indistinguishable from zero."""
-    spec = CANDIDATES[cause]
-    if not any(spec.signs):
+    """Whether a damping candidate (:attr:`gymbar.analysis.fitting.CandidateSpec.dissipative`) takes
+    energy out of the swing: the work its fitted force does along the fitted motion
+    (:func:`gymbar.analysis.fitting.damping_work`), along each of the bar's axes, is on neither axis
+    negative by more than two of its standard errors (from the fit's covariance of the candidate's
+    parameters), and on one positive by more than two.  A bar that feeds energy into the swing is no
+    bar damping, however much it gains; nor is a gain whose damping is indistinguishable from zero.
+    For a law of one term per axis this is the test of each coefficient's sign; for the mixed law
+    it allows a viscous term below zero that the quadratic one outweighs at the speeds reached."""
+    spec = next(c for c in m.problem.cand if c.cause == cause)
+    if not spec.dissipative:
         return True
     cols = _cause_columns(m.problem, cause)
-    se = _cause_se_scaled(m)[cols - (m.problem.n_nuis + m.problem.n_skin)]
-    z = m.fit.z[cols]
-    signed = [(zj, sj) for zj, sj, sign in zip(z, se, spec.signs) if sign > 0]
-    return bool(all(zj >= -2.0 * sj for zj, sj in signed) and any(zj > 2.0 * sj for zj, sj in signed))
+    b = m.problem.n_nuis + m.problem.n_skin
+    scale = m.problem._cause_scale[cols - b]
+    W = damping_work(m.problem, m.fit.z, cause) * scale            # J per unit of scaled z
+    work = W @ m.fit.z[cols]
+    se = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", W, _cause_cov_scaled(m)[np.ix_(cols - b, cols - b)], W), 0.0))
+    return bool(np.all(work >= -2.0 * se) and np.any(work > 2.0 * se))
 
 
 def _gain_text(rec: dict, decided_by: dict | None) -> str:
@@ -1102,10 +1108,16 @@ def _cause_se_scaled(m: Model) -> np.ndarray:
     of ``z``): the fit's Gauss-Newton covariance (its Jacobian, prior rows included, residuals in
     units of the noise's white level).  For a low-pass filtered session the samples are correlated
     and these are too small by about the square root of the samples per filter period."""
+    return np.sqrt(np.maximum(np.diag(_cause_cov_scaled(m)), 0.0))
+
+
+def _cause_cov_scaled(m: Model) -> np.ndarray:
+    """The covariance of the causes' block of ``z`` (scaled units) that :func:`_cause_se_scaled`
+    takes the diagonal of."""
     p = m.problem
     J = m.fit.jacobian
     b = p.n_nuis + p.n_skin
-    return np.sqrt(np.maximum(np.diag(np.linalg.pinv(J.T @ J))[b:p.n_shared], 0.0))
+    return np.linalg.pinv(J.T @ J)[b:p.n_shared, b:p.n_shared]
 
 
 def _cause_errors(m: Model) -> dict:

@@ -49,7 +49,7 @@ from gymbar.core.parameters import (default_split_offline, model_parameters, par
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "spine_offset", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "bar_work_basis", "damping_work", "spine_offset", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -141,8 +141,10 @@ class CandidateSpec:
     names: tuple
     scale: tuple
     units: tuple
-    #: +1 for a parameter that physics keeps non-negative (a damping coefficient), 0 otherwise
-    signs: tuple = ()
+    #: a damping: the work its fitted force does along the fitted motion must take energy out of the
+    #: swing (:func:`damping_work`, tested by ``gymbar.analysis.diagnosis``), whatever the signs of
+    #: its separate terms
+    dissipative: bool = False
     #: a time-profiled candidate's basis, ``(centres, width)`` (s) for :func:`shift_basis`: its first
     #: ``len(centres) + 1`` parameters are the pulses' amplitudes and the held step's; ``()`` for a
     #: candidate with constant parameters
@@ -177,7 +179,7 @@ def with_pulses(spec: CandidateSpec, centres, width: float) -> CandidateSpec:
 
 CANDIDATES = {
     "bar_damping": CandidateSpec("bar_damping", "anisotropic", ("damping_x", "damping_y"), (100.0, 100.0),
-                                 ("N s/m", "N s/m"), signs=(1, 1)),
+                                 ("N s/m", "N s/m"), dissipative=True),
     "nonlinear_shoulder": CandidateSpec("nonlinear_shoulder", "poly", ("stiffening_quadratic", "stiffening_cubic"),
                                         (0.1, 0.1), ("-", "-")),
     "active_shoulder": pulse_candidate("active_shoulder", "shift", "shift", 0.003, "m", SHIFT_CENTRES, SHIFT_WIDTH),
@@ -193,10 +195,44 @@ CANDIDATES = {
 #: reads as a slipping grip.  Scale 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s.  Not ready
 #: to be the candidate: tried so on 19 sessions of the first calibration split, its viscous and
 #: quadratic terms traded off over the swing's speeds (a quadratic damping fitted -7.8 and -5.3 N s/m
-#: with +29.6 N s^2/m^2), and the per-parameter sign test of ``diagnosis._physical`` then rejected
-#: two real dampings; a sum of such terms needs a test of its dissipation instead
+#: with +29.6 N s^2/m^2), and the per-parameter sign test that ``diagnosis._physical`` then made
+#: rejected two real dampings; it now tests the work along the motion (:func:`damping_work`)
 MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y", "damping_quadratic"),
-                              (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), signs=(1, 1, 1))
+                              (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), dissipative=True)
+
+
+def bar_work_basis(law: str, vx, vy, ts) -> np.ndarray:
+    """The energy (J) one unit of each parameter of a bar-damping law takes out of the swing along
+    each of the bar's axes, for bar velocities ``vx``, ``vy`` (m/s, horizontal and vertical) sampled
+    at times ``ts`` (s): a matrix ``W`` (rows: x, y; columns: the law's parameters, in
+    :class:`CandidateSpec` order), so that a damping with parameters ``c`` takes ``W @ c`` out along
+    each axis, by the trapezoid rule.  ``"anisotropic"``: force ``-(c_x v_x, c_y v_y)`` (``c``: N s/m),
+    ``W = [[int v_x^2 dt, 0], [0, int v_y^2 dt]]``; ``"mixed"``: besides, ``-c_q |v| v`` (N s^2/m^2),
+    a third column ``[int |v| v_x^2 dt, int |v| v_y^2 dt]`` (the core's laws,
+    :class:`gymbar.core.model.ModelOptions`)."""
+    vx, vy, ts = (np.asarray(a, float) for a in (vx, vy, ts))
+    if law not in ("anisotropic", "mixed"):
+        raise ValueError(f"bar damping law {law!r}: expected 'anisotropic' or 'mixed'")
+    x2, y2 = vx ** 2, vy ** 2
+    cols = [[x2, 0.0 * x2], [0.0 * y2, y2]]
+    if law == "mixed":
+        speed = np.hypot(vx, vy)
+        cols = [row + [speed * v2] for row, v2 in zip(cols, (x2, y2))]
+    return np.array([[np.trapezoid(f, ts) for f in row] for row in cols])
+
+
+def damping_work(problem: "Problem", z, cause: str = "bar_damping") -> np.ndarray:
+    """:func:`bar_work_basis` summed over the trials of ``problem`` along its motion at ``z`` (each
+    trial simulated over its times; a trial whose simulation fails is left out): the energy (J) one
+    unit of each of the damping candidate's parameters takes out along x and y over the trials."""
+    spec = next(c for c in problem.cand if c.cause == cause)
+    iu = len(problem.cm.q_names)
+    W = 0.0
+    for k, trial in enumerate(problem.trials):
+        X, Y, status = problem.simulate(trial, z, k)
+        if _succeeded(Y, status):
+            W = W + bar_work_basis(spec.law, X[:, iu], X[:, iu + 1], trial.ts)
+    return np.asarray(W, float) * np.ones((2, len(spec.names)))
 
 
 def _spec(cause) -> CandidateSpec:
