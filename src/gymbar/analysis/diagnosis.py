@@ -1081,7 +1081,8 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, r
             "null_quantiles": {str(p): float(np.quantile(gains0, p)) for p in (0.9, 0.95, 0.99, 0.995, 0.999)},
             "null_sd": float(np.std(gains0)),
             "parameters": _cause_values(m),
-            "shifts_se": {k: v["shift_se"] for k, v in _parameters(m).items()}}
+            "shifts_se": m.problem.shifts_se(m.fit.z),
+            "converged": bool(m.fit.converged), "iterations": int(m.fit.iterations)}
     if trimmed0 is not None:
         rec["trimmed"] = {"heldout_gain": crossval.trimmed_gain(m.cv, ref_cv),
                           "null_median": float(np.median(trimmed0)),
@@ -1143,11 +1144,9 @@ def _parameters(m: Model) -> dict:
     """Every base value the fit moved: reported, fitted, shift in standard errors."""
     p = m.problem
     fitted = p.nuisance_values(m.fit.z)
-    out = {}
-    for (key, name), zv in zip(NUISANCE, m.fit.z[:p.n_nuis]):
-        out[key] = {"reported": p.reported[name], "fitted": fitted[name], "shift_se": float(zv),
-                    "standard_error": p.se[name]}
-    return out
+    shifts = p.shifts_se(m.fit.z)
+    return {key: {"reported": p.reported[name], "fitted": fitted[name], "shift_se": shifts[key],
+                  "standard_error": p.se[name]} for key, name in NUISANCE}
 
 
 def _se_text(shift: float) -> str:

@@ -555,6 +555,11 @@ class Problem:
         """Base values (parameter names) from ``z``."""
         return {p: self.reported[p] + self.se[p] * v for (_, p), v in zip(NUISANCE, z[:self.n_nuis])}
 
+    def shifts_se(self, z) -> dict:
+        """Each base value's shift from its reported value in ``z``, in its standard errors, by its
+        key in ``model.json`` (``"hand.friction_coefficient"``, as the diagnosis's ``parameters``)."""
+        return {key: float(v) for (key, _), v in zip(NUISANCE, z[:self.n_nuis])}
+
     def z0(self) -> np.ndarray:
         return np.zeros(self.n)
 

@@ -313,7 +313,7 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     from dataclasses import replace
 
     from gymbar.analysis.diagnosis import FIT_MAX_ITER, FIT_TOL, fit_base
-    from gymbar.analysis.fitting import NUISANCE, Problem, fit, prepare_trials
+    from gymbar.analysis.fitting import Problem, fit, prepare_trials
     from gymbar.session import read_session
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -324,7 +324,7 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     base_p = Problem(session.model, trials, (), nm)
     base, _ = fit_base(base_p)
     entry = lambda f: {"rms_m": float(f.rms * nm.white_sd), "converged": bool(f.converged), "iterations": int(f.iterations),
-                       "shifts_se": {key: float(zv) for (key, _), zv in zip(NUISANCE, f.z[:base_p.n_nuis])}}
+                       "shifts_se": base_p.shifts_se(f.z)}
     out = {"base": entry(base)}
     if not isinstance(causes, dict):
         causes = {c: c for c in causes}
