@@ -88,3 +88,17 @@ def test_an_active_shoulder_moves_the_rest_point_by_its_own_magnitude():
         if partner != "nonlinear_shoulder":
             peak = max(abs(_rest_shift(truth, t)[0]) for t in fine)
             assert peak == pytest.approx(peak_alone, rel=1e-9), partner
+
+
+@pytest.mark.parametrize("partner", [n for n in VOCABULARY if n != "bar_damping"])
+def test_the_bars_dry_friction_in_a_pair_is_the_bar_it_is_alone(partner):
+    """The ``fittings`` law (drawn only in the splits made after it) with each other effect: the
+    bar of the pair is the bar alone, its friction a value that compares equal."""
+    from gymbar.lab.effects import Effect
+
+    dry = Effect("bar_damping", "fittings", 30.0, {"v0": 0.04})
+    other = _effect(partner, 1)
+    both = build_truth(MODEL, [dry, other], T_BOTTOM, WEIGHT)
+    alone = build_truth(MODEL, [dry], T_BOTTOM, WEIGHT)
+    assert both.model.bar == alone.model.bar and both.model.bar.extra is not None
+    assert build_truth(MODEL, [other], T_BOTTOM, WEIGHT).model.bar.extra is None

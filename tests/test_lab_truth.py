@@ -5,7 +5,8 @@
 2. Its richer features, from independent facts: energy conservation, statics, a straight
    two-segment limb is the one-segment limb, the chord of an off-line spine, mirror symmetry,
    the energy balance of prescribed joints.
-3. Friction only dissipates, and exactly the power -tau_f theta_a'.
+3. Friction only dissipates, and exactly the power -tau_f theta_a'; so does the bar's damping, with
+   the lab's dry friction of the bar's fittings (its ``bar_power``).
 """
 from dataclasses import replace
 
@@ -317,6 +318,32 @@ def test_a_slipping_grip_law_dissipates_exactly_its_power():
     check_friction_balance(f, t)
     np.testing.assert_allclose(f["friction_torque"], [law(N, w, 0.0) for N, w in zip(f["contact_force"], f["u_theta_a"])],
                                atol=1e-12)
+
+
+def test_the_bars_dry_friction_takes_its_load_times_its_magnitude_and_dissipates_exactly_its_power():
+    """The lab's ``fittings`` law (:mod:`gymbar.lab.effects`): at a bar spring's load of one body
+    weight and a speed far above its smoothing speed it pulls ``magnitude * 0.3`` N against the
+    motion, twice that at twice the load, none at rest; along a swing it only takes energy out, and
+    the energy lost is what the hands' friction and the bar's power (``bar_power``) took."""
+    from gymbar.lab.effects import V_REF, Effect, build_truth
+
+    weight = GYMNAST_MASS * G
+    k = MODEL["bar"]["stiffness"]
+    eff = Effect("bar_damping", "fittings", 300.0, {"v0": 0.03})
+    m = build_truth(MODEL, [eff], 1.0, weight).model
+    sag = np.array([0.0, -weight / k])
+    F = m.bar.force(sag, np.array([30.0, 0.0]), 0.0) + k * sag            # the spring's force taken out
+    assert F[0] == pytest.approx(-300.0 * V_REF, rel=1e-6) and F[1] == 0.0
+    F2 = m.bar.force(2 * sag, np.array([0.0, -30.0]), 0.0) + k * 2 * sag
+    assert F2[1] == pytest.approx(2 * 300.0 * V_REF, rel=1e-6)
+    assert np.all(m.bar.force(sag, np.zeros(2), 0.0) + k * sag == 0.0)
+    f, t = friction_case(bar=m.bar)
+    assert np.all(f["bar_power"] <= 0.0) and f["bar_power"].min() < -10.0     # W: it took energy out
+    E = f["energy"].to_numpy()
+    assert np.all(np.diff(E) <= 1e-9 * np.max(np.abs(E)))
+    dissipated = -simpson((f["friction_power"] + f["bar_power"]).to_numpy(), x=t)
+    assert dissipated == pytest.approx(E[0] - E[-1], rel=1e-6)
+    assert -simpson(f["bar_power"].to_numpy(), x=t) > 5.0                    # J, the bar's share
 
 
 def test_errors_are_clear():

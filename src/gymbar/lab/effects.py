@@ -14,7 +14,11 @@ effect               laws             magnitude
 ==================== ================ ===========================================================
 bar_damping          linear,          bar damping at a bar speed of 0.3 m/s, N s/m (quadratic:
                      anisotropic,     ``c2 |v| v`` with ``c2 = magnitude / 0.3``; anisotropic:
-                     quadratic        ``c_y = ratio c_x``, ratio drawn in 0.3-1.5)
+                     quadratic,       ``c_y = ratio c_x``, ratio drawn in 0.3-1.5; fittings: a
+                     fittings         dry friction of the bar's fittings that grows with the load
+                                      they carry, ``magnitude * 0.3`` N per body weight of the
+                                      bar spring's force, against the bar's velocity, smoothed
+                                      below a speed ``v0`` drawn in 0.02-0.06 m/s)
 nonlinear_shoulder   exponential,     extra shoulder tension at 5 cm elongation as a fraction of
                      piecewise,       the linear spring's (exponential: length 1-2.5 cm;
                      asymmetric       piecewise: stiffer beyond 2-3.5 cm; asymmetric: quadratic
@@ -53,13 +57,13 @@ import numpy as np
 
 from gymbar.lab.truth import Joint, Segment, TruthBody, TruthModel, active_shoulder, base_model, split_segment
 
-__all__ = ["VOCABULARY", "OUTSIDE", "EFFECTS", "Effect", "draw_effect", "build_truth", "REFERENCE"]
+__all__ = ["VOCABULARY", "OUTSIDE", "EFFECTS", "FIRST_EFFECTS", "Effect", "draw_effect", "build_truth", "REFERENCE"]
 
 VOCABULARY = ("bar_damping", "nonlinear_shoulder", "active_shoulder", "two_segment_torso")
 OUTSIDE = ("knee_bend", "elbow", "hand_slip")
 #: the laws of each effect
 EFFECTS = {
-    "bar_damping": ("linear", "anisotropic", "quadratic"),
+    "bar_damping": ("linear", "anisotropic", "quadratic", "fittings"),
     "nonlinear_shoulder": ("exponential", "piecewise", "asymmetric"),
     "active_shoulder": ("pulse", "two_pulses", "ramp"),
     "two_segment_torso": ("arch_hollow", "single", "offline"),
@@ -67,6 +71,11 @@ EFFECTS = {
     "elbow": ("give",),
     "hand_slip": ("slip",),
 }
+#: the laws the sweeps' splits first drawn from (seeds below 170000, :mod:`gymbar.lab.sweep`): the
+#: bar's dry friction ("fittings") came later, when the diagnosis's damping candidate grew a
+#: quadratic drag that holds every law before it; those splits' cases stay what they were when
+#: their records were made
+FIRST_EFFECTS = {name: tuple(law for law in laws if law != "fittings") for name, laws in EFFECTS.items()}
 #: a first guess of each effect's magnitude for a signature of a few times 2 mm of noise
 REFERENCE = {"bar_damping": 300.0, "nonlinear_shoulder": 0.3, "active_shoulder": 0.012, "two_segment_torso": 0.3,
              "knee_bend": 0.25, "elbow": 0.25, "hand_slip": 0.6}
@@ -95,13 +104,17 @@ class Effect:
         return replace(self, magnitude=float(magnitude))
 
 
-def draw_effect(name: str, rng, law: str | None = None, magnitude: float | None = None) -> Effect:
-    """An effect of family ``name`` with its law (drawn if not given) and shape drawn from ``rng``."""
-    law = law or str(rng.choice(EFFECTS[name]))
+def draw_effect(name: str, rng, law: str | None = None, magnitude: float | None = None,
+                laws: dict | None = None) -> Effect:
+    """An effect of family ``name`` with its law (drawn from ``laws[name]`` if not given; ``laws``:
+    :data:`EFFECTS` unless given, e.g. :data:`FIRST_EFFECTS`) and shape drawn from ``rng``."""
+    law = law or str(rng.choice((EFFECTS if laws is None else laws)[name]))
     u = lambda a, b: float(rng.uniform(a, b))
     shape: dict = {}
     if name == "bar_damping" and law == "anisotropic":
         shape = {"ratio": u(0.3, 1.5)}
+    elif name == "bar_damping" and law == "fittings":
+        shape = {"v0": u(0.02, 0.06)}
     elif name == "nonlinear_shoulder":
         shape = {"e0": u(0.01, 0.025), "e1": u(0.02, 0.035)}
     elif name == "active_shoulder":
@@ -214,6 +227,24 @@ def _consistent(split, mass_fraction: float):
     raise error
 
 
+@dataclass(frozen=True)
+class FittingsFriction:
+    """The bar's ``extra`` force (:class:`gymbar.lab.truth.Bar`) of a dry friction in its fittings:
+    ``force`` (N) per body weight of load, the load being the bar spring's force ``k |r|`` in body
+    weights (``per_weight``: ``k`` over the weight, 1/m), against the bar's velocity ``v`` with the
+    sign smoothed below ``v0`` (m/s): ``F = -force per_weight |r| v / sqrt(|v|^2 + v0^2)``, which
+    takes energy out at every speed and none at rest.  A value (not a closure), so that two bars
+    with the same friction compare equal."""
+
+    force: float
+    per_weight: float
+    v0: float
+
+    def __call__(self, r, v, t):
+        f = self.force * self.per_weight * math.hypot(r[0], r[1]) / math.sqrt(v[0] ** 2 + v[1] ** 2 + self.v0 ** 2)
+        return (-f * v[0], -f * v[1])
+
+
 @dataclass
 class Truth:
     """What :func:`build_truth` returns: the model, the extra prescribed joints' functions of time
@@ -229,7 +260,7 @@ class Truth:
 def build_truth(model_json: dict, effects, t_bottom: float, weight: float) -> Truth:
     """The lab's truth model for the true ``model_json`` with ``effects`` (a list of :class:`Effect`)
     acting; ``t_bottom`` (s) keys the time profiles to the bottom of the swing, ``weight`` (N) is the
-    gymnast's weight (the hand slip's load threshold)."""
+    gymnast's weight (the hand slip's load threshold, the fittings' friction's load unit)."""
     model = base_model(model_json)
     body = model.body
     prescribed, x0, described = {}, {}, {}
@@ -246,6 +277,8 @@ def build_truth(model_json: dict, effects, t_bottom: float, weight: float) -> Tr
                 bar = replace(bar, damping=a)
             elif eff.law == "anisotropic":
                 bar = replace(bar, damping=a, damping_y=sh["ratio"] * a)
+            elif eff.law == "fittings":
+                bar = replace(bar, extra=FittingsFriction(a * V_REF, bar.stiffness / weight, sh["v0"]))
             else:
                 bar = replace(bar, damping_quadratic=a / V_REF)
             model = replace(model, bar=bar)

@@ -46,7 +46,7 @@ from gymbar.core.simulate import initial_state, simulate
 from gymbar.core.technique import SIM_SPAN, Technique, joint_angles
 from gymbar.files import write_json_atomic
 from gymbar.lab import STAMP, truth as truth_sim
-from gymbar.lab.effects import REFERENCE, Effect, build_truth, draw_effect
+from gymbar.lab.effects import FIRST_EFFECTS, REFERENCE, Effect, build_truth, draw_effect
 from gymbar.lab.measure import LAB_SE, Measurement, draw_skin, measure, reported_model, skin_positions, uncertainty_block
 from gymbar.session import write_session
 
@@ -404,9 +404,14 @@ def write_truth(path, truth: dict) -> None:
         write_json_atomic(path, truth, stamp=STAMP)
 
 
-def effect(name: str, seed: int, law: str | None = None, magnitude: float | None = None) -> Effect:
-    """An effect of family ``name`` with its shape drawn from ``seed`` (for specs written by hand)."""
-    return draw_effect(name, np.random.default_rng([seed, 4242]), law, magnitude)
+def effect(name: str, seed: int, law: str | None = None, magnitude: float | None = None,
+           laws: dict = FIRST_EFFECTS) -> Effect:
+    """An effect of family ``name`` with its shape drawn from ``seed`` (for specs written by hand),
+    its law drawn from ``laws[name]`` unless given: by default from the families the specs written
+    by hand (the book's, the tests', ``gymbar lab``'s) were first drawn from
+    (:data:`gymbar.lab.effects.FIRST_EFFECTS`), so that a seed keeps its session; a law of
+    :data:`gymbar.lab.effects.EFFECTS` beyond them (the bar's ``fittings``) is had by naming it."""
+    return draw_effect(name, np.random.default_rng([seed, 4242]), law, magnitude, laws=laws)
 
 
 #: the data sets the book uses: name -> spec.  ``gymbar lab --book DATA`` remakes them.

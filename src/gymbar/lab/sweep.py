@@ -1,6 +1,6 @@
 """The blind sweep: the diagnosis on virtual-lab sessions it has never seen (``gymbar sweep``).
 
-**The plan** (:func:`plan`).  Eight splits with disjoint seeds: ``calibration`` and ``calibration2``
+**The plan** (:func:`plan`).  Ten splits with disjoint seeds: ``calibration`` and ``calibration2``
 (seeds from :data:`SEEDS` ``["calibration"]`` and ``["calibration2"]``, to tune the diagnosis's
 thresholds on; the second, added on 2026-12-20 because a gap seen on the first's 54 sessions did not
 hold on new seeds, has the test split's composition), ``test`` (seeds from ``SEEDS["test"]``, to
@@ -12,7 +12,10 @@ code of 2026-12-20 (``ec3377d``), ``development4`` (seeds from 110000) the one o
 2026-12-21 (``1c059f3``), ``development5`` (seeds from 130000) the one of the code of 2026-12-21
 (``73e8783``, five pulses); the misses of each were then read.  Their records were read while the diagnosis was being
 changed, so they can no longer measure it blind; each was replaced by fresh seeds, and is kept so
-that its cases can be run again.  The test split holds
+that its cases can be run again.  ``calibration3`` (seeds from 170000, the calibration split's
+composition) and ``calibration4`` (from 190000, the test split's) were added on 2026-12-24 with the
+bar's dry friction in the lab (:data:`FITTINGS_FROM`), to calibrate a damping candidate with a
+quadratic drag on: that candidate holds every damping law the lab had before.  The test split holds
 
 * 20 sessions with nothing hidden (``none``; 10 of them low-pass filtered),
 * 15 for each of the four vocabulary effects (``single``), their signature/noise ratios stratified
@@ -76,14 +79,19 @@ from pathlib import Path
 import numpy as np
 
 from gymbar.core.parameters import example_model
-from gymbar.lab.effects import OUTSIDE, REFERENCE, VOCABULARY, Effect, build_truth, draw_effect
+from gymbar.lab.effects import EFFECTS, FIRST_EFFECTS, OUTSIDE, REFERENCE, VOCABULARY, Effect, build_truth, draw_effect
 
 __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "label", "run_case", "judge", "wilson",
            "summarize", "print_summary", "main"]
 
 #: the first seed of each split (the splits' seed ranges are disjoint)
 SEEDS = {"calibration": 10000, "calibration2": 30000, "development": 50000, "development2": 70000,
-         "development3": 90000, "development4": 110000, "development5": 130000, "test": 150000}
+         "development3": 90000, "development4": 110000, "development5": 130000, "test": 150000,
+         "calibration3": 170000, "calibration4": 190000}
+#: a split whose first seed is at least this draws the bar damping's laws with the bar's dry
+#: friction (:data:`gymbar.lab.effects.EFFECTS`); one below, from the families it was first drawn
+#: from (:data:`gymbar.lab.effects.FIRST_EFFECTS`), so that its cases stay those its records hold
+FITTINGS_FROM = 170000
 #: sessions per group: none, per vocabulary effect, two-effect, per outside kind
 COMPOSITION = {"test": {"none": 20, "single": 15, "two": 12, "outside": 4},
                "calibration": {"none": 10, "single": 8, "two": 6, "outside": 2}}
@@ -93,6 +101,8 @@ COMPOSITION["development3"] = dict(COMPOSITION["test"])
 COMPOSITION["development4"] = dict(COMPOSITION["test"])
 COMPOSITION["development5"] = dict(COMPOSITION["test"])
 COMPOSITION["calibration2"] = dict(COMPOSITION["test"])        # the second calibration split
+COMPOSITION["calibration3"] = dict(COMPOSITION["calibration"])  # the two calibration splits of the lab with
+COMPOSITION["calibration4"] = dict(COMPOSITION["test"])         # the bar's dry friction (FITTINGS_FROM)
 #: where each split's results go by default: data/sweep/<split>.json, the test split's data/sweep/sweep.json
 OUT = {split: f"data/sweep/{'sweep' if split == 'test' else split}.json" for split in SEEDS}
 PAIRS = tuple(itertools.combinations(VOCABULARY, 2))
@@ -136,14 +146,14 @@ def _split_of(seed: int) -> str:
     raise ValueError(f"seed {seed} is in no split; expected {ranges}")
 
 
-def _buildable_effect(name: str, seed: int, k: int) -> Effect:
-    """The ``k``-th effect of case ``seed``: law and shape drawn from the family
+def _buildable_effect(name: str, seed: int, k: int, laws: dict = EFFECTS) -> Effect:
+    """The ``k``-th effect of case ``seed``: law and shape drawn from the family ``laws[name]``
     (:func:`gymbar.lab.effects.draw_effect`), drawn again (from the next stream of the seed) while
     the lab cannot build it for the true gymnast (some torso splits have no positive inertia left)."""
     model = example_model()
     weight = model["subject"]["mass"] * model["gravity"]
     for attempt in range(50):
-        e = draw_effect(name, np.random.default_rng([seed, 4242, k, attempt]))
+        e = draw_effect(name, np.random.default_rng([seed, 4242, k, attempt]), laws=laws)
         try:
             build_truth(model, [e], 1.0, weight)
             return e
@@ -173,7 +183,7 @@ def case(seed: int) -> dict:
         ratios = [lo + (hi - lo) * (j_kind + x) / n_kind for x in u]
     effects = []
     for k, (name, ratio) in enumerate(zip(names, ratios)):
-        e = _buildable_effect(name, seed, k)
+        e = _buildable_effect(name, seed, k, EFFECTS if SEEDS[split] >= FITTINGS_FROM else FIRST_EFFECTS)
         effects.append({"name": e.name, "law": e.law, "shape": e.shape, "ratio": round(float(ratio), 4)})
     return {"split": split, "seed": seed, "kind": kind, "effects": effects,
             "hidden": [n for n in names if n in VOCABULARY], "outside": [n for n in names if n in OUTSIDE],

@@ -546,8 +546,10 @@ class _System:
             out["angle_" + seg.name] = theta[k]
         for k, name in enumerate(body.joint_names, start=1):
             out[name], out["u_" + name] = phi[k], phid[k]
+        r, v = x[0:2], x[nq:nq + 2]
+        spring = -m.bar.stiffness * np.asarray(r)
         out.update({"contact_force": N, "friction_torque": tau, "friction_power": tau * x[nq + 2],
-                    "shoulder_tension": T})
+                    "bar_power": float((m.bar.force(r, v, t) - spring) @ v), "shoulder_tension": T})
         # joint torques by Newton-Euler on the part distal to each joint (moments about the joint)
         a = np.einsum("kij,j->ki", JG, ud) + gG
         alpha = A @ ud + beta
@@ -580,7 +582,8 @@ class TruthSwing:
     ``<bar|elbow|shoulder|spine|hip|knee|ankle>_<x|y>`` (m, those that exist); the state (coordinates
     and rates ``u_<name>``); every joint angle and rate ``phi_*``, ``u_phi_*`` (rad, rad/s); every
     segment's absolute angle ``angle_<segment>`` (rad); ``contact_force`` (N), ``friction_torque``
-    (N m), ``friction_power`` (W), ``shoulder_tension`` (N), the joint torques ``torque_<joint>``
+    (N m), ``friction_power`` (W), ``bar_power`` (W: the power of the bar's damping and extra force,
+    its spring's left out), ``shoulder_tension`` (N), the joint torques ``torque_<joint>``
     (N m, on the distal part; constraint torques of prescribed joints), ``joint_power`` (W, of the
     prescribed joints), ``kinetic_energy`` and ``energy`` (J), accelerations ``ud_<name>``.
     ``n_rhs``: right-hand-side evaluations; ``message``: the integrator's."""
