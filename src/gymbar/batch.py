@@ -22,12 +22,22 @@ start), elapsed time and the estimated time left, and the number of failures.
 
 The command-line helpers :func:`add_arguments` and :func:`where` give a command the options
 ``--scheduler`` and ``--workers`` with one wording.
+
+A worker's item that runs a command of its own (the sweep's ``gymbar diagnose``) passes it its
+process id in :data:`PARENT_ENV`; the command then calls :func:`watch_parent` and ends when that
+process does, so a run killed outright leaves no orphans computing for nobody.  Temporary folders
+made by :func:`workdir` carry their process's id, and :func:`remove_stale_workdirs` deletes those
+whose process is gone (a killed worker cannot delete its own).
 """
 from __future__ import annotations
 
 import json
+import os
 import re
+import shutil
 import sys
+import tempfile
+import threading
 import time
 import traceback
 import uuid
@@ -37,7 +47,8 @@ from typing import Any, Callable, Iterator, Sequence
 
 from gymbar.files import write_json_atomic
 
-__all__ = ["SERIAL", "run_many", "is_error", "add_arguments", "where"]
+__all__ = ["SERIAL", "PARENT_ENV", "run_many", "is_error", "add_arguments", "where", "watch_parent", "workdir",
+           "remove_stale_workdirs"]
 
 #: the ``scheduler`` value that runs everything in this process, without Dask
 SERIAL = "serial"
@@ -45,6 +56,62 @@ SERIAL = "serial"
 KEY = re.compile(r"[A-Za-z0-9][A-Za-z0-9._=+-]*")
 _MISSING = object()
 _TICK = 0.25            # s between checks for finished items
+
+
+#: the environment variable in which a worker passes its process id to a command it starts
+PARENT_ENV = "GYMBAR_PARENT_PID"
+_WATCH_S = 1.0          # s between looks at the parent
+
+
+def watch_parent(poll_s: float = _WATCH_S) -> bool:
+    """If :data:`PARENT_ENV` names a process id, end this process (exit status 143, as for SIGTERM)
+    as soon as its parent is no longer that process (it died: the orphan is handed to another
+    parent), checked every ``poll_s`` seconds by a daemon thread.  Returns whether it watches."""
+    pid = os.environ.get(PARENT_ENV)
+    if not pid or not pid.isdigit():
+        return False
+    pid = int(pid)
+    if os.getppid() != pid:
+        os._exit(143)
+
+    def look():
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != pid:
+                os._exit(143)
+
+    threading.Thread(target=look, name="watch-parent", daemon=True).start()
+    return True
+
+
+def workdir(prefix: str) -> tempfile.TemporaryDirectory:
+    """A temporary folder ``<prefix><pid>-<random>`` in the system's temporary directory, deleted when
+    its ``with`` block ends; :func:`remove_stale_workdirs` deletes it if its process dies first."""
+    return tempfile.TemporaryDirectory(prefix=f"{prefix}{os.getpid()}-")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:          # another user's process: alive
+        return True
+    return True
+
+
+def remove_stale_workdirs(prefix: str, root=None) -> list:
+    """Delete the folders :func:`workdir` made with ``prefix`` (in ``root``, default the system's
+    temporary directory) whose process is no longer alive; returns the paths deleted."""
+    root = Path(tempfile.gettempdir() if root is None else root)
+    pattern = re.compile(re.escape(prefix) + r"(\d+)-")
+    gone = []
+    for path in sorted(root.glob(prefix + "*")):
+        m = pattern.match(path.name)
+        if m and path.is_dir() and not _alive(int(m.group(1))):
+            shutil.rmtree(path, ignore_errors=True)
+            gone.append(path)
+    return gone
 
 
 def is_error(result: Any) -> bool:

@@ -46,8 +46,9 @@ def cmd_validate(argv) -> int:
 
 
 def cmd_diagnose(argv) -> int:
-    from gymbar.batch import add_arguments, where
+    from gymbar.batch import add_arguments, watch_parent, where
 
+    watch_parent()          # started by a sweep's worker: end with it
     ap = _parser("diagnose", "Fit the base model and the candidate extensions to a session, name the missing "
                              "effect(s) and measure the gain on held-out trials; writes RESULT.json.  Several "
                              "sessions at once (a season) go to --out-dir, one result each, on a Dask cluster.",

@@ -70,14 +70,15 @@ import argparse
 import hashlib
 import itertools
 import json
+import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from gymbar.batch import PARENT_ENV, workdir
 from gymbar.core.parameters import example_model
 from gymbar.lab.effects import EFFECTS, FIRST_EFFECTS, OUTSIDE, REFERENCE, VOCABULARY, Effect, build_truth, draw_effect
 
@@ -118,6 +119,8 @@ RESIDUAL_BINS = (("<0.1", 0.0, 0.1), ("0.1-0.2", 0.1, 0.2), ("0.2-0.4", 0.2, 0.4
 RESIDUAL_GOAL = 0.2
 Z95 = 1.959963984540054
 STAMP = "gymbar sweep"
+#: the workers' temporary folders (:func:`gymbar.batch.workdir`); a sweep deletes those of dead processes
+WORKDIR_PREFIX = "gymbar-sweep-"
 
 
 # ------------------------------------------------------------------------------------------------ the plan
@@ -253,7 +256,7 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     result_file.parent.mkdir(parents=True, exist_ok=True)
     result_file.unlink(missing_ok=True)
     proc = subprocess.run([python, "-m", "gymbar", "diagnose", str(session), "--out", str(result_file), "--quiet"],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, env={**os.environ, PARENT_ENV: str(os.getpid())})
     t2 = time.perf_counter()
     if proc.returncode != 0:
         raise RuntimeError(f"gymbar diagnose failed (exit {proc.returncode}) on {key}:\n"
@@ -289,7 +292,7 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
 
 def _run_blind(c: dict) -> dict:
     """:func:`run_case` in a temporary folder of the worker (what :func:`main` sends to the cluster)."""
-    with tempfile.TemporaryDirectory(prefix="gymbar-sweep-") as tmp:
+    with workdir(WORKDIR_PREFIX) as tmp:
         return run_case(c, Path(tmp))
 
 
@@ -474,7 +477,7 @@ def _spread(cases: list, n: int | None) -> list:
 
 
 def main(argv=None, prog: str = "gymbar sweep") -> int:
-    from gymbar.batch import add_arguments, is_error, run_many, where
+    from gymbar.batch import add_arguments, is_error, remove_stale_workdirs, run_many, where
     from gymbar.files import OutputError, check_output, write_json_atomic
 
     ap = argparse.ArgumentParser(
@@ -512,6 +515,7 @@ def main(argv=None, prog: str = "gymbar sweep") -> int:
         ap.error("--limit: expected at least 1")
     cases = _spread(plan(a.split), a.limit)
     keys = [case_key(c) for c in cases]
+    remove_stale_workdirs(WORKDIR_PREFIX)
     done_before = {k for k in keys if (cases_dir / f"{k}.json").exists()}
     place = where(a.scheduler, a.workers)
     print(f"{prog}: {len(cases)} {a.split} cases ({len(done_before)} already in {cases_dir}), {place}",
