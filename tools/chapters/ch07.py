@@ -1561,8 +1561,65 @@ the linear and anisotropic dampings the drag changes nothing, and on the slips n
 drag on the bar cannot take up a slip's loss at the hands (they still need 4.0-8.6 standard errors
 less friction). So the drag would take from the friction check exactly what it should. Adopting it
 changes every damping fit: the calibration splits must be diagnosed again with it, `FRICTION_DEFICIT`
-and `NULL_SCALE` chosen on them, and a new test split run. None of that is done here; the diagnosis
-still has the linear candidate.
+and `NULL_SCALE` chosen on them, and a new test split run.
+
+**The drag as the candidate, on the first calibration split.** Tried so on the first 19 sessions,
+the mixed candidate lost two real dampings: its viscous and quadratic terms trade off over the
+speeds a swing reaches, so a quadratic damping was fitted with viscous terms a little below zero
+(-7.8 and -5.3 N s/m, with +29.6 N s^2/m^2 of drag), and the physical test of the time, each
+coefficient at least two standard errors above zero, called that a bar feeding energy in. What
+physics forbids is the *sum* feeding energy in. The test now judges a damping by its work along the
+fitted motion (`gymbar.analysis.fitting.damping_work`, checked against the generated code's energy
+to 1e-4): along each of the bar's axes, the energy it takes out over the trials may fall below zero
+by no more than two of its standard errors, and must exceed two on one of them. For the anisotropic
+law, one coefficient per axis, this is the old test exactly. The whole first calibration split,
+diagnosed again with the mixed candidate and that test (`data/sweep/current/calibration_mixed.json`,
+beside the same split with the linear candidate, `calibration_nine.json`):
+''')
+
+code(r'''
+mixed = load(Path(current_dir) / "calibration_mixed.json")
+if mixed is not None and nine["calibration"] is not None:
+    lin = {rec["seed"]: rec for rec in nine["calibration"]["cases"] if "error" not in rec}
+    said_as = lambda rec: (", ".join(rec["causes"]) or "nothing") + (" (unexplained)" if rec["unexplained"] else "")
+    same = sum(said_as(rec) == said_as(lin[rec["seed"]]) for rec in mixed["cases"] if rec["seed"] in lin)
+    print(f"verdicts as with the linear candidate: {same} of {len(mixed['cases'])} sessions")
+    rows = []
+    for rec in mixed["cases"]:
+        if rec["hidden"] != ["bar_damping"]:
+            continue
+        fit_ = next(c for c in rec["candidates"] if c["cause"] == "bar_damping")
+        old = lin[rec["seed"]]
+        rows.append({"seed": rec["seed"], "law": rec["laws"]["bar_damping"], "signature": rec["signature_over_noise"],
+                     "named (mixed)": said_as(rec), "named (linear)": said_as(old),
+                     **{f"{k} ({u})": fit_["parameters"][k] for k, u in
+                        zip(fitting.MIXED_DAMPING.names, fitting.MIXED_DAMPING.units)},
+                     "friction shift (SE), mixed": rec["parameters"]["hand.friction_coefficient"]["shift_se"],
+                     "linear": old["parameters"]["hand.friction_coefficient"]["shift_se"]})
+    display(pd.DataFrame(rows).set_index("seed").round(1))
+    display(pd.DataFrame({"linear candidate": friction_by_damping_law(nine["calibration"]),
+                          "mixed candidate": friction_by_damping_law(mixed)}).T
+            .rename_axis("first calibration split, friction shift (SE): sessions, range"))
+else:
+    print("data/sweep/current/calibration_mixed.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+Every session keeps its verdict, every damping is named, and the quadratic dampings no longer lean
+on the hands: the largest friction deficit of a vocabulary session falls from 5.2 to 2.5 standard
+errors. The fitted terms lean the way the hidden laws do: the three quadratic dampings put their
+loss in the drag (16-101 N s^2/m^2, viscous terms -7.8 to +3.5 N s/m), the linear and anisotropic
+ones in the viscous terms (15-47 N s/m, drag -7.9 to +17.7 N s^2/m^2), though no one number tells
+the two kinds apart.
+
+That candidate, though, holds every law the lab's bar damping had (linear, anisotropic, quadratic):
+tested on such sessions it would meet its own formula, which is what the lab exists to prevent. So
+the lab's bar got a law outside it, a dry friction in the bar's fittings that grows with the load
+they carry (`gymbar.lab.effects.FittingsFriction`: it does not vanish at low speed as a drag does,
+and it follows the bar's load), and two new calibration splits draw it among the others
+(`--split calibration3`, seeds 170000+, and `--split calibration4`, seeds 190000+); the splits
+made before keep their cases. Until the thresholds are chosen on those splits and a new test split
+is run, the diagnosis keeps the linear candidate.
 ''')
 
 md(r'''
@@ -1609,7 +1666,11 @@ md(r'''
   the calibration sweep, which is an empirical patch, not a derivation.
 - The candidates' laws are simple and their time profiles fixed (pulses at set times from the
   bottom). When the true law differs, the extended model leaves a remainder above the noise, and the
-  structure tests may then call the session unexplained even though the cause was named.
+  structure tests may then call the session unexplained even though the cause was named. The
+  damping candidate is linear in the bar's velocity: a quadratic damping's loss is then taken by the
+  hands' friction, which is why the friction check cannot be stricter than it is (a drag in the
+  candidate cures that on the first calibration split; not adopted until it is calibrated against
+  a lab law outside it, above).
 - The spine is seen through the shoulder–hip marker distance and the legs' orientation; a small bend
   that keeps the chord length is below what five trials resolve.
 - Below the detection limit the verdict is "nothing the candidates describe is missing" although
