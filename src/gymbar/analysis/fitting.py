@@ -192,11 +192,14 @@ CANDIDATES = {
 #: ``"mixed"`` law): a what-if for a study, not the diagnosis's candidate.  On the lab's quadratic
 #: dampings the linear candidate leaves the loss to the hands' friction (the test split of seeds
 #: 150000+ needed it 6.3-7.6 SE below its measurement, chapter 7), which the friction check then
-#: reads as a slipping grip.  Scale 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s.  Not ready
-#: to be the candidate: tried so on 19 sessions of the first calibration split, its viscous and
-#: quadratic terms traded off over the swing's speeds (a quadratic damping fitted -7.8 and -5.3 N s/m
-#: with +29.6 N s^2/m^2), and the per-parameter sign test that ``diagnosis._physical`` then made
-#: rejected two real dampings; it now tests the work along the motion (:func:`damping_work`)
+#: reads as a slipping grip.  Scale 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s.  Its viscous
+#: and quadratic terms trade off over the swing's speeds (a quadratic damping fitted -7.8 and
+#: -5.3 N s/m with +29.6 N s^2/m^2), so it is judged physical by its work along the motion
+#: (:func:`damping_work`), not by each term's sign, which lost two real dampings.  As the candidate
+#: on the whole first calibration split it kept all 54 verdicts and took the quadratic dampings'
+#: loss off the friction (``data/sweep/current/calibration_mixed.json``, chapter 7).  Not the
+#: candidate yet: it holds every damping law the lab had, so it is to be calibrated on the splits
+#: whose lab also has the bar's dry friction (``gymbar.lab.sweep.FITTINGS_FROM``)
 MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y", "damping_quadratic"),
                               (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), dissipative=True)
 
