@@ -70,6 +70,7 @@ def check_contract(r):
         assert set(c["trimmed"]["null_quantiles"]) == set(c["null_quantiles"])
         # a fit that stopped at the iteration limit is said so, not passed off as converged
         assert 1 <= c["iterations"] <= dg.FIT_MAX_ITER and (c["converged"] or c["iterations"] == dg.FIT_MAX_ITER)
+        assert c["converged"] or c["last_decrease"] is None or c["last_decrease"] >= dg.FIT_TOL
     # each first-round candidate is significant exactly when its recorded gain, by the statistic the
     # result names, exceeds its recorded null's threshold (and its fit is physical)
     fr = r["first_round"]

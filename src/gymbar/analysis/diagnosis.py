@@ -1082,7 +1082,8 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, r
             "null_sd": float(np.std(gains0)),
             "parameters": _cause_values(m),
             "shifts_se": m.problem.shifts_se(m.fit.z),
-            "converged": bool(m.fit.converged), "iterations": int(m.fit.iterations)}
+            "converged": bool(m.fit.converged), "iterations": int(m.fit.iterations),
+            "last_decrease": m.fit.last_decrease}
     if trimmed0 is not None:
         rec["trimmed"] = {"heldout_gain": crossval.trimmed_gain(m.cv, ref_cv),
                           "null_median": float(np.median(trimmed0)),

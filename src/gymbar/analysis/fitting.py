@@ -455,6 +455,9 @@ class Fit:
     iterations: int
     converged: bool
     jacobian: np.ndarray = field(default=None, repr=False)
+    #: the relative cost decrease of the last step taken (None: no step lowered the cost); an
+    #: unconverged fit's tells how far from its convergence test (``tol``) it stopped
+    last_decrease: float | None = None
 
     @property
     def rms(self) -> float:
@@ -891,6 +894,7 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
     fresh = False
     it = 0
     since = 0
+    last = None
     for it in range(1, max_iter + 1):
         if J is None or since >= refresh:
             if it > 1:                         # one smooth residual until the next fresh Jacobian
@@ -923,6 +927,7 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
                 J[:, free] += np.outer(rt - r - J[:, free] @ step_z, step_z) / float(step_z @ step_z)
                 fresh = False
                 z, r, cost = zt, rt, ct
+                last = rel
                 lam = max(lam / 3.0, 1e-9)
                 radius = min(2.0 * radius, 20.0)
                 improved = True
@@ -947,4 +952,4 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
     blocks = problem.row_blocks()
     ss = {tr.name: float(np.sum(r[blocks[k]] ** 2)) for k, tr in enumerate(problem.trials)}
     n = {tr.name: int(blocks[k].stop - blocks[k].start) for k, tr in enumerate(problem.trials)}
-    return Fit(problem.causes, z, r, ss, n, it, converged, J)
+    return Fit(problem.causes, z, r, ss, n, it, converged, J, last)
