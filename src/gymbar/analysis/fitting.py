@@ -230,12 +230,12 @@ def damping_work(problem: "Problem", z, cause: str = "bar_damping") -> np.ndarra
     unit of each of the damping candidate's parameters takes out along x and y over the trials."""
     spec = next(c for c in problem.cand if c.cause == cause)
     iu = len(problem.cm.q_names)
-    W = 0.0
+    W = np.zeros((2, len(spec.names)))
     for k, trial in enumerate(problem.trials):
         X, Y, status = problem.simulate(trial, z, k)
         if _succeeded(Y, status):
-            W = W + bar_work_basis(spec.law, X[:, iu], X[:, iu + 1], trial.ts)
-    return np.asarray(W, float) * np.ones((2, len(spec.names)))
+            W += bar_work_basis(spec.law, X[:, iu], X[:, iu + 1], trial.ts)
+    return W
 
 
 def _spec(cause) -> CandidateSpec:

@@ -535,7 +535,7 @@ class _System:
         """Landmarks, angles, loads, joint torques, powers and energy at one state."""
         m, body, nq = self.model, self.body, self.nq
         ud, N, tau, T, inputs = self.accelerations(t, x)
-        phi, phid, phidd, tauj, _, _ = inputs
+        phi, phid, phidd, tauj, _, Fbar = inputs
         theta, omega, beta, A, P, vP, JP, gP, G, vG, JG, gG, JE, dS = _chain(
             x, nq, self.geom, self.jfree, phi, phid, phidd, self.slider)
         g = m.gravity
@@ -546,10 +546,9 @@ class _System:
             out["angle_" + seg.name] = theta[k]
         for k, name in enumerate(body.joint_names, start=1):
             out[name], out["u_" + name] = phi[k], phid[k]
-        r, v = x[0:2], x[nq:nq + 2]
-        spring = -m.bar.stiffness * np.asarray(r)
+        damping = Fbar + m.bar.stiffness * np.asarray(x[0:2])   # the bar's force less its spring's
         out.update({"contact_force": N, "friction_torque": tau, "friction_power": tau * x[nq + 2],
-                    "bar_power": float((m.bar.force(r, v, t) - spring) @ v), "shoulder_tension": T})
+                    "bar_power": float(damping @ x[nq:nq + 2]), "shoulder_tension": T})
         # joint torques by Newton-Euler on the part distal to each joint (moments about the joint)
         a = np.einsum("kij,j->ki", JG, ud) + gG
         alpha = A @ ud + beta
