@@ -90,6 +90,8 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
     assert np.max(np.abs(u - expected)[inner]) < 0.02 * np.max(np.abs(expected))
     with pytest.raises(ValueError, match="bar_damping"):
         with_pulses(CANDIDATES["bar_damping"], centres, 0.08)
+    for spec in (pull, CANDIDATES["two_segment_torso"]):       # its own basis: the candidate itself
+        assert with_pulses(spec, *spec.basis) == spec
 
 
 def test_the_mixed_damping_candidate_is_the_linear_one_plus_a_quadratic_drag(tmp_path):

@@ -174,6 +174,12 @@ def test_what_counts_as_correct():
     assert not sweep.judge("outside", [], [], False)["correct"]
 
 
+def test_a_verdict_in_words():
+    assert sweep.verdict_text({"causes": [], "unexplained": False}) == "nothing"
+    assert sweep.verdict_text({"causes": [], "unexplained": True}) == "nothing (unexplained)"
+    assert sweep.verdict_text({"causes": ["a", "b"], "unexplained": False}) == "a, b"
+
+
 def test_the_command_writes_the_summary_and_resumes(tmp_path, monkeypatch, capsys):
     calls = []
 

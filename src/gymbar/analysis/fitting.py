@@ -173,7 +173,8 @@ def with_pulses(spec: CandidateSpec, centres, width: float) -> CandidateSpec:
         raise ValueError(f"candidate {spec.cause!r} has no time profile to change")
     n = len(spec.basis[0]) + 1
     extra = tuple(zip(spec.names[n:], spec.scale[n:], spec.units[n:]))
-    return pulse_candidate(spec.cause, spec.law, spec.names[0].split("_")[0], spec.scale[0], spec.units[0],
+    prefix = spec.names[n - 1].removesuffix("_held")       # pulse_candidate's name of the held step
+    return pulse_candidate(spec.cause, spec.law, prefix, spec.scale[0], spec.units[0],
                            centres, width, extra)
 
 

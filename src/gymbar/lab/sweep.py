@@ -82,7 +82,7 @@ from gymbar.batch import PARENT_ENV, workdir
 from gymbar.core.parameters import example_model
 from gymbar.lab.effects import EFFECTS, FIRST_EFFECTS, OUTSIDE, REFERENCE, VOCABULARY, Effect, build_truth, draw_effect
 
-__all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "label", "run_case", "judge", "wilson",
+__all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "label", "run_case", "judge", "verdict_text", "wilson",
            "summarize", "print_summary", "main"]
 
 #: the first seed of each split (the splits' seed ranges are disjoint)
@@ -223,6 +223,12 @@ def judge(kind: str, hidden, causes, unexplained: bool) -> dict:
         correct = set(causes) == set(hidden)
     return {"correct": correct, "false_alarm": kind == "none" and bool(causes),
             "flagged_unexplained": bool(unexplained)}
+
+
+def verdict_text(rec: dict) -> str:
+    """A record's verdict in words: the causes named (``nothing`` if none), and ``(unexplained)``
+    if the session was flagged so -- the one wording of the tables that compare verdicts."""
+    return (", ".join(rec["causes"]) or "nothing") + (" (unexplained)" if rec["unexplained"] else "")
 
 
 def session_spec(c: dict):
