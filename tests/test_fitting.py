@@ -95,11 +95,11 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
 
 
 def test_the_mixed_damping_candidate_is_the_linear_one_plus_a_quadratic_drag(tmp_path):
-    """:data:`MIXED_DAMPING` (a what-if): with its quadratic coefficient at zero it is the named
-    (anisotropic) damping candidate at the same viscous values, to rounding; its third parameter is
-    the model's ``bar_damping_q`` in N s^2/m^2 (its scale times the fitted number), and a non-zero
-    drag moves the markers."""
-    from gymbar.analysis.fitting import MIXED_DAMPING, Problem, prepare_trials
+    """The named damping candidate (:data:`MIXED_DAMPING`): with its quadratic coefficient at zero
+    it is the linear candidate (:data:`ANISOTROPIC_DAMPING`, a what-if) at the same viscous values,
+    to rounding; its third parameter is the model's ``bar_damping_q`` in N s^2/m^2 (its scale times
+    the fitted number), and a non-zero drag moves the markers."""
+    from gymbar.analysis.fitting import ANISOTROPIC_DAMPING, CANDIDATES, MIXED_DAMPING, Problem, prepare_trials
     from gymbar.analysis.noise import NoiseModel
     from gymbar.lab.sessions import SessionSpec, make_session
     from gymbar.session import read_session
@@ -107,8 +107,9 @@ def test_the_mixed_damping_candidate_is_the_linear_one_plus_a_quadratic_drag(tmp
     make_session(SessionSpec(seed=172, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
     s = read_session(tmp_path / "S")
     nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
-    linear = Problem(s.model, prepare_trials(s), ("bar_damping",), nm)
-    mixed = Problem(s.model, prepare_trials(s), (MIXED_DAMPING,), nm)
+    assert CANDIDATES["bar_damping"] is MIXED_DAMPING
+    linear = Problem(s.model, prepare_trials(s), (ANISOTROPIC_DAMPING,), nm)
+    mixed = Problem(s.model, prepare_trials(s), ("bar_damping",), nm)
     assert mixed.causes == ("bar_damping",) and (linear.n_cause, mixed.n_cause) == (2, 3)
     at = linear.n_nuis + linear.n_skin
     z_lin = linear.z0()
@@ -163,7 +164,7 @@ def test_a_damping_is_physical_by_the_work_it_does(tmp_path):
     from types import SimpleNamespace
 
     from gymbar.analysis.diagnosis import Model, _physical
-    from gymbar.analysis.fitting import MIXED_DAMPING, Problem, prepare_trials
+    from gymbar.analysis.fitting import ANISOTROPIC_DAMPING, Problem, prepare_trials
     from gymbar.analysis.noise import NoiseModel
     from gymbar.lab.sessions import SessionSpec, make_session
     from gymbar.session import read_session
@@ -172,7 +173,7 @@ def test_a_damping_is_physical_by_the_work_it_does(tmp_path):
     s = read_session(tmp_path / "S")
     nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
     rng = np.random.default_rng(5)
-    for spec, n in (("bar_damping", 2), (MIXED_DAMPING, 3)):
+    for spec, n in ((ANISOTROPIC_DAMPING, 2), ("bar_damping", 3)):
         p = Problem(s.model, prepare_trials(s), (spec,), nm)
         at = p.n_nuis + p.n_skin
         J = rng.normal(size=(3 * p.n_shared, p.n_shared))

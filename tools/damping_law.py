@@ -1,10 +1,10 @@
 """Does a quadratic drag in the damping candidate take the loss off the hands' friction?  Noise-free fits.
 
 For each lab session (``gymbar.lab.sweep.case(SEED)``) the session is made again without noise and
-fitted by the base model and by the base model with the bar-damping candidate, once as the diagnosis
-has it (anisotropic viscous, ``fitting.CANDIDATES["bar_damping"]``) and once with a quadratic drag
-besides (``fitting.MIXED_DAMPING``, the core's ``"mixed"`` law: a what-if, the diagnosis itself is
-not changed), both from one base fit (:func:`gymbar.lab.sessions.candidate_residuals`).  Each fit's
+fitted by the base model and by the base model with the bar-damping candidate, once linear
+(anisotropic viscous, ``fitting.ANISOTROPIC_DAMPING``, the diagnosis's candidate when this study
+was run) and once with a quadratic drag besides (``fitting.MIXED_DAMPING``, the core's ``"mixed"``
+law, the candidate since), both from one base fit (:func:`gymbar.lab.sessions.candidate_residuals`).  Each fit's
 residual in noise units (the session's marker noise) and the shift of the hands' friction
 coefficient it needed, in standard errors of its measurement: what the diagnosis's friction check
 (``FRICTION_DEFICIT``) reads.  A slipping grip's session tells whether the drag would hide a slip.
@@ -29,7 +29,7 @@ def session(seed: int) -> dict:
     t0 = time.perf_counter()
     c = sweep.case(seed)
     spec = sweep.session_spec(c)
-    fits = candidate_residuals(spec, {"linear": "bar_damping", "mixed": fitting.MIXED_DAMPING})
+    fits = candidate_residuals(spec, {"linear": fitting.ANISOTROPIC_DAMPING, "mixed": fitting.MIXED_DAMPING})
     return {"seed": seed, "split": c["split"], "kind": c["kind"], "hidden": c["hidden"], "outside": c["outside"],
             "laws": {e["name"]: e["law"] for e in c["effects"]}, "noise_m": spec.noise,
             "residual_over_noise": {k: v["rms_m"] / spec.noise for k, v in fits.items()},

@@ -60,6 +60,10 @@ plt.rcParams.update({"figure.dpi": 110})
 # pull candidate had five pulses, and judged at that time's null scale (1.8); a replay of such a
 # record applies that scale (the last section tells why the pull now has nine, and NULL_SCALE is 1.9)
 FIVE_PULSES = {"pooled_scale": 1.8}
+# ... and every one but the *_mixed.json sweeps' was fitted with the linear damping candidate and
+# judged with the friction check at 6 SE: a replay of such a record keeps that check (the section on
+# the damping law tells why the candidate has a quadratic drag now and FRICTION_DEFICIT is 4.5)
+LINEAR_DAMPING = {"friction_deficit": 6.0}
 S = read_session(session)
 print(f"{len(S.trials)} trials; model.json version {S.model.get('version', 1)}; "
       f"uncertainty block: {'yes' if S.model.get('uncertainty') else 'no (the analysis uses its defaults)'}")
@@ -573,18 +577,17 @@ And blind: the test split of seeds 110000 and up (now `development4`) ran on tha
 
 code(r'''
 # the rules of the code that made the re-runs (1c059f3's; the last two thresholds came after them)
-RERUN_RULES = {"remain_share": 0.7, "second_unseen": None, **FIVE_PULSES}
+RERUN_RULES = {"remain_share": 0.7, "second_unseen": None, **FIVE_PULSES, **LINEAR_DAMPING}
 
 def compare(old, new_file):
     """Seed by seed: the re-runs' rules replayed on the old record (its verdict as run where the
     replay cannot decide), against the verdict of the re-run."""
-    from gymbar.lab.sweep import judge
+    from gymbar.lab.sweep import judge, verdict_text
 
     new = load(new_file)
     if old is None or new is None:
         return None
     before = {r["seed"]: r for r in old["cases"]}
-    verdict = lambda v: (", ".join(v["causes"]) or "-") + (" (unexplained)" if v["unexplained"] else "")
     rows = []
     for r in new["cases"]:
         o = before[r["seed"]]
@@ -592,9 +595,10 @@ def compare(old, new_file):
         b = rp if rp is not None else o
         jb = judge(o["kind"], o["hidden"], b["causes"], b["unexplained"])
         rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"]) or r["kind"], "kind": r["kind"],
-                     "before": verdict(b), "before is": "replayed" if rp is not None else "as run",
-                     "now": verdict(r), "right before": jb["correct"], "right now": r["correct"],
-                     "flagged before": jb["flagged_unexplained"], "flagged now": r["flagged_unexplained"]})
+                     "before": verdict_text(b), "before is": "replayed" if rp is not None else "as run",
+                     "now": verdict_text(r), "right before": jb["correct"], "right now": r["correct"],
+                     "flagged before": jb["flagged_unexplained"], "flagged now": r["flagged_unexplained"],
+                     "alarm before": jb["false_alarm"], "alarm now": r["false_alarm"]})
     return pd.DataFrame(rows).set_index("seed")
 
 cmp_ = [c for c in (compare(cal, Path(current_dir) / "calibration.json"),
@@ -603,7 +607,7 @@ if cmp_:
     cmp_ = pd.concat(cmp_)
     inside = cmp_["kind"].isin(["none", "single", "two"])
     none = cmp_["kind"] == "none"
-    alarms = lambda col: int((none & ~cmp_[col].str.startswith("-")).sum())
+    alarms = lambda when: int(cmp_[f"alarm {when}"].sum())
     print(f"{len(cmp_)} calibration sessions re-run on the code of b3f89d9 (before: its rules replayed on "
           f"the old records, {int((cmp_['before is'] == 'as run').sum())} of them as run, the replay needing a "
           f"test the old code never ran; -> now):")
@@ -615,7 +619,7 @@ if cmp_:
           f"{int(cmp_.loc[~inside, 'flagged now'].sum())}, of {int((~inside).sum())}")
     changed = cmp_[cmp_["before"] != cmp_["now"]]
     print(f"verdicts that changed: {len(changed)}")
-    display(changed.drop(columns=["kind", "flagged before", "flagged now"]))
+    display(changed.drop(columns=["kind", "flagged before", "flagged now", "alarm before", "alarm now"]))
 else:
     print("the calibration re-run on the current code is not there (data/README.md names its commands)")
 ''')
@@ -842,7 +846,7 @@ if unseen_runs is not None:
                              "a hidden effect": c["cause"] in rec["hidden"],
                              "gain on top (%)": 100 * c["heldout_gain"],
                              "its null (%)": 100 * c["second_threshold"], "structure kept": c["structure_kept"],
-                             "named now": c["cause"] in dg.replay(rec, **FIVE_PULSES)["causes"]})
+                             "named now": c["cause"] in dg.replay(rec, **FIVE_PULSES, **LINEAR_DAMPING)["causes"]})
     unseen_tab = pd.DataFrame(rows).set_index("seed")
     display(unseen_tab.sort_values("structure kept").round(2))
     print(f"SECOND_UNSEEN = {dg.SECOND_UNSEEN}: such a candidate is named second if its structure kept is at most this")
@@ -904,7 +908,7 @@ if former5 is not None:
     outside_by_kind(former5)
     before, lost = [], 0
     for rec in former5["cases"]:
-        rp = dg.replay(rec, remain_share=0.7, second_unseen=None, **FIVE_PULSES) if "error" not in rec else None
+        rp = dg.replay(rec, remain_share=0.7, second_unseen=None, **FIVE_PULSES, **LINEAR_DAMPING) if "error" not in rec else None
         if rp is None:
             lost += 1
         else:
@@ -921,7 +925,10 @@ How `FRICTION_DEFICIT` was chosen. For every calibration session, the shift of t
 coefficient that the final model (base or extended) needed, in standard errors of its measurement,
 by what was hidden. A slipping grip needs less friction; an effect of the vocabulary, once named,
 returns the coefficient close to its measurement, and an inexact named law compensates with *more*
-friction, if anything. The threshold lies below what any `none` or vocabulary session needed:
+friction, if anything. The threshold lay below what any `none` or vocabulary session needed. The
+table is of the two calibration splits as run, with the linear damping candidate, when the threshold
+was 6; it is 4.5 since the candidate with a quadratic drag was adopted and the threshold chosen again
+on the splits diagnosed with it (the section on the damping law, below):
 """)
 
 code(r"""
@@ -959,7 +966,8 @@ from gymbar.lab import sweep as lab_sweep
 
 def replayed(sw):
     recs, lost = [], 0
-    rules = {} if sw is test else FIVE_PULSES          # the test split was fitted with nine pulses, at 1.9
+    # the test split was fitted with nine pulses, at 1.9; every split with the linear damping candidate
+    rules = LINEAR_DAMPING if sw is test else {**FIVE_PULSES, **LINEAR_DAMPING}
     for rec in sw["cases"]:
         if "error" in rec:
             continue
@@ -1170,7 +1178,7 @@ for split, base, runs in (("calibration2", trimmed_runs, {"pooled": (), "trimmed
         continue
     recs = [r for r in base["cases"] if "error" not in r]
     for stat in ("pooled", "trimmed"):
-        s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat], **FIVE_PULSES)
+        s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat], **FIVE_PULSES, **LINEAR_DAMPING)
         rule_rows[(split, stat)] = {**summary_row(s_), "from a run": len(from_runs), "not known": len(lost)}
 display(pd.DataFrame(rule_rows).T)
 for split in ("calibration2", "calibration"):
@@ -1235,7 +1243,7 @@ for split, base in (("calibration2", trimmed_runs), ("calibration", cal_trimmed)
     for stat, scale in (("pooled", FIVE_PULSES["pooled_scale"]), ("trimmed", dg.TRIMMED_SCALE), ("trimmed", 2.6), ("trimmed", 3.0)):
         out = []
         for rec in recs:
-            v = dg.replay(rec, first_statistic=stat, null_scale=scale, **FIVE_PULSES)
+            v = dg.replay(rec, first_statistic=stat, null_scale=scale, **FIVE_PULSES, **LINEAR_DAMPING)
             if v is not None:
                 out.append(lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])["correct"])
         scale_rows[(split, stat, scale)] = {"replayed": len(out), "right": sum(out), "not known": len(recs) - len(out)}
@@ -1291,7 +1299,7 @@ if below_runs is not None:
     def with_below(rec, share):
         # the causes if the candidates held back by SECOND_RETAIN alone were admitted when their
         # extended model keeps at most `share` of the first cause's structure (dg.replay's what-if)
-        return dg.replay(rec, admit_held_back=share, **FIVE_PULSES)["causes"]
+        return dg.replay(rec, admit_held_back=share, **FIVE_PULSES, **LINEAR_DAMPING)["causes"]
 
     for share in (0.3, dg.SECOND_STRUCTURE):
         moved = [(rec["seed"], sorted(rec["causes"]) == sorted(rec["hidden"]),
@@ -1400,16 +1408,15 @@ if all(v is not None for v in (*nine_runs.values(), *five_runs.values())):
         basis_rows[(split, "5 pulses, 1.8 (as run)")] = summary_row(lab_sweep.summarize(five["cases"]))
         basis_rows[(split, "9 pulses, 1.8 (as run)")] = summary_row(lab_sweep.summarize(nine["cases"]))
         for scale in (dg.NULL_SCALE, 2.0, 2.2):
-            s_, _, lost, _ = verdicts(nine["cases"], "pooled", null_scale=scale)
+            s_, _, lost, _ = verdicts(nine["cases"], "pooled", null_scale=scale, **LINEAR_DAMPING)
             label = f"9 pulses, {scale:g} (replayed" + ("; the diagnosis)" if scale == dg.NULL_SCALE else ")")
             basis_rows[(split, label)] = {**summary_row(s_), "not replayable": ", ".join(map(str, lost)) or "-"}
         worst += [(margin(c), x["seed"], c["cause"]) for x in nine["cases"] if x["kind"] == "none"
                   for c in x["candidates"]]
         by_seed5 = {x["seed"]: x for x in five["cases"]}
-        said = lambda x: f"{x['causes'] or '[]'}" + (" unexplained" if x["unexplained"] else "")
-        moved = [f"{x['seed']} ({' + '.join(x['hidden']) or x['kind']}): {said(by_seed5[x['seed']])} -> {said(x)}"
+        moved = [f"{x['seed']} ({' + '.join(x['hidden']) or x['kind']}): {lab_sweep.verdict_text(by_seed5[x['seed']])} -> {lab_sweep.verdict_text(x)}"
                  + ("" if by_seed5[x["seed"]]["correct"] == x["correct"] else (" (now right)" if x["correct"] else " (now wrong)"))
-                 for x in nine["cases"] if said(x) != said(by_seed5[x["seed"]])]
+                 for x in nine["cases"] if lab_sweep.verdict_text(x) != lab_sweep.verdict_text(by_seed5[x["seed"]])]
         print(f"{split}, verdicts that move, 5 -> 9 pulses as run: " + ("; ".join(moved) or "none"))
     display(pd.DataFrame(basis_rows).T.fillna(""))
     top = sorted(worst, reverse=True)[:3]
@@ -1581,8 +1588,7 @@ code(r'''
 mixed = load(Path(current_dir) / "calibration_mixed.json")
 if mixed is not None and nine["calibration"] is not None:
     lin = {rec["seed"]: rec for rec in nine["calibration"]["cases"] if "error" not in rec}
-    said_as = lambda rec: (", ".join(rec["causes"]) or "nothing") + (" (unexplained)" if rec["unexplained"] else "")
-    same = sum(said_as(rec) == said_as(lin[rec["seed"]]) for rec in mixed["cases"] if rec["seed"] in lin)
+    same = sum(lab_sweep.verdict_text(rec) == lab_sweep.verdict_text(lin[rec["seed"]]) for rec in mixed["cases"] if rec["seed"] in lin)
     print(f"verdicts as with the linear candidate: {same} of {len(mixed['cases'])} sessions")
     rows = []
     for rec in mixed["cases"]:
@@ -1591,7 +1597,7 @@ if mixed is not None and nine["calibration"] is not None:
         fit_ = next(c for c in rec["candidates"] if c["cause"] == "bar_damping")
         old = lin[rec["seed"]]
         rows.append({"seed": rec["seed"], "law": rec["laws"]["bar_damping"], "signature": rec["signature_over_noise"],
-                     "named (mixed)": said_as(rec), "named (linear)": said_as(old),
+                     "named (mixed)": lab_sweep.verdict_text(rec), "named (linear)": lab_sweep.verdict_text(old),
                      **{f"{k} ({u})": fit_["parameters"][k] for k, u in
                         zip(fitting.MIXED_DAMPING.names, fitting.MIXED_DAMPING.units)},
                      "friction shift (SE), mixed": rec["parameters"]["hand.friction_coefficient"]["shift_se"],
@@ -1618,8 +1624,64 @@ the lab's bar got a law outside it, a dry friction in the bar's fittings that gr
 they carry (`gymbar.lab.effects.FittingsFriction`: it does not vanish at low speed as a drag does,
 and it follows the bar's load), and two new calibration splits draw it among the others
 (`--split calibration3`, seeds 170000+, and `--split calibration4`, seeds 190000+); the splits
-made before keep their cases. Until the thresholds are chosen on those splits and a new test split
-is run, the diagnosis keeps the linear candidate.
+made before keep their cases.
+
+**The candidate adopted, and the friction check made stricter.** Both new splits were diagnosed with
+the mixed candidate (`calibration3_mixed.json`, 54 sessions, and `calibration4_mixed.json`, 104
+sessions with the test split's composition; `data/README.md` names the code and the command). The
+friction shift each final model needed, by the loss the session hides, on the three splits
+diagnosed with the mixed candidate; then each split's figures as run (`FRICTION_DEFICIT` 6) and
+replayed with other values of it (`gymbar.analysis.diagnosis.replay`; the friction check changes
+only the flag, so every record replays):
+''')
+
+code(r'''
+def damping_group(rec):
+    """Which loss a session hides, for the friction check: a kind of bar damping, a slip, or neither."""
+    if rec["kind"] == "outside":
+        return rec["outside"][0]
+    law = rec["laws"].get("bar_damping")
+    return f"{law} bar damping" if law else ("none" if rec["kind"] == "none" else "other vocabulary")
+
+mixed_splits = {name: load(Path(current_dir) / f"{name}_mixed.json") for name in ("calibration", "calibration3", "calibration4")}
+shifts = pd.DataFrame([{"split": name, "seed": rec["seed"], "hidden": damping_group(rec),
+                        "friction shift (SE)": rec["parameters"][dg.FRICTION_KEY]["shift_se"]}
+                       for name, sw in mixed_splits.items() if sw is not None
+                       for rec in sw["cases"] if "error" not in rec])
+if len(shifts):
+    display(shifts.groupby(["hidden", "split"])["friction shift (SE)"].agg(["count", "min", "median", "max"]).round(1))
+    rows = {}
+    for name, sw in mixed_splits.items():
+        if sw is None:
+            continue
+        done = [rec for rec in sw["cases"] if "error" not in rec]
+        rows[(name, "as run: 6")] = summary_row(lab_sweep.summarize(done))
+        for fd in (2.5, 3.0, 4.0, 4.5, 5.0):
+            replayed = [(rec, dg.replay(rec, friction_deficit=fd, pooled_scale=rec["first_round"]["scale"])) for rec in done]
+            recs = [{**rec, **v} for rec, v in replayed if v is not None]
+            label = f"replayed: {fd:g}" + (" (the diagnosis)" if fd == dg.FRICTION_DEFICIT else "")
+            rows[(name, label)] = {**summary_row(lab_sweep.summarize(recs)), "not replayable": len(done) - len(recs)}
+    display(pd.DataFrame(rows).T.rename_axis(["split", "FRICTION_DEFICIT"]).fillna(""))
+else:
+    print("the *_mixed.json sweeps are not there (data/README.md names their commands)")
+''')
+
+md(r'''
+The fittings' dry friction, the law outside the candidate, is named as a bar damping on most
+sessions and needs *more* friction at the hands, not less (the hands' Coulomb friction grows with
+the load too and takes what the drag cannot). No `none` or vocabulary session named right needed
+more than 2.7 standard errors less friction; three misnamed ones needed 4.0 (190066, a spine named a
+pull), 5.5 (190058, an active ramp named nothing) and 6.9 (190085, a pull and a spine named as the
+spine), the last two flagged by a structure test anyway. The slips at a signature of 2 or more
+needed 4.8 to 17.6. Every value from 4.0 to 4.5 gives the same verdicts on the three splits; 5 and
+6 leave the slip 190101 (-4.8) unflagged. `FRICTION_DEFICIT` is therefore 4.5, in the gap between
+4.0 and 4.8, and the mixed candidate is `CANDIDATES["bar_damping"]` (`fitting.MIXED_DAMPING`; the
+linear one stays as a what-if, `fitting.ANISOTROPIC_DAMPING`). The largest margin of a `none`
+session's physical candidate on the new splits is 1.09 times the null's distance to its 99 %
+quantile (a stiffening shoulder, 190009), below `NULL_SCALE` (1.9), which stays. These are
+calibration figures, chosen on the records they are shown on; the test split of seeds 150000+ above
+ran with the linear candidate and `FRICTION_DEFICIT` 6, and the measurement of the rules as they
+are now needs a new test split, run once with them frozen.
 ''')
 
 md(r'''
@@ -1667,10 +1729,11 @@ md(r'''
 - The candidates' laws are simple and their time profiles fixed (pulses at set times from the
   bottom). When the true law differs, the extended model leaves a remainder above the noise, and the
   structure tests may then call the session unexplained even though the cause was named. The
-  damping candidate is linear in the bar's velocity: a quadratic damping's loss is then taken by the
-  hands' friction, which is why the friction check cannot be stricter than it is (a drag in the
-  candidate cures that on the first calibration split; not adopted until it is calibrated against
-  a lab law outside it, above).
+  damping candidate is viscous with a quadratic drag: a quadratic damping's loss no longer falls to
+  the hands' friction, so the friction check could be made stricter (`FRICTION_DEFICIT` 4.5, was
+  6), but a damping of another law, the lab's dry friction in the bar's fittings, is named on most
+  sessions with *more* hand friction than was measured, and on some (170015, 190088) not named at
+  all.
 - The spine is seen through the shoulder–hip marker distance and the legs' orientation; a small bend
   that keeps the chord length is below what five trials resolve.
 - Below the detection limit the verdict is "nothing the candidates describe is missing" although

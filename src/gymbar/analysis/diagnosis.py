@@ -178,11 +178,16 @@ FIT_MAX_ITER = 40
 #: its measurement: in one calibration session an active pull that feeds the swing moved it by
 #: -14.2 SE on the base model, by -1.4 SE once named).  A grip that slips round the bar under load
 #: does so: the friction coefficient absorbs the slip, and no residual test sees it (chapter 7).  Only the low side is
-#: tested: an extended model whose law is inexact compensates with *more* friction.  On the two
-#: calibration sweeps no ``none`` or vocabulary session's final model needed more than 5.2 SE less
-#: friction; the slipping grips with a signature of 2 or more needed 3.8, 7.1, 13.0, 15.5 and 17.3
-#: SE less (chapter 7).  The threshold lies in the gap above 5.2; frozen before the test sweep
-FRICTION_DEFICIT = 6.0
+#: tested: an extended model whose law is inexact compensates with *more* friction.  Chosen with
+#: the damping candidate that has a quadratic drag (:data:`gymbar.analysis.fitting.MIXED_DAMPING`;
+#: the linear one left a quadratic damping's loss to the hands, up to 5.2 SE on the calibration
+#: splits, and the threshold was 6) on the three splits diagnosed with it (``calibration``,
+#: ``calibration3``, ``calibration4``: 212 sessions, chapter 7): no ``none`` or vocabulary session
+#: named right needed more than 2.7 SE less friction, three misnamed ones 4.0, 5.5 and 6.9 (the
+#: last two flagged by a structure test as well); the slips with a signature of 2 or more needed
+#: 4.8, 6.4, 6.5, 8.3, 17.4 and 17.6 SE less.  The threshold lies in the gap between 4.0 and 4.8;
+#: frozen before the test sweep
+FRICTION_DEFICIT = 4.5
 FRICTION_KEY = "hand.friction_coefficient"
 #: ... and so has a fit with no cause named that reaches the data only by moving a base value more
 #: than this many standard errors from its reported value (the reported values are measurements of

@@ -49,7 +49,7 @@ from gymbar.core.parameters import (default_split_offline, model_parameters, par
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "bar_work_basis", "damping_work", "spine_offset", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_offset", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -178,31 +178,34 @@ def with_pulses(spec: CandidateSpec, centres, width: float) -> CandidateSpec:
                            centres, width, extra)
 
 
+#: the bar-damping candidate: a quadratic drag besides the anisotropic viscous terms (the core's
+#: ``"mixed"`` law).  The linear candidate (:data:`ANISOTROPIC_DAMPING`) left the lab's quadratic
+#: dampings' loss to the hands' friction (the test split of seeds 150000+ needed it 6.3-7.6 SE below
+#: its measurement, chapter 7), which the friction check then read as a slipping grip.  Scale
+#: 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s.  Its viscous and quadratic terms trade off over
+#: the swing's speeds (a quadratic damping fitted -7.8 and -5.3 N s/m with +29.6 N s^2/m^2), so it
+#: is judged physical by its work along the motion (:func:`damping_work`), not by each term's sign.
+#: On the first calibration split it kept all 54 verdicts of the linear candidate and took the
+#: quadratic dampings' loss off the friction (``data/sweep/current/calibration_mixed.json``); it
+#: was then calibrated on the splits whose lab also has a damping law outside it, the bar's dry
+#: friction in its fittings (``gymbar.lab.sweep.FITTINGS_FROM``; chapter 7)
+MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y", "damping_quadratic"),
+                              (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), dissipative=True)
+#: the former bar-damping candidate, one viscous coefficient per axis (the core's
+#: ``"anisotropic"`` law): a what-if for the studies that compare it with :data:`MIXED_DAMPING`
+#: (``tools/damping_law.py``, chapter 7), passed to :class:`Problem` in place of the cause's name
+ANISOTROPIC_DAMPING = CandidateSpec("bar_damping", "anisotropic", ("damping_x", "damping_y"), (100.0, 100.0),
+                                    ("N s/m", "N s/m"), dissipative=True)
+
+
 CANDIDATES = {
-    "bar_damping": CandidateSpec("bar_damping", "anisotropic", ("damping_x", "damping_y"), (100.0, 100.0),
-                                 ("N s/m", "N s/m"), dissipative=True),
+    "bar_damping": MIXED_DAMPING,
     "nonlinear_shoulder": CandidateSpec("nonlinear_shoulder", "poly", ("stiffening_quadratic", "stiffening_cubic"),
                                         (0.1, 0.1), ("-", "-")),
     "active_shoulder": pulse_candidate("active_shoulder", "shift", "shift", 0.003, "m", SHIFT_CENTRES, SHIFT_WIDTH),
     "two_segment_torso": pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
                                          extra=(("spine_offset_change", 0.01, "m"),)),
 }
-
-
-#: the damping candidate with a quadratic drag besides its anisotropic viscous terms (the core's
-#: ``"mixed"`` law): a what-if for a study, not the diagnosis's candidate.  On the lab's quadratic
-#: dampings the linear candidate leaves the loss to the hands' friction (the test split of seeds
-#: 150000+ needed it 6.3-7.6 SE below its measurement, chapter 7), which the friction check then
-#: reads as a slipping grip.  Scale 300 N s^2/m^2: 90 N s/m at a bar speed of 0.3 m/s.  Its viscous
-#: and quadratic terms trade off over the swing's speeds (a quadratic damping fitted -7.8 and
-#: -5.3 N s/m with +29.6 N s^2/m^2), so it is judged physical by its work along the motion
-#: (:func:`damping_work`), not by each term's sign, which lost two real dampings.  As the candidate
-#: on the whole first calibration split it kept all 54 verdicts and took the quadratic dampings'
-#: loss off the friction (``data/sweep/current/calibration_mixed.json``, chapter 7).  Not the
-#: candidate yet: it holds every damping law the lab had, so it is to be calibrated on the splits
-#: whose lab also has the bar's dry friction (``gymbar.lab.sweep.FITTINGS_FROM``)
-MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y", "damping_quadratic"),
-                              (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), dissipative=True)
 
 
 def bar_work_basis(law: str, vx, vy, ts) -> np.ndarray:
