@@ -137,7 +137,7 @@ trials:
 
 | candidate | what it adds | its parameters |
 | --- | --- | --- |
-| `bar_damping` | viscous damping of the bar, horizontal and vertical apart | two damping coefficients (N s/m) |
+| `bar_damping` | viscous damping of the bar, horizontal and vertical apart, and a quadratic drag | two damping coefficients (N s/m) and a drag coefficient (N s^2/m^2) |
 | `nonlinear_shoulder` | the shoulder spring stiffens: $k_2 e\lvert e\rvert + k_3 e^3$ on top of $k_s e$ | extra tension at 5 cm, as fractions of the linear spring's |
 | `active_shoulder` | the spring's rest length is pulled in or let out over the swing | 9 pulses (0.08 s wide, every 0.1 s from −0.4 s to +0.4 s) and a held step, m |
 | `two_segment_torso` | a spine joint off the shoulder–hip line bends over the swing | 13 narrower pulses (0.08 s wide, every 0.1 s from −0.6 s to +0.6 s) and a held step, rad; the joint's offset from the line (m, from 2 cm behind it) |
@@ -256,9 +256,9 @@ the largest held-out gain wins. If none explains the structure, the one whose mo
 *least* of it wins: the sum over the tests of how far each slow residual lies above its null's
 median (`structure_left` in each candidate's record). A candidate can gain by bending the model
 where the data do not bend: a spine that folds to follow a pull at the shoulder shrinks the RMS,
-but the shoulder–hip distance it then predicts is wrong, and its structure shows it. Physics has a vote too: a bar damping whose fitted coefficients
-are negative by two standard errors, or none positive by two, is never significant, whatever it
-gains.
+but the shoulder–hip distance it then predicts is wrong, and its structure shows it. Physics has a vote too: a bar damping whose fitted force feeds
+energy into the swing along either of the bar's axes by two standard errors, or takes out none by
+two, is never significant, whatever it gains.
 
 A second round then tries the other candidates on top of the first cause, with the null recomputed
 around the extended fit. A second cause must pass three tests:
@@ -432,7 +432,8 @@ simulator, and 4 of 10 when those sessions carried a real lab's errors.
 So the sweep's sessions come from **the lab's own simulator** (`gymbar.lab.truth`): a separate
 Newton–Euler formulation of the contract's physics, written without `gymbar.core` (a test checks it
 against the project's model to 1e-6 m on the base physics). Its effect laws come from families
-wider than the candidates': linear, quadratic or anisotropic bar damping; an exponential, piecewise
+wider than the candidates': linear, quadratic or anisotropic bar damping and a dry friction in the
+bar's fittings that grows with its load; an exponential, piecewise
 or asymmetric shoulder; one or two pulls, ramps; a spine with another joint position, stiffness,
 profile and mass split. And each session is recorded as a real lab records: `model.json` values
 off by the measurement chapters' errors (half the sessions state an `uncertainty` block), skin
