@@ -941,6 +941,7 @@ def friction(sweep):
         group = rec["outside"][0] if rec["kind"] == "outside" else ("none" if rec["kind"] == "none" else "vocabulary")
         rows.append({"seed": rec["seed"], "group": group, "signature": rec["signature_over_noise"],
                      "quadratic damping": rec["laws"].get("bar_damping") == "quadratic",
+                     "damping law": rec["laws"].get("bar_damping"),
                      "friction shift (SE)": rec["parameters"]["hand.friction_coefficient"]["shift_se"]})
     return pd.DataFrame(rows)
 
@@ -1478,7 +1479,7 @@ if test is not None and former5 is not None:
     slips = ft[ft.group == "hand_slip"]
     print("friction shift (SE) of the hand slips: "
           + ", ".join(f"{seed}: {v:.1f}" for seed, v in zip(slips["seed"], slips["friction shift (SE)"]))
-          + f"; FRICTION_DEFICIT = {dg.FRICTION_DEFICIT:g}")
+          + f"; FRICTION_DEFICIT when it ran: {LINEAR_DAMPING['friction_deficit']:g} (now {dg.FRICTION_DEFICIT:g})")
 ''')
 
 md(r'''
@@ -1637,19 +1638,11 @@ only the flag, so every record replays):
 ''')
 
 code(r'''
-def damping_group(rec):
-    """Which loss a session hides, for the friction check: a kind of bar damping, a slip, or neither."""
-    if rec["kind"] == "outside":
-        return rec["outside"][0]
-    law = rec["laws"].get("bar_damping")
-    return f"{law} bar damping" if law else ("none" if rec["kind"] == "none" else "other vocabulary")
-
 mixed_splits = {name: load(Path(current_dir) / f"{name}_mixed.json") for name in ("calibration", "calibration3", "calibration4")}
-shifts = pd.DataFrame([{"split": name, "seed": rec["seed"], "hidden": damping_group(rec),
-                        "friction shift (SE)": rec["parameters"][dg.FRICTION_KEY]["shift_se"]}
-                       for name, sw in mixed_splits.items() if sw is not None
-                       for rec in sw["cases"] if "error" not in rec])
-if len(shifts):
+if any(sw is not None for sw in mixed_splits.values()):
+    shifts = pd.concat([friction(sw).assign(split=name) for name, sw in mixed_splits.items() if sw is not None])
+    # which loss a session hides, for the friction check: a kind of bar damping, a slip, or neither
+    shifts["hidden"] = (shifts["damping law"] + " bar damping").fillna(shifts["group"].replace("vocabulary", "other vocabulary"))
     display(shifts.groupby(["hidden", "split"])["friction shift (SE)"].agg(["count", "min", "median", "max"]).round(1))
     rows = {}
     for name, sw in mixed_splits.items():
