@@ -56,8 +56,8 @@ from gymbar.core.markers import MARKER_COLUMNS
 from gymbar.precision import decimals_one, sd, whole
 
 plt.rcParams.update({"figure.dpi": 110})
-# every sweep record this chapter replays, but the test split's (seeds 150000+), was fitted while the
-# pull candidate had five pulses, and judged at that time's null scale (1.8); a replay of such a
+# every sweep record this chapter replays, but those of development6 (seeds 150000+), of the
+# *_mixed.json splits and of the test split (seeds 210000+), was fitted while the pull candidate had five pulses, and judged at that time's null scale (1.8); a replay of such a
 # record applies that scale (the last section tells why the pull now has nine, and NULL_SCALE is 1.9)
 FIVE_PULSES = {"pooled_scale": 1.8}
 # ... and every one but the *_mixed.json sweeps' was fitted with the linear damping candidate and
@@ -450,13 +450,16 @@ The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE
 also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
 the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 150000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 210000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
-test split's from `34f46ce` (the rules frozen in `e2d370c`, the lab mended as told next, the three
-changes told further below, the two thresholds chosen after them, and the pull's nine pulses with
-`NULL_SCALE` chosen again for them, in the last sections). Every
-fit there runs to convergence on frozen integrator steps, so that no verdict depends on the CPU.
+test split's from `84109f5` (the rules frozen in `e2d370c`, the lab mended as told next, the three
+changes told further below, the two thresholds chosen after them, the pull's nine pulses with
+`NULL_SCALE` chosen again for them, and the damping candidate's quadratic drag with
+`FRICTION_DEFICIT` chosen again for it, in the last sections). Every
+fit there runs on frozen integrator steps, to convergence or to its limit of `dg.FIT_MAX_ITER`
+iterations (each candidate's record says which: `converged`, `iterations`), so that no verdict
+depends on the CPU.
 
 **A fault in the lab, found before the test split was read.** Every pair of an active shoulder with
 a bending spine in the sweeps had a signature of 100 to 400 times the noise, although each effect
@@ -516,8 +519,17 @@ diagnosis as it was then, with the pull candidate's five pulses.
 last sections): the pull now has nine, and `NULL_SCALE` was chosen again for them on the
 calibration splits alone (1.9). The split of seeds 130000 and up became `development5` (`gymbar
 sweep --split development5`), and the test split moved to seeds 150000 and up. It was run once, on
-the code of `34f46ce`, before any of its records was read: its figures are the blind measurement of
-the diagnosis as it is now (read near the end of the chapter, after the nine pulses are told). For every other split the chapter also shows what the
+the code of `34f46ce`, before any of its records was read (its figures near the end of the chapter,
+after the nine pulses are told).
+
+**And a sixth time.** Those records were read in turn: two of their quadratic bar dampings were
+flagged by the friction check, which led to the damping candidate's quadratic drag and a stricter
+`FRICTION_DEFICIT`, both chosen on calibration splits (the last section). The split of seeds 150000
+and up became `development6` (`gymbar sweep --split development6`), and the test split moved to
+seeds 210000 and up, drawn like the calibration split of seeds 190000 and up, with the bar's dry
+friction among the lab's damping laws. It was run once, on the code of `84109f5`, before any of its
+records was read: its figures are the blind measurement of the diagnosis as it is now (the last
+section). For every other split the chapter also shows what the
 rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
 on the former test splits that replay is **not** a blind measurement.
 ''')
@@ -531,7 +543,8 @@ cal, cal2, test = load(calibration_file), load(calibration2_file), load(sweep_fi
 former = load(Path(sweep_file).with_name("development2.json"))   # a former test split (seeds 70000+)
 former3 = load(Path(sweep_file).with_name("development3.json"))  # a former test split (seeds 90000+)
 former4 = load(Path(sweep_file).with_name("development4.json"))  # a former test split (seeds 110000+)
-former5 = load(Path(sweep_file).with_name("development5.json"))  # the last former test split (seeds 130000+)
+former5 = load(Path(sweep_file).with_name("development5.json"))  # a former test split (seeds 130000+)
+former6 = load(Path(sweep_file).with_name("development6.json"))  # the last former test split (seeds 150000+)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -542,7 +555,8 @@ print("the verdicts of the code that ran each sweep:")
 # every split, in the order they were made (the former test splits were read: not blind)
 splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
           ("former test (90000+), read", former3), ("former test (110000+), read", former4),
-          ("former test (130000+), read", former5), ("test (150000+), blind", test)]
+          ("former test (130000+), read", former5), ("former test (150000+), read", former6),
+          ("test (210000+), blind", test)]
 for name, sw in splits:
     if sw is None:
         print(f"{name}: not run (make sweep)")
@@ -968,8 +982,9 @@ from gymbar.lab import sweep as lab_sweep
 
 def replayed(sw):
     recs, lost = [], 0
-    # the test split was fitted with nine pulses, at 1.9; every split with the linear damping candidate
-    rules = LINEAR_DAMPING if sw is test else {**FIVE_PULSES, **LINEAR_DAMPING}
+    # the test split (210000+) was fitted with nine pulses and the mixed damping candidate, as the
+    # diagnosis is now; development6 with nine pulses and the linear candidate; the others with five
+    rules = {} if sw is test else LINEAR_DAMPING if sw is former6 else {**FIVE_PULSES, **LINEAR_DAMPING}
     for rec in sw["cases"]:
         if "error" in rec:
             continue
@@ -1454,17 +1469,17 @@ made on them, so no rate here is a test figure. That is the next section's.
 md(r'''
 ### Blind, on seeds 150000 and up: nine pulses
 
-The test split of seeds 150000 and up ran once on the code of `34f46ce` (nine pulses, `NULL_SCALE`
-1.9, every other rule as on seeds 130000 and up), and its figures were printed before any of its
-records was read. Beside it, the split of seeds 130000 and up, the five-pulse diagnosis's blind
+The test split of seeds 150000 and up (now `development6`) ran once on the code of `34f46ce` (nine
+pulses, `NULL_SCALE` 1.9, every other rule as on seeds 130000 and up), and its figures were printed
+before any of its records was read. Beside it, the split of seeds 130000 and up, the five-pulse diagnosis's blind
 figures (now `development5`): two draws of 104 sessions by the same plan, each measured by its own
 code.
 ''')
 
 code(r'''
-if test is not None and former5 is not None:
+if former6 is not None and former5 is not None:
     blind = {}
-    for name, sw in (("seeds 130000+, five pulses", former5), ("seeds 150000+, nine pulses", test)):
+    for name, sw in (("seeds 130000+, five pulses", former5), ("seeds 150000+, nine pulses", former6)):
         s_ = sw["summary"]
         blind[name] = {"accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
                        **{f"right, {k}": fmt(s_["accuracy_by_kind"][k]) for k in ("single", "two", "outside")},
@@ -1473,9 +1488,9 @@ if test is not None and former5 is not None:
                        "inside flagged": fmt(s_["unexplained_inside"])}
     display(pd.DataFrame(blind))
     print("seeds 150000+, outside the vocabulary:")
-    outside_by_kind(test)
-    inside_flagged_by_verdict(test)
-    ft = friction(test)
+    outside_by_kind(former6)
+    inside_flagged_by_verdict(former6)
+    ft = friction(former6)
     slips = ft[ft.group == "hand_slip"]
     print("friction shift (SE) of the hand slips: "
           + ", ".join(f"{seed}: {v:.1f}" for seed, v in zip(slips["seed"], slips["friction shift (SE)"]))
@@ -1483,8 +1498,7 @@ if test is not None and former5 is not None:
 ''')
 
 md(r'''
-What the nine pulses did, on seeds no rule was chosen on (its wrong verdicts are the table of
-wrong cases further up, which shows the test split):
+What the nine pulses did, on seeds no rule was chosen on:
 
 * **single effects: 58 of 60 right** [0.89, 0.99], against 52 of 60 with five pulses. Every pull
   was named (15 of 15), none as a stiffening. The first round missed one session, a stiffening at
@@ -1528,16 +1542,17 @@ def friction_by_damping_law(sw):
                             ("other vocabulary sessions", voc.loc[~quad, "friction shift (SE)"]))}
 
 nine = {name: load(Path(current_dir) / f"{name}_nine.json") for name in ("calibration", "calibration2")}
+# the splits diagnosed with the linear candidate (the test split of seeds 210000+ was not)
 laws_tab = {name: friction_by_damping_law(sw) for name, sw in
-            [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:] if sw is not None}
+            [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:] if sw is not None and sw is not test}
 display(pd.DataFrame(laws_tab).T.rename_axis("friction shift (SE): sessions, range"))
 ''')
 
 md(r'''
 The other laws needed at most 3.5 standard errors less friction on the calibration splits (4.3 on
-any split); quadratic dampings needed up to 5.2 there and 7.6 on this test split (the positive
+any split); quadratic dampings needed up to 5.2 there and 7.6 on the split of seeds 150000 and up (the positive
 shifts, models needing *more* friction, come from other laws). `FRICTION_DEFICIT` (6) was chosen
-beyond every calibration session, and even so this test split's quadratic dampings crossed it,
+beyond every calibration session, and even so that split's quadratic dampings crossed it,
 while slips that needed less passed unseen: 150101 and 150103 needed -4.4 and -5.5. A damping
 candidate with a quadratic term would take that loss where it belongs; the threshold could then
 move towards the other laws' 3.5-4.3, within reach of such slips, though not of a slip as mild as
@@ -1673,9 +1688,92 @@ needed 4.8 to 17.6. Every value from 4.0 to 4.5 gives the same verdicts on the t
 linear one stays as a what-if, `fitting.ANISOTROPIC_DAMPING`). The largest margin of a `none`
 session's physical candidate on the new splits is 1.09 times the null's distance to its 99 %
 quantile (a stiffening shoulder, 190009), below `NULL_SCALE` (1.9), which stays. These are
-calibration figures, chosen on the records they are shown on; the test split of seeds 150000+ above
-ran with the linear candidate and `FRICTION_DEFICIT` 6, and the measurement of the rules as they
-are now needs a new test split, run once with them frozen.
+calibration figures, chosen on the records they are shown on; the split of seeds 150000+ above
+ran with the linear candidate and `FRICTION_DEFICIT` 6. The rules as they are now were measured on
+a new test split, run once with them frozen: the next section.
+''')
+
+md(r'''
+### Blind, on seeds 210000 and up: the diagnosis as it is now
+
+The test split of seeds 210000 and up is drawn by the plan of the calibration split of seeds 190000
+and up (the bar's dry friction among the lab's damping laws), on seeds no rule was chosen on. It
+ran once on the code of `84109f5` (the mixed damping candidate, `FRICTION_DEFICIT` 4.5, every other
+rule as on seeds 150000 and up), and its figures were printed before any of its records was read.
+Beside it: the split of seeds 150000 and up, blind for the rules before the drag (now
+`development6`), and the calibration split of seeds 190000 and up with today's rules replayed on
+it, which is where `FRICTION_DEFICIT` was chosen and so no test figure.
+''')
+
+code(r'''
+def replayed_now(sw):
+    """The records of a split diagnosed with the mixed candidate, through today's rules (each at
+    the null scale it was judged by); the records that cannot be replayed are left out."""
+    done = [rec for rec in sw["cases"] if "error" not in rec]
+    got = [(rec, dg.replay(rec, pooled_scale=rec["first_round"]["scale"])) for rec in done]
+    return [{**rec, **v} for rec, v in got if v is not None]
+
+if test is not None:
+    cal4 = mixed_splits.get("calibration4")
+    blind = {}
+    for name, recs in (("seeds 150000+, linear candidate (blind then)", former6["cases"] if former6 else None),
+                       ("seeds 190000+, calibration (today's rules replayed)", replayed_now(cal4) if cal4 else None),
+                       ("seeds 210000+, test (blind)", test["cases"])):
+        if recs is None:
+            continue
+        s_ = lab_sweep.summarize(recs)
+        blind[name] = {"sessions": s_["n"], "accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
+                       **{f"right, {k}": fmt(s_["accuracy_by_kind"][k]) for k in ("single", "two", "outside")},
+                       "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
+                       "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
+                       "inside flagged": fmt(s_["unexplained_inside"])}
+    display(pd.DataFrame(blind))
+    print("seeds 210000+, outside the vocabulary:")
+    outside_by_kind(test)
+    inside_flagged_by_verdict(test)
+    ft = friction(test)
+    for group in ("hand_slip", "none", "vocabulary"):
+        v = ft.loc[ft.group == group, "friction shift (SE)"]
+        print(f"friction shift (SE), {group}: {len(v)} sessions, {v.min():.1f} to {v.max():.1f}, median {v.median():.1f}")
+    print(f"FRICTION_DEFICIT: {dg.FRICTION_DEFICIT:g}")
+    miss = [rec for rec in test["cases"] if "error" not in rec and not rec["correct"]
+            and rec["signature_over_noise"] >= 2.0]
+    print(f"wrong at a signature of twice the noise or more: {len(miss)}")
+    if miss:
+        display(pd.DataFrame([{"seed": rec["seed"], "hidden": rec["effect"], "signature": rec["signature_over_noise"],
+                               "residual signature": rec["residual_signature_over_noise"],
+                               "named": lab_sweep.verdict_text(rec)} for rec in miss]).set_index("seed").round(2))
+else:
+    print("the test split is not there (make sweep)")
+''')
+
+md(r'''
+What the rules as they are did on seeds no rule was chosen on:
+
+* **no false alarm in 20 `none` sessions**, for the fourth blind split running;
+* **right at a signature of twice the noise or more: 55 of 60** (0.92 [0.82, 0.96]), against the
+  goal of 95 %, which stays unmet. The five misses are of the kinds the calibration splits showed
+  (their "Findings"): three two-effect sessions whose second effect was missed or named as the
+  other shoulder effect (210083 and 210089, a stiffening and a pull named as the pull alone; 210090,
+  a stiffening and a spine named as the spine and a pull), one whose pull was missed behind the
+  spine and flagged (210091), and a spine with a false second pull (210076). Two effects were named
+  in full in 8 of 12 sessions, against 5 of 12 on each of the earlier splits: a draw of twelve
+  sessions moves that much, so this is not yet a gain;
+* **outside the vocabulary, flagged at a signature of twice the noise or more: 9 of 9** (1.00 [0.70,
+  1.00]), against the goal of 90 %. Every knee bend and every hand slip was flagged; the one elbow
+  not flagged had a signature of 1.8 (210096, named a bar damping). The four slips needed the hands'
+  friction 4.9 to 16.3 standard errors below its measurement, all beyond `FRICTION_DEFICIT` 4.5, the
+  mildest by only 0.4: a slip a little milder would pass unseen, as on seeds 150000 and up, and the
+  interval, from nine sessions, is wide;
+* **flagged `unexplained` inside the vocabulary: 1 of 92** (0.01 [0.00, 0.06]), against the goal of
+  5 %: none of the 83 sessions whose causes were right, and one of the nine whose causes were wrong
+  (210091, where the flag was due). No `none` or vocabulary session needed more than 3.2 standard
+  errors less friction than measured.
+
+The calibration split drawn by the same plan (seeds 190000 and up, middle column) was right at a
+signature of twice the noise on 49 of 60; the test split's 55 of 60 lies within its interval, and
+the two intervals overlap widely: the figures of one draw of 104 sessions say no more than their
+intervals.
 ''')
 
 md(r'''
@@ -1709,12 +1807,14 @@ md(r'''
 - It can only **name** what it has a candidate for. Outside the vocabulary, the best it can do is
   "unexplained", and only when the missing effect leaves structure the null does not explain: a
   small elbow give that looks like a shoulder effect is named as one (the sweep's `outside` rows; on
-  seeds 150000 and up two of the four elbows were named a stiffening shoulder, unflagged).
+  seeds 150000 and up two of the four elbows were named a stiffening shoulder, unflagged, and on
+  seeds 210000 and up one, at a signature of 1.8, a bar damping).
   A knee that bends is caught by the legs' rigidity test. Hands that slip round the bar leave no
   structure at all: the fitted friction coefficient absorbs nearly all of a slip (the four slips
   of the test split of seeds 110000 and up left residual signatures of 0.05-0.27 of the noise, where
   their signatures were 1.8-5.5 times it). Only the friction check sees them (on seeds 150000 and
-  up it saw one slip of four), and only when the slip needs the coefficient
+  up, at 6 standard errors, it saw one slip of four; on seeds 210000 and up, at 4.5, all four, the
+  mildest by 0.4), and only when the slip needs the coefficient
   more than `FRICTION_DEFICIT` standard errors below its measurement: a mild slip, or a grip whose
   friction was measured loosely (a large standard error), passes unseen.
 - The null is **linearised** around the fit. Where the fit is strongly nonlinear (a trial that
@@ -1740,9 +1840,10 @@ md(r'''
 - Two effects at once are its weakest case: the second cause must pass a stricter test, and a
   first cause that partly mimics the second (a stiffening shoulder and a pull at the bottom) can
   hide it. On the test split of seeds 110000 and up it named one of the two hidden effects in all
-  twelve two-effect sessions, and missed the other in six (on seeds 130000 and up, and again on
-  150000 and up, in seven): six of its seven errors at a signature of twice the noise
-  or more are these (on the single-effect sessions there it was right on 47 of 48). A stiffening
+  twelve two-effect sessions and missed the other in six, six of its seven errors at a signature of
+  twice the noise or more (on the single-effect sessions there it was right on 47 of 48); on seeds
+  130000 and up, and again on 150000 and up, it missed the other in seven, and on seeds 210000 and
+  up in four, four of its five errors at that signature. A stiffening
   together with a pull named as the pull alone (110089) is the commonest such miss, on every split:
   the stiffening on top of the pull keeps too little of its gain alone to pass `SECOND_RETAIN`, as
   false seconds do, and the structure its extended model removes does not tell it from them either
