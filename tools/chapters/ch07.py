@@ -1477,15 +1477,14 @@ code.
 ''')
 
 code(r'''
+def blind_row(s_):
+    """A blind split's figures (a `lab_sweep.summarize` summary): `summary_row`'s, and the share right by kind."""
+    return {**summary_row(s_), **{f"right, {k}": fmt(s_["accuracy_by_kind"][k]) for k in ("single", "two", "outside")}}
+
 if former6 is not None and former5 is not None:
     blind = {}
     for name, sw in (("seeds 130000+, five pulses", former5), ("seeds 150000+, nine pulses", former6)):
-        s_ = sw["summary"]
-        blind[name] = {"accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
-                       **{f"right, {k}": fmt(s_["accuracy_by_kind"][k]) for k in ("single", "two", "outside")},
-                       "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
-                       "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
-                       "inside flagged": fmt(s_["unexplained_inside"])}
+        blind[name] = blind_row(sw["summary"])
     display(pd.DataFrame(blind))
     print("seeds 150000+, outside the vocabulary:")
     outside_by_kind(former6)
@@ -1721,12 +1720,7 @@ if test is not None:
                        ("seeds 210000+, test (blind)", test["cases"])):
         if recs is None:
             continue
-        s_ = lab_sweep.summarize(recs)
-        blind[name] = {"sessions": s_["n"], "accuracy": fmt(s_["accuracy"]), "false alarms": fmt(s_["false_alarm_rate"]),
-                       **{f"right, {k}": fmt(s_["accuracy_by_kind"][k]) for k in ("single", "two", "outside")},
-                       "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
-                       "outside flagged (sig >= 2)": fmt(s_["unexplained_outside_ge_2"]),
-                       "inside flagged": fmt(s_["unexplained_inside"])}
+        blind[name] = blind_row(lab_sweep.summarize(recs))
     display(pd.DataFrame(blind))
     print("seeds 210000+, outside the vocabulary:")
     outside_by_kind(test)
