@@ -1652,6 +1652,14 @@ only the flag, so every record replays):
 ''')
 
 code(r'''
+def replayed_now(sw, **rules):
+    """The records of a split diagnosed with the mixed candidate, through today's rules (each at
+    the null scale it was judged by; ``rules``: other thresholds, as `dg.replay` takes them); the
+    records that cannot be replayed are left out."""
+    done = [rec for rec in sw["cases"] if "error" not in rec]
+    got = [(rec, dg.replay(rec, pooled_scale=rec["first_round"]["scale"], **rules)) for rec in done]
+    return [{**rec, **v} for rec, v in got if v is not None]
+
 mixed_splits = {name: load(Path(current_dir) / f"{name}_mixed.json") for name in ("calibration", "calibration3", "calibration4")}
 if any(sw is not None for sw in mixed_splits.values()):
     shifts = pd.concat([friction(sw).assign(split=name) for name, sw in mixed_splits.items() if sw is not None])
@@ -1665,8 +1673,7 @@ if any(sw is not None for sw in mixed_splits.values()):
         done = [rec for rec in sw["cases"] if "error" not in rec]
         rows[(name, "as run: 6")] = summary_row(lab_sweep.summarize(done))
         for fd in (2.5, 3.0, 4.0, 4.5, 5.0):
-            replayed = [(rec, dg.replay(rec, friction_deficit=fd, pooled_scale=rec["first_round"]["scale"])) for rec in done]
-            recs = [{**rec, **v} for rec, v in replayed if v is not None]
+            recs = replayed_now(sw, friction_deficit=fd)
             label = f"replayed: {fd:g}" + (" (the diagnosis)" if fd == dg.FRICTION_DEFICIT else "")
             rows[(name, label)] = {**summary_row(lab_sweep.summarize(recs)), "not replayable": len(done) - len(recs)}
     display(pd.DataFrame(rows).T.rename_axis(["split", "FRICTION_DEFICIT"]).fillna(""))
@@ -1705,13 +1712,6 @@ it, which is where `FRICTION_DEFICIT` was chosen and so no test figure.
 ''')
 
 code(r'''
-def replayed_now(sw):
-    """The records of a split diagnosed with the mixed candidate, through today's rules (each at
-    the null scale it was judged by); the records that cannot be replayed are left out."""
-    done = [rec for rec in sw["cases"] if "error" not in rec]
-    got = [(rec, dg.replay(rec, pooled_scale=rec["first_round"]["scale"])) for rec in done]
-    return [{**rec, **v} for rec, v in got if v is not None]
-
 if test is not None:
     cal4 = mixed_splits.get("calibration4")
     blind = {}
