@@ -130,7 +130,7 @@ sweep: $(STAMP)
 	$(PY) -m gymbar sweep --split test --force
 
 # the diagnosis chapter's committed diagnoses of the book's sessions (book/07_diagnosis.ipynb reads them)
-DIAG_SESSIONS := swing_none swing_mystery swing_torque_none swing_torque_spine
+DIAG_SESSIONS := swing_none swing_mystery swing_knee swing_torque_none swing_torque_spine
 diagnoses: $(STAMP)
 	@for s in $(DIAG_SESSIONS); do \
 	  echo "$(PY) -m gymbar diagnose data/sessions/$$s --out data/diagnosis/$$s.json --force"; \

@@ -272,6 +272,34 @@ def test_a_jacobian_is_a_smooth_function_of_the_point(tmp_path):
         assert np.max(second) < 1e-6, (cause, np.max(second, axis=1))
 
 
+def test_the_rigidity_tests_see_a_segment_that_stretches_not_one_that_turns():
+    """A marker pair's distance residual is the part of their residuals' difference along the
+    measured line: the ankle's residual away from the hip is the legs' misfit in full, one across the
+    line (a turn of the rigid segment, to first order) none of it; the slow part keeps what lies below
+    SLOW_HZ and removes the rest (and the mean)."""
+    rate, n = 200.0, 400                                  # 2 s: whole periods of 1 and 10 Hz
+    t = np.arange(n) / rate
+    M = np.zeros((n, 8))
+    M[:, 6:8] = np.column_stack([0.9 * np.sin(t), -0.9 * np.cos(t)])   # ankle 0.9 m from the hip, turning
+    u = M[:, 6:8] / 0.9
+    slow, fast = 0.004 * np.sin(2 * np.pi * 1.0 * t), 0.002 * np.sin(2 * np.pi * 10.0 * t)
+    along = np.zeros((n, 8, 1))
+    along[:, 6:8, 0] = (0.001 + slow + fast)[:, None] * u                 # ankle residual along the leg
+    across = np.zeros((n, 8, 1))
+    across[:, 6:8, 0] = 0.003 * np.column_stack([u[:, 1], -u[:, 0]])    # ... and across it
+    a, b = dg.RIGID_PAIRS["legs"]
+    d = dg._distance_residual(M, along, a, b)
+    assert np.allclose(d[:, 0], 0.001 + slow + fast, atol=1e-15)
+    assert np.max(np.abs(dg._distance_residual(M, across, a, b))) < 1e-15
+    # the hip's residual along the line shortens the distance as much as the ankle's lengthens it
+    hip = np.zeros((n, 8, 1))
+    hip[:, 4:6, 0] = 0.002 * u
+    assert np.allclose(dg._distance_residual(M, hip, a, b), -0.002, atol=1e-15)
+    kept = dg._slow_part(d, rate)[:, 0]
+    assert dg.SLOW_HZ > 1.0 and dg.SLOW_HZ < 10.0
+    assert np.max(np.abs(kept - slow)) < 1e-12
+
+
 def test_a_second_cause_not_significant_alone_is_named_only_if_it_removes_structure():
     """``SECOND_UNSEEN``, replayed on recorded sweep sessions (``data/sweep/current/second_unseen.json``:
     every calibration and ``development4`` session in which a second-round candidate passed its null

@@ -35,6 +35,7 @@ session folder, and opens the lab's truth file only in the appendix, after the v
 
 code(r'''
 session = "../data/sessions/swing_mystery"   # a session directory: model.json + trials/*.csv
+outside_session = "../data/sessions/swing_knee"   # a session with an effect outside the vocabulary
 committed = "../data/diagnosis"               # `make diagnoses`: the book sessions' committed results
 calibration_file = "../data/sweep/calibration.json"   # `make sweep`: the calibration sweep
 calibration2_file = "../data/sweep/calibration2.json" # `make sweep`: the second calibration sweep
@@ -64,6 +65,13 @@ FIVE_PULSES = {"pooled_scale": 1.8}
 # judged with the friction check at 6 SE: a replay of such a record keeps that check (the section on
 # the damping law tells why the candidate has a quadratic drag now and FRICTION_DEFICIT is 4.5)
 LINEAR_DAMPING = {"friction_deficit": 6.0}
+
+
+def fmt(w):
+    """a rate with its Wilson 95 % interval and counts (gymbar.lab.sweep.wilson's dict)"""
+    return "n/a" if not w or not w["n"] else f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
+
+
 S = read_session(session)
 print(f"{len(S.trials)} trials; model.json version {S.model.get('version', 1)}; "
       f"uncertainty block: {'yes' if S.model.get('uncertainty') else 'no (the analysis uses its defaults)'}")
@@ -368,14 +376,14 @@ else:
 md(r'''
 ## The book's other sessions
 
-`swing_none` has nothing hidden. `swing_torque_none` and `swing_torque_spine` are chapter 6's
+`swing_none` has nothing hidden; `swing_knee` is the next section's. `swing_torque_none` and `swing_torque_spine` are chapter 6's
 sessions, made with a torque-driven model of the measurement chapters' gymnast; the second has a
 passive spine that bends by up to 0.29 rad. Their committed diagnoses (`make diagnoses`):
 ''')
 
 code(r'''
 rows = []
-for name in ["swing_none", "swing_mystery", "swing_torque_none", "swing_torque_spine"]:
+for name in ["swing_none", "swing_mystery", "swing_knee", "swing_torque_none", "swing_torque_spine"]:
     f = Path(committed) / f"{name}.json"
     if not f.exists():
         continue
@@ -418,6 +426,124 @@ the row of the `two_segment_torso` detection table for this residual signature i
 tenths of a percent, below their thresholds, and no cause is named; had one crossed its threshold,
 the verdict would have carried no information about the spine, and the chapter's last section says
 so.
+''')
+
+md(r'''
+## Outside the vocabulary: a knee that bends, diagnosed live
+
+`swing_knee` comes from the same lab, with an effect that none of the four candidates describes:
+in every swing the gymnast bends the knees, by up to 0.6 rad (34°) around the bottom (a form
+fault; the lab's legs are a thigh and a shank for it, `gymbar.lab.effects`). That is a large bend,
+but, as with the spine above, the base model's nuisances absorb most of what it does to the
+markers: what is left is about three times the noise. What should the diagnosis say? Not the name
+of the candidate that mimics the bend best, but "something is missing, and it is none of these",
+and where. It runs here as it ran on the mystery session (about 40 s on two cores):
+''')
+
+code(r'''
+K = read_session(outside_session)
+dk = dg.diagnose(K, quiet=True)
+rk = dk.result
+print(dg.report(dk))
+''')
+
+md(r'''
+Three candidates pass their gain tests, and one is named; but the verdict is `unexplained: yes`,
+and the first warning says that the named model is not adequate. The structure tests say why, before
+the extension (the base model) and after it (the final model). Each entry is the slow residual's
+RMS above its null's median, in noise units; "share left" is how much of the base model's excess
+the final model keeps:
+''')
+
+code(r'''
+tests = pd.DataFrame({
+    "base model: excess": {k: v["excess_rms"] for k, v in rk["base_structure"].items()},
+    "final model: excess": {k: v["excess_rms"] for k, v in rk["structure"].items()},
+    "share left": {k: v["remaining_share"] for k, v in rk["structure"].items()},
+    "flag": {k: v["flag"] for k, v in rk["structure"].items()},
+})
+tests.index = [{"slow": "slow misfit, all markers", "legs": "legs (hip-ankle)", "torso": "torso (shoulder-hip)",
+                "arms": "arms (bar-shoulder)"}[k] for k in tests.index]
+display(tests.round(2))
+# the structure each significant candidate's extended model leaves, in one number (dg._left_excess:
+# the sum of the tests' excesses), against the base model's
+print(f"structure left by the base model: {dg._left_excess(rk['base_structure']):.2f} noise units")
+for c in rk["candidates"]:
+    if c.get("structure_left") is not None:
+        print(f"  extended by {c['cause']:20s} held-out gain {100 * c['heldout_gain']:+6.2f} %, "
+              f"structure left {c['structure_left']:.2f}")
+''')
+
+code(r'''
+fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+for ax, segment, what in zip(axes, ["legs", "torso"], ["hip-ankle", "shoulder-hip"]):
+    for k, tr in enumerate(dk.trials):
+        m = dk.distance_misfit(segment, k=k)
+        ax.plot(m.t_from_bottom, 1e3 * m.slow_m, lw=1.2, label=tr.name)
+    # what noise alone leaves in this test: the RMS of the null's median slow power
+    band = 1e3 * np.sqrt(rk["structure"][segment]["null_median"]) * dk.noise.white_sd
+    ax.axhspan(-band, band, color="0.85", label="noise alone (null's median RMS)")
+    ax.axvline(0.0, color="0.5", lw=0.8, ls=":")
+    ax.set_ylabel(f"{what} misfit,\nslow part (mm)")
+    ax.grid(alpha=0.3)
+axes[0].legend(fontsize=8, ncol=3, loc="upper left")
+axes[-1].set_xlabel("t from the bottom of the swing (s)")
+fig.suptitle(f"What the rigidity tests see in {Path(outside_session).name}: the final model's simulated "
+             "less measured distance (below 2.5 Hz)", fontsize=10)
+fig.tight_layout()
+plt.show()
+''')
+
+md(r'''
+The figure is `Diagnosis.distance_misfit` (the projection on the measured marker line that the
+rigidity test weighs, `gymbar.analysis.diagnosis`). The model's legs are rigid, the data's are not:
+in every trial, just before the bottom, the measured hip–ankle distance is 11–17 mm shorter than
+the simulated one, which is the bend; the fit, whose legs cannot shorten, spreads the misfit over
+the swing (the trough before it). The legs' test stands about four noise units above its null, the
+largest excess of the four. The shoulder–hip distance, one segment up, is missed by a third as much.
+
+**Is the named cause really the cause?** No, and the numbers say so. Each significant candidate
+shrinks the held-out RMS, because a bend changes the swing's dynamics and a free pull or a
+stiffening shoulder can make up part of that; but each leaves at least as much structure as the
+base model did, and the final model keeps all of the legs' excess (share left 1.00). No
+candidate explains the structure; the rule then names the one whose extended model leaves the least
+(here not the one that gains most), and warns that it is not adequate. A reader should read this
+result as "unexplained: the legs are not rigid", not as "a stiffening shoulder". The committed
+result of `make diagnoses` is checked as before:
+''')
+
+code(r'''
+ref_file = Path(committed) / (Path(outside_session).name + ".json")
+if ref_file.exists():
+    ref = json.loads(ref_file.read_text())
+    assert ref["causes"] == rk["causes"] and ref["unexplained"] == rk["unexplained"], (ref["causes"], rk["causes"])
+    worst = max(abs(a["heldout_gain"] - b["heldout_gain"]) for a, b in zip(ref["candidates"], rk["candidates"]))
+    assert worst < 1e-4, worst
+    print(f"committed result {ref_file.name}: same verdict; held-out gains agree within 0.01 percentage points")
+else:
+    print("no committed result for this session (a reader's own): nothing to compare")
+''')
+
+md(r'''
+One session shows what the verdict looks like; the sweeps below measure how often it comes. On the
+blind test split (its own section, at the end of the chapter), the out-of-vocabulary sessions with
+a signature of twice the noise or more were flagged `unexplained`, and the `none` and vocabulary
+sessions were not, at these rates (Wilson 95 % intervals):
+''')
+
+code(r'''
+blind_split = json.loads(Path(sweep_file).read_text()) if Path(sweep_file).exists() else None
+if blind_split is None:
+    print("the test sweep has not been run (make sweep)")
+else:
+    s_ = blind_split["summary"]
+    print(f"outside the vocabulary, signature >= 2x the noise, flagged: {fmt(s_['unexplained_outside_ge_2'])}")
+    print(f"none and inside the vocabulary, flagged: {fmt(s_['unexplained_inside'])}")
+    for name in ("knee_bend", "elbow", "hand_slip"):
+        rs = [c for c in blind_split["cases"] if c["kind"] == "outside" and c["effect"] == name]
+        big = [c for c in rs if c["signature_over_noise"] >= 2]
+        print(f"  {name}: flagged {sum(c['unexplained'] for c in big)} of {len(big)} at signature >= 2 "
+              f"({sum(c['unexplained'] for c in rs)} of {len(rs)} in all)")
 ''')
 
 md(r'''
@@ -549,8 +675,6 @@ pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["case
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
                    (former, "former test split (seeds 70000+, the earlier rules)"))
-def fmt(w):
-    return "n/a" if not w or not w["n"] else f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
 print("the verdicts of the code that ran each sweep:")
 # every split, in the order they were made (the former test splits were read: not blind)
 splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
@@ -1778,21 +1902,24 @@ when there is one (a reader's own session has none).
 ''')
 
 code(r'''
-truth_file = Path(session).parent.parent / "truth" / (Path(session).name + ".json")
-if truth_file.exists():
+# d.result and dk.result, not r and rk: cells above reuse such short names in their loops
+for folder, res in ((session, d.result), (outside_session, dk.result)):
+    truth_file = Path(folder).parent.parent / "truth" / (Path(folder).name + ".json")
+    print(f"{Path(folder).name}:")
+    if not truth_file.exists():
+        print("  no truth file: this is a reader's own session")
+        continue
     truth = json.loads(truth_file.read_text())
-    print("hidden:", [f"{e['name']} ({e['law']} law, magnitude {e['magnitude']:.3g})" for e in truth["spec"]["effects"]] or "nothing")
-    print("signature / noise:", round(truth["signature_over_noise"], 1))
+    print("  hidden:", [f"{e['name']} ({e['law']} law, magnitude {e['magnitude']:.3g})" for e in truth["spec"]["effects"]] or "nothing")
+    print("  signature / noise:", round(truth["signature_over_noise"], 1))
     for e in truth["spec"]["effects"]:
         if e["name"] == "two_segment_torso":      # where the lab's spine joint is (its law "offline": behind the line)
             sh = e["shape"]
             where = (f"{100 * sh['offset']:.1f} cm behind the shoulder-hip line" if e["law"] == "offline"
                      else "on the shoulder-hip line")
-            print(f"the spine joint: {where}; the split drawn at {sh['length_fraction']:.2f} of the torso's "
+            print(f"  the spine joint: {where}; the split drawn at {sh['length_fraction']:.2f} of the torso's "
                   f"length and {sh['mass_fraction']:.2f} of its mass above the joint")
-    print(f"diagnosis named: {r['causes'] or 'nothing'}; unexplained: {r['unexplained']}")
-else:
-    print("no truth file: this is a reader's own session")
+    print(f"  diagnosis named: {res['causes'] or 'nothing'}; unexplained: {res['unexplained']}")
 ''')
 
 md(r'''
@@ -1803,7 +1930,9 @@ md(r'''
   small elbow give that looks like a shoulder effect is named as one (the sweep's `outside` rows; on
   seeds 150000 and up two of the four elbows were named a stiffening shoulder, unflagged, and on
   seeds 210000 and up one, at a signature of 1.8, a bar damping).
-  A knee that bends is caught by the legs' rigidity test. Hands that slip round the bar leave no
+  A knee that bends is caught by the legs' rigidity test, but a candidate that mimics part of it
+  is still named beside the flag (`swing_knee`: a stiffening shoulder, under the warning that it
+  is not adequate); the flag, not the name, is the verdict there. Hands that slip round the bar leave no
   structure at all: the fitted friction coefficient absorbs nearly all of a slip (the four slips
   of the test split of seeds 110000 and up left residual signatures of 0.05-0.27 of the noise, where
   their signatures were 1.8-5.5 times it). Only the friction check sees them (on seeds 150000 and
@@ -1853,9 +1982,9 @@ md(r'''
 
 1. Diagnose `../data/sessions/swing_none` (re-run this chapter with `-p session
    ../data/sessions/swing_none`). How far below their thresholds are the four candidates' gains?
-2. Make a session with a knee that bends (`gymbar lab --out /tmp/K --truth /tmp/K.json --effect
-   knee_bend --seed 3`) and diagnose it. Which structure test fires, and what happens to the
-   candidates?
+2. Make a session whose elbows give under load (`gymbar lab --out /tmp/E --truth /tmp/E.json
+   --effect elbow --seed 3 --magnitude 0.4`) and diagnose it (`gymbar diagnose /tmp/E`). Which
+   structure test fires now, and which stays quiet that fired for `swing_knee`? What is named?
 3. How low could `NULL_SCALE` go before the calibration sweeps' `none` sessions give two false
    alarms (use `margins(pooled)`)? Replay the rules at that value (`dg.replay(rec, null_scale=...)`
    for every record of `pooled`): how many single-effect sessions does it gain?
@@ -1867,9 +1996,12 @@ md(r'''
 
 1. All four gains sit below their thresholds, the structure tests stay within their nulls and the
    remaining RMS is at the noise: "nothing the candidates describe is missing".
-2. The legs' rigidity test: the hip–ankle distance varies beyond the noise. The verdict is
-   `unexplained: true`; a candidate may still gain (the bend changes the dynamics), but the report
-   warns that the extended model is not adequate.
+2. The arms' test: the bar–shoulder distance varies beyond what the shoulder spring allows (about
+   1.5 noise units above its null's median), while the legs' test, the knee's, stays quiet. The
+   verdict is `unexplained: yes`. A free pull of the shoulders mimics arms that lengthen and
+   shorten, so `active_shoulder` is named, with the warning that its extended model is still not
+   adequate; as with the knee, the name is not the cause, and the flag and the test that fired
+   say where to look.
 3. Sort `margins(pooled)["largest margin"]` in descending order: below its second value, two `none`
    sessions are named. Replaying at a lower scale names more causes; count, with
    `lab_sweep.summarize`, what the single-effect rows gain and the `none` rows lose. Lowering the

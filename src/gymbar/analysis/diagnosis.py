@@ -67,8 +67,8 @@ from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, damping
 from gymbar.analysis.noise import estimate_noise
 from gymbar.precision import pm1, sig, whole
 
-__all__ = ["NULL_QUANTILE", "NULL_SCALE", "FIRST_STATISTIC", "TRIMMED_SCALE", "STRUCTURE_QUANTILE", "Diagnosis",
-           "deciding_gain", "diagnose", "diagnose_folder", "fit_base", "model_variants", "replay", "report"]
+__all__ = ["NULL_QUANTILE", "NULL_SCALE", "FIRST_STATISTIC", "TRIMMED_SCALE", "STRUCTURE_QUANTILE", "SLOW_HZ",
+           "RIGID_PAIRS", "Diagnosis", "deciding_gain", "diagnose", "diagnose_folder", "fit_base", "model_variants", "replay", "report"]
 
 #: a candidate is significant if its held-out gain exceeds its null's median plus NULL_SCALE times
 #: the distance from that median to the null's NULL_QUANTILE quantile.  The null is linearised
@@ -241,6 +241,24 @@ class Diagnosis:
         out.insert(0, "t", tr.t[tr.rows])
         return out
 
+    def distance_misfit(self, segment: str = "legs", causes: tuple = None, k: int = 0):
+        """What the rigidity test of ``segment`` (:data:`RIGID_PAIRS`: ``legs`` hip-ankle, ``torso``
+        shoulder-hip, ``arms`` bar-shoulder) sees in trial ``k`` under the model with ``causes``
+        (default: the final one): a DataFrame with ``t`` (s from the trial's first frame),
+        ``t_from_bottom`` (s from the bottom of the swing), ``misfit_m`` (simulated less measured
+        distance between the two markers, along the measured line, m) and ``slow_m`` (its part
+        below :data:`SLOW_HZ`, less its mean: what the test weighs against its null)."""
+        import pandas as pd
+
+        m = self.final if causes is None else self.models[tuple(causes)]
+        tr = m.problem.trials[k]
+        block = (m.problem.trial_residual(tr, m.fit.z, k).reshape(-1, 8) / m.problem.weight)[:, :, None]
+        d = _distance_residual(tr.markers[tr.rows], block, *RIGID_PAIRS[segment])
+        rate = 1.0 / float(np.median(np.diff(tr.t)))
+        t = tr.t[tr.rows]
+        return pd.DataFrame({"t": t, "t_from_bottom": t - tr.t_ref, "misfit_m": d[:, 0],
+                             "slow_m": _slow_part(d, rate)[:, 0]})
+
 
 def _embed(src: Problem, z_src: np.ndarray, dst: Problem) -> np.ndarray:
     """``z`` of ``dst`` with the nuisances, skin, shared causes and initial states of ``z_src``; a
@@ -396,7 +414,7 @@ def _structure(problem: Problem, fit_, e: np.ndarray, rate: float) -> dict:
     out = {}
     obs, nul = float(null.smooth_power(r, problem.trials, rate)[0]), null.smooth_power(r0, problem.trials, rate)
     out["slow"] = _exceed(obs, nul)
-    for name, (a, b) in (("legs", (4, 6)), ("torso", (2, 4)), ("arms", (0, 2))):
+    for name, (a, b) in RIGID_PAIRS.items():
         obs_l = _rigidity(problem, r[:, None], a, b)
         nul_l = _rigidity(problem, r0, a, b)
         out[name] = _exceed(float(obs_l[0]), nul_l)
@@ -410,6 +428,31 @@ def _left_excess(structure: dict) -> float:
     return float(sum(max(v["excess_rms"], 0.0) for v in structure.values()))
 
 
+#: Hz: the residuals' "slow" part, which the structure tests weigh, lies below this frequency
+SLOW_HZ = 2.5
+#: the marker pairs (columns of MARKER_COLUMNS' x coordinates) whose distance each rigidity test
+#: follows: hip-ankle (legs), shoulder-hip (torso), bar-shoulder (arms)
+RIGID_PAIRS = {"legs": (4, 6), "torso": (2, 4), "arms": (0, 2)}
+
+
+def _distance_residual(M: np.ndarray, block: np.ndarray, a: int, b: int) -> np.ndarray:
+    """The residual of the distance between the markers at columns ``a`` and ``b`` of one trial:
+    their residuals' difference projected on the measured line ``M[:, b] - M[:, a]`` (``M``: the
+    measured markers, (n, 8); ``block``: residuals (n, 8, draws)) -> (n, draws), m."""
+    v = M[:, b:b + 2] - M[:, a:a + 2]
+    u = v / np.linalg.norm(v, axis=1)[:, None]
+    diff = block[:, b:b + 2] - block[:, a:a + 2]
+    return np.einsum("nk,nkd->nd", u, diff)
+
+
+def _slow_part(d: np.ndarray, rate: float) -> np.ndarray:
+    """``d`` (n, draws) less its mean, with every frequency above :data:`SLOW_HZ` removed (FFT)."""
+    f = np.fft.rfftfreq(len(d), 1.0 / rate)
+    F = np.fft.rfft(d - d.mean(axis=0), axis=0)
+    F[f > SLOW_HZ] = 0.0
+    return np.fft.irfft(F, n=len(d), axis=0)
+
+
 def _rigidity(problem: Problem, r: np.ndarray, a: int, b: int) -> np.ndarray:
     """Slow power of the residual of the distance between markers at columns ``a`` and ``b``
     (projection of their residual difference on the measured line), per draw."""
@@ -418,19 +461,12 @@ def _rigidity(problem: Problem, r: np.ndarray, a: int, b: int) -> np.ndarray:
         m = len(tr.rows)
         block = r[i:i + 8 * m].reshape(m, 8, -1)
         i += 8 * m
-        M = tr.markers[tr.rows]
-        v = M[:, b:b + 2] - M[:, a:a + 2]
-        u = v / np.linalg.norm(v, axis=1)[:, None]
-        diff = block[:, b:b + 2] - block[:, a:a + 2]
-        parts.append(np.einsum("nk,nkd->nd", u, diff))
+        parts.append(_distance_residual(tr.markers[tr.rows], block, a, b))
     rate = 1.0 / float(np.median(np.diff(problem.trials[0].t)))
     total = np.zeros(r.shape[1])
     count = 0
     for d in parts:
-        f = np.fft.rfftfreq(len(d), 1.0 / rate)
-        F = np.fft.rfft(d - d.mean(axis=0), axis=0)
-        F[f > 2.5] = 0.0
-        slow = np.fft.irfft(F, n=len(d), axis=0)
+        slow = _slow_part(d, rate)
         total += np.sum(slow * slow, axis=0)
         count += len(d)
     return total / count

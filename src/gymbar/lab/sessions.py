@@ -419,4 +419,7 @@ BOOK_DATASETS = {
     "swing_none": SessionSpec(seed=20261213, n_trials=5, rate=200.0, noise=0.002),
     "swing_mystery": SessionSpec(seed=20261214, effects=(effect("two_segment_torso", 20261214, "arch_hollow", 0.3),),
                                  n_trials=5, rate=240.0, noise=0.002, cutoff=12.0, uncertainty="none"),
+    # outside the diagnosis's vocabulary: knees that bend by up to 0.6 rad around the bottom
+    "swing_knee": SessionSpec(seed=20261216, effects=(effect("knee_bend", 20261216, "bend", 0.6),),
+                              n_trials=5, rate=200.0, noise=0.002),
 }
