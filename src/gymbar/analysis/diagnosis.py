@@ -163,12 +163,19 @@ SECOND_STRUCTURE = 0.5
 SECOND_UNSEEN = 0.54
 #: draws of the linearised null
 NULL_DRAWS = 300
+#: Hz: the residuals' "slow" part, which the structure tests weigh, lies below this frequency
+SLOW_HZ = 2.5
+#: the marker pairs (columns of MARKER_COLUMNS' x coordinates) whose distance each rigidity test
+#: follows: hip-ankle (legs), shoulder-hip (torso), bar-shoulder (arms)
+RIGID_PAIRS = {"legs": (4, 6), "torso": (2, 4), "arms": (0, 2)}
 #: a base fit whose residual RMS exceeds this many times the noise has failed
 FAIL_RATIO = 5.0
-# every fit whose held-out gain is reported runs to convergence: a step that lowers the cost by less
-# than FIT_TOL (relative) ends it.  A held-out gain is a function of the fitted point; an
-# unconverged fit's point depends on the optimiser's path, hence on the CPU's rounding (chapter 7
-# measured 0.6 percentage points between two machines with a 10-iteration candidate fit)
+# every fit whose held-out gain is reported runs to convergence (a step that lowers the cost by less
+# than FIT_TOL, relative, ends it) or to FIT_MAX_ITER iterations; its record says which
+# (``converged``, ``iterations``, ``last_decrease``).  A held-out gain is a function of the fitted
+# point; an unconverged fit's point depends on the optimiser's path, hence on the CPU's rounding
+# (chapter 7 measured 0.6 percentage points between two machines with a 10-iteration candidate
+# fit; on frozen integrator steps two CPUs' held-out gains agree to about 1e-7, chapter 7)
 FIT_TOL = 1e-9
 FIT_MAX_ITER = 40
 #: the grip: a final model (base or extended) that needs the hands' friction coefficient more than
@@ -412,7 +419,8 @@ def _structure(problem: Problem, fit_, e: np.ndarray, rate: float) -> dict:
     r = fit_.residual[:n_data]
     r0 = null.fitted(fit_.jacobian, e, n_data)
     out = {}
-    obs, nul = float(null.smooth_power(r, problem.trials, rate)[0]), null.smooth_power(r0, problem.trials, rate)
+    obs = float(null.smooth_power(r, problem.trials, rate, f_max=SLOW_HZ)[0])
+    nul = null.smooth_power(r0, problem.trials, rate, f_max=SLOW_HZ)
     out["slow"] = _exceed(obs, nul)
     for name, (a, b) in RIGID_PAIRS.items():
         obs_l = _rigidity(problem, r[:, None], a, b)
@@ -426,13 +434,6 @@ def _left_excess(structure: dict) -> float:
     their slow residual's RMS above the null's median (noise units; a test below its median counts
     zero)."""
     return float(sum(max(v["excess_rms"], 0.0) for v in structure.values()))
-
-
-#: Hz: the residuals' "slow" part, which the structure tests weigh, lies below this frequency
-SLOW_HZ = 2.5
-#: the marker pairs (columns of MARKER_COLUMNS' x coordinates) whose distance each rigidity test
-#: follows: hip-ankle (legs), shoulder-hip (torso), bar-shoulder (arms)
-RIGID_PAIRS = {"legs": (4, 6), "torso": (2, 4), "arms": (0, 2)}
 
 
 def _distance_residual(M: np.ndarray, block: np.ndarray, a: int, b: int) -> np.ndarray:
