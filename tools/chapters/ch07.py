@@ -362,15 +362,21 @@ and adaptive steps, two CPUs gave gains 0.6 percentage points apart; now they ag
 ''')
 
 code(r'''
-ref_file = Path(committed) / (Path(session).name + ".json")
-if ref_file.exists():
+def check_committed(folder, res):
+    """a re-run's result res of the session folder against its committed result, if there is one:
+    the same verdict, and every candidate's held-out gain within 0.01 percentage points"""
+    ref_file = Path(committed) / (Path(folder).name + ".json")
+    if not ref_file.exists():
+        print("no committed result for this session (a reader's own): nothing to compare")
+        return
     ref = json.loads(ref_file.read_text())
-    assert ref["causes"] == r["causes"] and ref["unexplained"] == r["unexplained"], (ref["causes"], r["causes"])
-    worst = max(abs(a["heldout_gain"] - b["heldout_gain"]) for a, b in zip(ref["candidates"], r["candidates"]))
+    assert ref["causes"] == res["causes"] and ref["unexplained"] == res["unexplained"], (ref["causes"], res["causes"])
+    worst = max(abs(a["heldout_gain"] - b["heldout_gain"]) for a, b in zip(ref["candidates"], res["candidates"]))
     assert worst < 1e-4, worst
     print(f"committed result {ref_file.name}: same verdict; held-out gains agree within 0.01 percentage points")
-else:
-    print("no committed result for this session (a reader's own): nothing to compare")
+
+
+check_committed(session, r)
 ''')
 
 md(r'''
@@ -513,15 +519,7 @@ result of `make diagnoses` is checked as before:
 ''')
 
 code(r'''
-ref_file = Path(committed) / (Path(outside_session).name + ".json")
-if ref_file.exists():
-    ref = json.loads(ref_file.read_text())
-    assert ref["causes"] == rk["causes"] and ref["unexplained"] == rk["unexplained"], (ref["causes"], rk["causes"])
-    worst = max(abs(a["heldout_gain"] - b["heldout_gain"]) for a, b in zip(ref["candidates"], rk["candidates"]))
-    assert worst < 1e-4, worst
-    print(f"committed result {ref_file.name}: same verdict; held-out gains agree within 0.01 percentage points")
-else:
-    print("no committed result for this session (a reader's own): nothing to compare")
+check_committed(outside_session, rk)
 ''')
 
 md(r'''
