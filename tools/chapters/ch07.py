@@ -354,10 +354,10 @@ plt.show()
 md(r'''
 The numbers above were computed just now. `make diagnoses` commits the same diagnosis of each book
 session (`data/diagnosis/`); a re-run must name the same causes and agree with it within 0.01
-percentage points of held-out gain, on any machine. That is possible because every fit runs to
-convergence with the integrator's step sizes frozen between Jacobians (`fitting.fit`,
-`Problem.freeze`): the residual the optimiser sees is then a smooth function of the parameters,
-and where the fit ends does not depend on the CPU's rounding. (With a 10-iteration candidate fit
+percentage points of held-out gain, on any machine. That is possible because every fit runs with the
+integrator's step sizes frozen between Jacobians (`fitting.fit`, `Problem.freeze`), to convergence
+or to its limit of `dg.FIT_MAX_ITER` iterations: the residual the optimiser sees is then a smooth
+function of the parameters, and where the fit ends does not depend on the CPU's rounding. (With a 10-iteration candidate fit
 and adaptive steps, two CPUs gave gains 0.6 percentage points apart; now they agree to about 1e-7.)
 ''')
 
