@@ -440,8 +440,10 @@ md(r'''
 `swing_knee` comes from the same lab, with an effect that none of the four candidates describes:
 in every swing the gymnast bends the knees, by up to 0.6 rad (34°) around the bottom (a form
 fault; the lab's legs are a thigh and a shank for it, `gymbar.lab.effects`). That is a large bend,
-but, as with the spine above, the base model's nuisances absorb most of what it does to the
-markers: what is left is about three times the noise. What should the diagnosis say? Not the name
+but the base model, driven by the joint angles measured from the markers, follows most of it (its
+rigid legs turn with the hip–ankle line); what it still gets wrong, given the true initial state
+and values, the effect's *signature*, is about three times the noise (the truth file's
+`signature_over_noise`, printed in the appendix). What should the diagnosis say? Not the name
 of the candidate that mimics the bend best, but "something is missing, and it is none of these",
 and where. It runs here as it ran on the mystery session (about 40 s on two cores):
 ''')
