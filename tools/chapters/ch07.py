@@ -72,6 +72,12 @@ def fmt(w):
     return "n/a" if not w or not w["n"] else f"{w['rate']:.2f} [{w['lo']:.2f}, {w['hi']:.2f}] ({w['k']}/{w['n']})"
 
 
+def load(path):
+    """a committed JSON file (a sweep's records), or None if it is not there"""
+    p = Path(path)
+    return json.loads(p.read_text()) if p.exists() else None
+
+
 S = read_session(session)
 print(f"{len(S.trials)} trials; model.json version {S.model.get('version', 1)}; "
       f"uncertainty block: {'yes' if S.model.get('uncertainty') else 'no (the analysis uses its defaults)'}")
@@ -528,22 +534,29 @@ md(r'''
 One session shows what the verdict looks like; the sweeps below measure how often it comes. On the
 blind test split (its own section, at the end of the chapter), the out-of-vocabulary sessions with
 a signature of twice the noise or more were flagged `unexplained`, and the `none` and vocabulary
-sessions were not, at these rates (Wilson 95 % intervals):
+sessions were not, at these rates (Wilson 95 % intervals); then each kind outside the vocabulary,
+at any signature, with the verdicts of the sessions not flagged:
 ''')
 
 code(r'''
-blind_split = json.loads(Path(sweep_file).read_text()) if Path(sweep_file).exists() else None
+def outside_by_kind(sw):
+    """Print, for each kind outside the vocabulary, how many sessions were flagged and the others' verdicts."""
+    out_rows = [rec for rec in sw["cases"] if rec["kind"] == "outside" and "error" not in rec]
+    for kind in sorted({rec["outside"][0] for rec in out_rows}):
+        rs = [rec for rec in out_rows if rec["outside"][0] == kind]
+        print(f"{kind}: flagged {sum(rec['unexplained'] for rec in rs)} of {len(rs)}; not flagged: "
+              + (", ".join(f"{rec['seed']} ({' + '.join(rec['causes']) or 'nothing named'})"
+                           for rec in rs if not rec["unexplained"]) or "none"))
+
+
+blind_split = load(sweep_file)
 if blind_split is None:
     print("the test sweep has not been run (make sweep)")
 else:
     s_ = blind_split["summary"]
     print(f"outside the vocabulary, signature >= 2x the noise, flagged: {fmt(s_['unexplained_outside_ge_2'])}")
     print(f"none and inside the vocabulary, flagged: {fmt(s_['unexplained_inside'])}")
-    for name in ("knee_bend", "elbow", "hand_slip"):
-        rs = [c for c in blind_split["cases"] if c["kind"] == "outside" and c["effect"] == name]
-        big = [c for c in rs if c["signature_over_noise"] >= 2]
-        print(f"  {name}: flagged {sum(c['unexplained'] for c in big)} of {len(big)} at signature >= 2 "
-              f"({sum(c['unexplained'] for c in rs)} of {len(rs)} in all)")
+    outside_by_kind(blind_split)
 ''')
 
 md(r'''
@@ -661,10 +674,6 @@ on the former test splits that replay is **not** a blind measurement.
 ''')
 
 code(r'''
-def load(path):
-    p = Path(path)
-    return json.loads(p.read_text()) if p.exists() else None
-
 cal, cal2, test = load(calibration_file), load(calibration2_file), load(sweep_file)
 former = load(Path(sweep_file).with_name("development2.json"))   # a former test split (seeds 70000+)
 former3 = load(Path(sweep_file).with_name("development3.json"))  # a former test split (seeds 90000+)
@@ -1028,15 +1037,6 @@ do; their intervals, wide as they are, say so.
 
 code(r'''
 from gymbar.lab import sweep as lab_sweep
-
-def outside_by_kind(sw):
-    """Print, for each kind outside the vocabulary, how many sessions were flagged and the others' verdicts."""
-    out_rows = [rec for rec in sw["cases"] if rec["kind"] == "outside" and "error" not in rec]
-    for kind in sorted({rec["outside"][0] for rec in out_rows}):
-        rs = [rec for rec in out_rows if rec["outside"][0] == kind]
-        print(f"{kind}: flagged {sum(rec['unexplained'] for rec in rs)} of {len(rs)}; not flagged: "
-              + (", ".join(f"{rec['seed']} ({' + '.join(rec['causes']) or 'nothing named'})"
-                           for rec in rs if not rec["unexplained"]) or "none"))
 
 def inside_flagged_by_verdict(sw):
     st = lab_sweep.summarize(sw["cases"])
