@@ -233,6 +233,13 @@ class Diagnosis:
     nulls: dict = field(default_factory=dict)      # cause -> the null's draws of the first round's statistic
     thresholds: dict = field(default_factory=dict)  # cause -> its threshold (FIRST_STATISTIC, its scale)
 
+    def _trial_residual(self, causes, k: int):
+        """Trial ``k`` (prepared) and its marker residuals (simulated - measured, m; (n, 8)) under
+        the model with ``causes`` (default: the final one)."""
+        m = self.final if causes is None else self.models[tuple(causes)]
+        tr = m.problem.trials[k]
+        return tr, m.problem.trial_residual(tr, m.fit.z, k).reshape(-1, 8) / m.problem.weight
+
     def residuals(self, causes: tuple = None, k: int = 0):
         """Marker residuals (simulated - measured, m) of trial ``k`` under the model with ``causes``
         (default: the final one): a DataFrame with ``t`` (s from the trial's first frame) and
@@ -241,9 +248,7 @@ class Diagnosis:
 
         from gymbar.core.markers import MARKER_COLUMNS
 
-        m = self.final if causes is None else self.models[tuple(causes)]
-        tr = m.problem.trials[k]
-        r = m.problem.trial_residual(tr, m.fit.z, k).reshape(-1, 8) / m.problem.weight
+        tr, r = self._trial_residual(causes, k)
         out = pd.DataFrame(r, columns=[f"r_{c}" for c in MARKER_COLUMNS])
         out.insert(0, "t", tr.t[tr.rows])
         return out
@@ -257,10 +262,8 @@ class Diagnosis:
         below :data:`SLOW_HZ`, less its mean: what the test weighs against its null)."""
         import pandas as pd
 
-        m = self.final if causes is None else self.models[tuple(causes)]
-        tr = m.problem.trials[k]
-        block = (m.problem.trial_residual(tr, m.fit.z, k).reshape(-1, 8) / m.problem.weight)[:, :, None]
-        d = _distance_residual(tr.markers[tr.rows], block, *RIGID_PAIRS[segment])
+        tr, r = self._trial_residual(causes, k)
+        d = _distance_residual(tr.markers[tr.rows], r[:, :, None], *RIGID_PAIRS[segment])
         rate = 1.0 / float(np.median(np.diff(tr.t)))
         t = tr.t[tr.rows]
         return pd.DataFrame({"t": t, "t_from_bottom": t - tr.t_ref, "misfit_m": d[:, 0],
