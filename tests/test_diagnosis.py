@@ -333,12 +333,13 @@ def test_a_second_cause_not_significant_alone_is_named_only_if_it_removes_struct
     assert tried >= 10
 
 
-def test_a_second_held_back_by_retain_is_admitted_only_by_the_what_if_and_by_its_own_structure():
-    """``replay(admit_held_back=...)`` on recorded sweep sessions (``data/sweep/current/below_retain.json``:
+def test_a_second_held_back_by_retain_is_admitted_by_its_own_structure_at_the_share_given():
+    """``replay(second_held=...)`` on recorded sweep sessions (``data/sweep/current/below_retain.json``:
     the sessions in which a second-round candidate passed every gain test but ``SECOND_RETAIN``'s, run
-    on the code that records its structure, ``below_retain``).  Without the what-if the verdict is
-    the one the code reached while fitting; such a candidate is admitted with a share just above
-    the structure it kept, never just below it."""
+    on the code that records its structure, ``below_retain``, before ``SECOND_HELD`` was a rule).
+    With the rule not applied the verdict is the one the code reached while fitting; such a
+    candidate is admitted with a share just above the structure it kept, never just below it; and
+    the default is the module's ``SECOND_HELD``."""
     from pathlib import Path
 
     recs = json.loads((Path(__file__).parents[1] / "data/sweep/current/below_retain.json").read_text())["cases"]
@@ -348,15 +349,16 @@ def test_a_second_held_back_by_retain_is_admitted_only_by_the_what_if_and_by_its
             continue
         # replayed under the first round's rule that made the record (its statistic and null scale)
         opts = {"first_statistic": rec["first_round"]["statistic"], "null_scale": rec["first_round"]["scale"]}
-        assert dg.replay(rec, **opts)["causes"] == rec["causes"]
+        assert dg.replay(rec, second_held=None, **opts)["causes"] == rec["causes"]
+        assert dg.replay(rec, **opts) == dg.replay(rec, second_held=dg.SECOND_HELD, **opts)
         for c in rec["second_round"]["candidates"]:
             kept = (c.get("below_retain") or {}).get("structure_kept")
             if kept is None:
                 continue
             assert not c["passes_second"] and c["heldout_gain"] > c["second_threshold"]
             eps = 1e-9 * max(abs(kept), 1e-6)          # a share kept can be 0 (the candidate left no structure)
-            below = dg.replay(rec, admit_held_back=kept - eps, **opts)["causes"]
-            above = dg.replay(rec, admit_held_back=kept + eps, **opts)["causes"]
+            below = dg.replay(rec, second_held=kept - eps, **opts)["causes"]
+            above = dg.replay(rec, second_held=kept + eps, **opts)["causes"]
             assert c["cause"] not in below
             assert below[:1] == above[:1] == rec["causes"][:1]
             # admitted, unless another admitted candidate is preferred (_name)
@@ -437,6 +439,33 @@ def test_replay_follows_the_first_rounds_statistic_and_keeps_the_pooled_gains_fo
     run["second_round"]["candidates"][0]["heldout_gain"] = 0.06
     run["causes"] = ["active_shoulder", "nonlinear_shoulder"]
     assert dg.replay(run, first_statistic="trimmed")["causes"] == ["active_shoulder", "nonlinear_shoulder"]
+
+
+def test_a_second_held_back_by_retain_is_named_when_it_removes_the_first_causes_structure():
+    """``SECOND_HELD``: a stiffening on top of a pull that keeps 0.29 of its gain alone (below
+    ``SECOND_RETAIN``) is named second when its extended model keeps at most ``SECOND_HELD`` of the
+    structure the pull left (its ``below_retain`` test), not when it keeps more, nor with the rule
+    off; one that never passed the other gain tests (no ``below_retain``) is never named by it."""
+    pull = _cand("active_shoulder", 0.21, 0.21, significant=True, left=0.6)
+    pull.update({"structure": {}, "shifts_se": {}})
+    second = {"cause": "nonlinear_shoulder", "heldout_gain": 0.02, "second_threshold": 0.01, "physical": True,
+              "gain_alone": 0.07, "retained": 0.02 / 0.07, "passes_second": False, "shifts_se": {}}
+    assert 0.02 / 0.07 < dg.SECOND_RETAIN and 0.0 < dg.SECOND_HELD < dg.SECOND_STRUCTURE
+    stiff = _cand("nonlinear_shoulder", 0.07, 0.07, significant=True, left=1.8)
+    stiff.update({"structure": {}, "shifts_se": {}})
+    run = {"causes": ["active_shoulder"], "candidates": [pull, stiff], "fit_failed": False, "structure": {},
+           "base_structure": {}, "parameters": {}, "second_round": {"given": ["active_shoulder"], "candidates": [second]}}
+    for kept, named in ((0.5 * dg.SECOND_HELD, True), (dg.SECOND_HELD * (1 + 1e-9), False)):
+        second["below_retain"] = {"structure": {}, "structure_left": kept * 0.6, "structure_kept": kept,
+                                  "explains_structure": True}
+        assert dg._held_seconds([second]) == ({"nonlinear_shoulder"} if named else set())
+        assert dg.replay(run)["causes"] == (["active_shoulder", "nonlinear_shoulder"] if named else ["active_shoulder"])
+        assert dg.replay(run, second_held=None)["causes"] == ["active_shoulder"]
+    # a first cause that left no structure gives no share kept: nothing is held
+    second["below_retain"]["structure_kept"] = None
+    assert dg._held_seconds([second]) == set() and dg.replay(run)["causes"] == ["active_shoulder"]
+    del second["below_retain"]
+    assert dg.replay(run, second_held=1.0)["causes"] == ["active_shoulder"]
 
 
 def test_a_record_is_replayed_under_the_null_scale_it_was_made_with():

@@ -35,7 +35,8 @@ The method (the book's diagnosis chapter explains each step and measures it):
    :data:`SECOND_QUANTILE` quantile, by the pooled gain (a second cause must also have been
    significant on its own, on the base model, by the pooled gain, keep on top of the first at
    least :data:`SECOND_RETAIN` of the gain it had alone, and leave at most
-   :data:`SECOND_STRUCTURE` of the structure the first cause left).  The same rules re-applied to
+   :data:`SECOND_STRUCTURE` of the structure the first cause left; one held back by the retain
+   test alone is named all the same if it leaves at most :data:`SECOND_HELD` of it).  The same rules re-applied to
    a recorded result, with other thresholds: :func:`replay`.  A candidate whose fitted
    parameters are unphysical (a bar damping whose work along the fitted motion feeds energy in,
    along either of the bar's axes, by more than two standard errors, or takes out none beyond two)
@@ -134,9 +135,21 @@ SECOND_SCALE = 1.0
 #: seconds it holds back are not told from the false ones by the structure they remove either: on
 #: 52 read sessions (``data/sweep/current/below_retain.json``) the 8 such candidates that were a
 #: hidden effect kept 0.26-1.01 of the first cause's structure, 5 of the 52 that were not kept less
-#: (0.00-0.14); admitting them by it changes three verdicts for the better and three for the worse
-#: (chapter 7)
+#: (0.00-0.14); admitting them by it changed three verdicts for the better and three for the worse
+#: under the rules of their code (five pulses, a linear damping; chapter 7).  On the records of the
+#: current code it does better: :data:`SECOND_HELD`
 SECOND_RETAIN = 0.47
+#: ... unless its extended model leaves at most this share of the structure the first cause's left
+#: (:func:`_left_excess`; None: not applied): a second held back by :data:`SECOND_RETAIN` alone is
+#: then named all the same.  The structure of such a candidate was recorded (``below_retain``) from
+#: 2026-12-21 on, and no rule read it.  On the current code's two calibration splits
+#: (``data/sweep/current/calibration3_mixed.json``, ``calibration4_mixed.json``, 158 sessions) 6
+#: such candidates were a hidden effect (a stiffening after a pull, a pull after a spine): they kept
+#: 0.06, 0.29, 0.39, 0.40, 0.66 and 0.88 of the first cause's structure; of the 17 that were not,
+#: one kept 0.35, the others 0.50 and up.  0.45 lies in the middle of the gap 0.40-0.50; replayed
+#: there it makes four verdicts right and one wrong (a false second on a single stiffening), no
+#: false alarm; frozen before the test split of seeds 230000+ (chapter 7)
+SECOND_HELD = 0.45
 #: ... and at least this share of the first cause's held-out gain alone (0: not applied)
 SECOND_SHARE = 0.0
 #: ... and its extended model must leave at most this share of the structure (:func:`_left_excess`)
@@ -695,11 +708,13 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 # _second_gated and _second_kept, which replay uses too)
                 # ... or, not significant alone, beyond the null and removing structure (SECOND_UNSEEN)
                 passed, unseen = _second_gated(rounds[round_], alone, first_gain)
-                _record_retain_structure(rounds[round_], passed, alone, first_gain, first_left, models, causes,
-                                         noise_around, rng_retain, rate)
+                # ... or, held back by SECOND_RETAIN alone, removing most of the first's structure (SECOND_HELD)
+                held_tests = _record_retain_structure(rounds[round_], passed, alone, first_gain, first_left, models,
+                                                      causes, noise_around, rng_retain, rate)
+                held = _held_seconds(rounds[round_])
                 significant = {c: v for c, v in round_res.items() if c in passed}
                 rank = {c: v[0] for c, v in round_res.items()}
-            if not significant and not unseen:
+            if not significant and not unseen and not (round_ > 0 and held):
                 break
             # a winner must explain the residual's structure, not just shrink its RMS: of the
             # significant candidates, those whose extended model leaves no structure the null does
@@ -711,6 +726,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 m = models[causes + (cause,)]
                 e_c = noise_around(m.problem, m.fit, rng if cause in significant else rng_unseen)
                 left[cause] = (_structure(m.problem, m.fit, e_c, rate), e_c)
+            if round_ > 0:
+                left.update({c: held_tests[c] for c in sorted(held)})     # tested with their own draws
             explains = [c for c in left if not any(v["flag"] for v in left[c][0].values())]
             leftover = {c: _left_excess(left[c][0]) for c in left}
             for rec in rounds[round_]:
@@ -724,7 +741,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 # a second cause must also remove structure the first cause left: a genuine second
                 # effect leaves its own; a candidate that mends the first's inexact law shrinks the RMS
                 # but leaves the structure (SECOND_STRUCTURE; SECOND_UNSEEN for the unseen ones)
-                kept = _second_kept(rounds[round_], passed, unseen, first_left)
+                kept = _second_kept(rounds[round_], passed, unseen, first_left) | held
                 for rec in rounds[round_]:
                     if rec["cause"] in left:
                         rec["passes_second"] = rec["cause"] in kept
@@ -801,7 +818,7 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
            second_share: float | None = None, friction_deficit: float | None = None,
            fail_shift: float | None = None, remain_share: float | None = None,
            second_structure: float | None = None, second_unseen=MODULE_VALUE,
-           first_statistic: str | None = None, admit_held_back: float | None = None,
+           first_statistic: str | None = None, second_held=MODULE_VALUE,
            pooled_scale: float | None = None) -> dict | None:
     """What the decision rules give on a diagnosis ``result`` (``RESULT.json``'s content, or a sweep
     record, which has the same keys) with other thresholds, without fitting anything again: the
@@ -816,10 +833,10 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     wherever it judges (:data:`NULL_SCALE` unless given), the first round's too when that is judged
     by the pooled gain and ``null_scale`` is not given: to replay a record under the null scale of
     the rules that made it (its ``first_round.scale``, recorded since that key was).
-    ``admit_held_back`` (not a rule of the diagnosis; None: not applied): a what-if that also
-    admits the second-round candidates held back by :data:`SECOND_RETAIN` alone whose recorded
-    ``below_retain.structure_kept`` is at most this, tested by that entry's structure (the set
-    recorded under the module's thresholds).
+    ``second_held``: :data:`SECOND_HELD` unless given (None: not applied): the second-round
+    candidates held back by :data:`SECOND_RETAIN` alone whose recorded
+    ``below_retain.structure_kept`` is at most this are admitted, tested by that entry's structure
+    (the set recorded under the module's thresholds; records made before 2026-12-21 have none).
 
     Returns ``{"causes", "unexplained", "fit_failed"}``, or None when the outcome would need a fit
     or a structure test the diagnosis never ran (another first cause, whose second round was not
@@ -856,14 +873,12 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
             return None
         kept = _second_kept(seconds, passed, unseen, src["structure_left"], second_structure, second_unseen)
         # each admitted second's structure test: its own, or for one held back by SECOND_RETAIN alone
-        # and admitted by admit_held_back, the test recorded for it (below_retain)
+        # and admitted by SECOND_HELD, the test recorded for it (below_retain)
         tested = {r["cause"]: r for r in seconds if r["cause"] in kept}
-        if admit_held_back is not None:
-            tested.update({r["cause"]: {**r["below_retain"], "heldout_gain": r["heldout_gain"],
-                                        "shifts_se": r.get("shifts_se")}
-                           for r in seconds if r["cause"] not in tested and r.get("below_retain")
-                           and r["below_retain"].get("structure_kept") is not None
-                           and r["below_retain"]["structure_kept"] <= admit_held_back})
+        held = _held_seconds(seconds, second_held) - set(tested)
+        tested.update({r["cause"]: {**r["below_retain"], "heldout_gain": r["heldout_gain"],
+                                    "shifts_se": r.get("shifts_se")}
+                       for r in seconds if r["cause"] in held})
         if tested:
             second = _name({c: t["heldout_gain"] for c, t in tested.items()},
                            [c for c, t in tested.items() if t["explains_structure"]],
@@ -1085,32 +1100,52 @@ def _record_trimmed_structure(records: list, models: dict, noise_around, gen, ra
         rec["trimmed"].update(_structure_entry(models[(rec["cause"],)], noise_around, gen, rate))
 
 
-def _structure_entry(m: Model, noise_around, gen, rate: float) -> dict:
+def _structure_entry(m: Model, noise_around, gen, rate: float, draws: list | None = None) -> dict:
     """The structure test of a candidate's extended model ``m`` that the rules do not run, with null
     draws of ``gen``: ``structure``, ``structure_left`` (:func:`_left_excess`) and
-    ``explains_structure`` (no test flagged), as the tested candidates record them."""
-    st = _structure(m.problem, m.fit, noise_around(m.problem, m.fit, gen), rate)
+    ``explains_structure`` (no test flagged), as the tested candidates record them.  The null draws
+    are appended to ``draws`` if given."""
+    e_c = noise_around(m.problem, m.fit, gen)
+    if draws is not None:
+        draws.append(e_c)
+    st = _structure(m.problem, m.fit, e_c, rate)
     return {"structure": st, "structure_left": _left_excess(st),
             "explains_structure": not any(v["flag"] for v in st.values())}
 
 
 def _record_retain_structure(records: list, passed: set, alone: dict, first_gain: float, first_left: float,
-                             models: dict, causes: tuple, noise_around, gen, rate: float) -> None:
+                             models: dict, causes: tuple, noise_around, gen, rate: float) -> dict:
     """Test and record the structure of the second-round candidates that pass every gain test but
-    :data:`SECOND_RETAIN`'s (:func:`_passes_second` with the retain rule not applied), whose
-    structure the rules never test: ``below_retain`` holds :func:`_structure_entry`'s test and
-    ``structure_kept`` (its ``structure_left`` over ``first_left``, the structure the first cause's
-    extended model left; None if it left none), from null draws of ``gen``, a generator of their own
-    (every other test draws what it drew before).  Recorded for choosing a rule on calibration; no
-    rule reads them."""
+    :data:`SECOND_RETAIN`'s (:func:`_passes_second` with the retain rule not applied):
+    ``below_retain`` holds :func:`_structure_entry`'s test and ``structure_kept`` (its
+    ``structure_left`` over ``first_left``, the structure the first cause's extended model left;
+    None if it left none), from null draws of ``gen``, a generator of their own (every other test
+    draws what it drew before).  :data:`SECOND_HELD` reads them (:func:`_held_seconds`).  Returns
+    cause -> (its structure test, its null draws) for each candidate tested."""
+    tested = {}
     for rec in records:
         c = rec["cause"]
         if c in passed or not _passes_second(rec["heldout_gain"], rec["second_threshold"], alone.get(c),
                                              first_gain, rec["physical"], retain=0):
             continue
-        entry = _structure_entry(models[causes + (c,)], noise_around, gen, rate)
+        draws: list = []
+        entry = _structure_entry(models[causes + (c,)], noise_around, gen, rate, draws)
         entry["structure_kept"] = entry["structure_left"] / first_left if first_left > 0 else None
         rec["below_retain"] = entry
+        tested[c] = (entry["structure"], draws[0])
+    return tested
+
+
+def _held_seconds(records: list, share=MODULE_VALUE) -> set:
+    """The second-round candidates held back by :data:`SECOND_RETAIN` alone that are named all the
+    same: those whose recorded ``below_retain.structure_kept`` is at most ``share``
+    (:data:`SECOND_HELD` unless given; None: none is)."""
+    share = SECOND_HELD if share is MODULE_VALUE else share
+    if share is None:
+        return set()
+    return {r["cause"] for r in records
+            if (r.get("below_retain") or {}).get("structure_kept") is not None
+            and r["below_retain"]["structure_kept"] <= share}
 
 
 def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, ref_cv, trimmed0=None) -> dict:
