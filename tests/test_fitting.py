@@ -192,3 +192,38 @@ def test_a_damping_is_physical_by_the_work_it_does(tmp_path):
             assert not physical((-5.0, -5.0, 0.0))           # a bar that feeds energy in
             assert physical((-5.0, -5.0, 500.0))             # ... outweighed by its drag
             assert not physical((0.0, 0.0, -500.0))
+
+
+def test_a_jacobian_column_whose_forward_step_fails_takes_the_backward_difference():
+    """``Problem._columns``: a trial whose residual is not finite one step forward of a parameter (a
+    simulation that fails just beyond the fit's point) takes the backward difference there, and zero
+    if that fails too; the other trial's column stays the forward difference."""
+    from gymbar.analysis.fitting import Problem
+
+    class Two:
+        """Two trials of 3 rows, one shared parameter z[0] and nothing else; trial 1 fails beyond
+        z[0] = `edge` (NaN rows), trial 0 never."""
+        trials, n_shared, edge, fail_back = (0, 1), 1, 0.5, False
+
+        def row_blocks(self):
+            return [slice(0, 3), slice(3, 6), slice(6, 6)]
+
+        def trial_residual(self, trial, z, k):
+            x = z[0]
+            if k == 1 and (x > self.edge or (self.fail_back and x < self.edge)):
+                return np.full(3, np.nan)
+            return np.array([x, x * x, np.sin(x)]) * (k + 1)
+
+    p, step = Two(), 1e-4
+    z = np.array([p.edge])
+    r = np.concatenate([p.trial_residual(None, z, 0), p.trial_residual(None, z, 1)])
+    J = Problem._columns(p, z, r, step, [0])[:, 0]
+    x = p.edge
+    forward = (np.array([x + step, (x + step) ** 2, np.sin(x + step)]) - np.array([x, x * x, np.sin(x)])) / step
+    backward = (np.array([x, x * x, np.sin(x)]) - np.array([x - step, (x - step) ** 2, np.sin(x - step)])) / step
+    assert np.allclose(J[:3], forward, rtol=0, atol=1e-12)
+    assert np.allclose(J[3:], 2 * backward, rtol=0, atol=1e-12)
+    assert np.all(np.isfinite(J)) and not np.allclose(forward, backward, rtol=0, atol=1e-6)
+    p.fail_back = True
+    J = Problem._columns(p, z, r, step, [0])[:, 0]
+    assert np.allclose(J[:3], forward, rtol=0, atol=1e-12) and np.all(J[3:] == 0.0)

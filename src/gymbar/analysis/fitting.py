@@ -822,7 +822,11 @@ class Problem:
         return J
 
     def _columns(self, z, r, step, cols) -> np.ndarray:
-        """The Jacobian's data-row columns ``cols`` by forward differences."""
+        """The Jacobian's data-row columns ``cols`` by forward differences.  Where a trial's forward
+        step gives a residual that is not finite (its simulation fails a step beyond the fit's point:
+        a swing that no longer gets over the top), that trial's rows take the backward difference;
+        if that fails too, zero (a direction the trial cannot see, which the fits and the
+        cross-validation's least squares leave alone).  Every finite forward column is as before."""
         blocks = self.row_blocks()
         out = np.zeros((len(r), len(cols)))
         for i, j in enumerate(cols):
@@ -830,7 +834,14 @@ class Problem:
             zj[j] += step
             trials = range(len(self.trials)) if j < self.n_shared else [(j - self.n_shared) // 8]
             for k in trials:
-                out[blocks[k], i] = (self.trial_residual(self.trials[k], zj, k) - r[blocks[k]]) / step
+                col = (self.trial_residual(self.trials[k], zj, k) - r[blocks[k]]) / step
+                if not np.all(np.isfinite(col)):
+                    zb = z.copy()
+                    zb[j] -= step
+                    col = (r[blocks[k]] - self.trial_residual(self.trials[k], zb, k)) / step
+                    if not np.all(np.isfinite(col)):
+                        col = np.zeros_like(col)
+                out[blocks[k], i] = col
         return out
 
 
