@@ -65,6 +65,10 @@ FIVE_PULSES = {"pooled_scale": 1.8}
 # judged with the friction check at 6 SE: a replay of such a record keeps that check (the section on
 # the damping law tells why the candidate has a quadratic drag now and FRICTION_DEFICIT is 4.5)
 LINEAR_DAMPING = {"friction_deficit": 6.0}
+# ... and every one but the test split's (seeds 230000+) was judged without SECOND_HELD (a second
+# held back by SECOND_RETAIN named by the structure it removes; its section, near the end): a replay
+# of the rules its code had keeps that rule off
+NO_HELD = {"second_held": None}
 
 
 def fmt(w):
@@ -300,6 +304,14 @@ only once the first cause is in the model: a damping taken up by a pull, a spine
 What tells it apart from a candidate that mends the first's law is the structure it removes, not
 its gain. Such a candidate's structure is tested with null draws of its own (`unseen_second` in its
 record), so that every other test draws what it drew before.
+
+And, since 2026-12-24, a third: a candidate held back by the retain test alone (it passes every
+other gain test but keeps less than `SECOND_RETAIN` of its gain alone) is named all the same if its
+extended model leaves at most `SECOND_HELD` (0.45) of the structure the first cause's model left
+(its `below_retain` test, again with null draws of its own). The cases it was made for are a
+stiffening under a pull and a pull under a bending spine: the first cause takes much of what the
+second gained alone, yet the second still removes most of the structure the first leaves (the
+section on `SECOND_HELD`, near the end).
 
 ## Step 4: is anything left?
 
@@ -585,17 +597,17 @@ planar and symmetric, its noise is Gaussian, and its effects, however varied, we
 same people who wrote the candidates. A real session can fail in ways no sweep here measures.
 
 The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE`,
-`SECOND_UNSEEN`, `FRICTION_DEFICIT`) are chosen on the **calibration** sweeps (the last two changes
+`SECOND_UNSEEN`, `FRICTION_DEFICIT`, `SECOND_HELD`) are chosen on the **calibration** sweeps (the last two changes
 also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
 the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 210000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 230000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
-test split's from `84109f5` (the rules frozen in `e2d370c`, the lab mended as told next, the three
+test split's from `1b87c4d` (the rules frozen in `e2d370c`, the lab mended as told next, the three
 changes told further below, the two thresholds chosen after them, the pull's nine pulses with
-`NULL_SCALE` chosen again for them, and the damping candidate's quadratic drag with
-`FRICTION_DEFICIT` chosen again for it, in the last sections). Every
+`NULL_SCALE` chosen again for them, the damping candidate's quadratic drag with
+`FRICTION_DEFICIT` chosen again for it, and `SECOND_HELD`, in the last sections). Every
 fit there runs on frozen integrator steps, to convergence or to its limit of `dg.FIT_MAX_ITER`
 iterations (each candidate's record says which: `converged`, `iterations`), so that no verdict
 depends on the CPU.
@@ -667,8 +679,18 @@ flagged by the friction check, which led to the damping candidate's quadratic dr
 and up became `development6` (`gymbar sweep --split development6`), and the test split moved to
 seeds 210000 and up, drawn like the calibration split of seeds 190000 and up, with the bar's dry
 friction among the lab's damping laws. It was run once, on the code of `84109f5`, before any of its
-records was read: its figures are the blind measurement of the diagnosis as it is now (the last
-section). For every other split the chapter also shows what the
+records was read: its figures were the blind measurement of the diagnosis before `SECOND_HELD`
+(near the end).
+
+**And a seventh time.** Those records were read in turn: four of their five misses at a signature
+of twice the noise or more were two-effect sessions whose second effect was held back. The
+structure test of such a held-back second had been recorded since 2026-12-21 (`below_retain`) and
+no rule read it; on the current code's two calibration splits it tells most true seconds from the
+false, which gave the rule `SECOND_HELD` (chosen there alone, the section before the last). The
+split of seeds 210000 and up became `development7` (`gymbar sweep --split development7`), and the
+test split moved to seeds 230000 and up, drawn by the same plan. It was run once, on the code of
+`1b87c4d`, before any of its records was read: its figures are the blind measurement of the
+diagnosis as it is now (the last section). For every other split the chapter also shows what the
 rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
 on the former test splits that replay is **not** a blind measurement.
 ''')
@@ -679,7 +701,8 @@ former = load(Path(sweep_file).with_name("development2.json"))   # a former test
 former3 = load(Path(sweep_file).with_name("development3.json"))  # a former test split (seeds 90000+)
 former4 = load(Path(sweep_file).with_name("development4.json"))  # a former test split (seeds 110000+)
 former5 = load(Path(sweep_file).with_name("development5.json"))  # a former test split (seeds 130000+)
-former6 = load(Path(sweep_file).with_name("development6.json"))  # the last former test split (seeds 150000+)
+former6 = load(Path(sweep_file).with_name("development6.json"))  # a former test split (seeds 150000+)
+former7 = load(Path(sweep_file).with_name("development7.json"))  # the last former test split (seeds 210000+)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -689,7 +712,7 @@ print("the verdicts of the code that ran each sweep:")
 splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
           ("former test (90000+), read", former3), ("former test (110000+), read", former4),
           ("former test (130000+), read", former5), ("former test (150000+), read", former6),
-          ("test (210000+), blind", test)]
+          ("former test (210000+), read", former7), ("test (230000+), blind", test)]
 for name, sw in splits:
     if sw is None:
         print(f"{name}: not run (make sweep)")
@@ -725,7 +748,7 @@ And blind: the test split of seeds 110000 and up (now `development4`) ran on tha
 
 code(r'''
 # the rules of the code that made the re-runs (1c059f3's; the last two thresholds came after them)
-RERUN_RULES = {"remain_share": 0.7, "second_unseen": None, **FIVE_PULSES, **LINEAR_DAMPING}
+RERUN_RULES = {"remain_share": 0.7, "second_unseen": None, **FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD}
 
 def compare(old, new_file):
     """Seed by seed: the re-runs' rules replayed on the old record (its verdict as run where the
@@ -994,7 +1017,7 @@ if unseen_runs is not None:
                              "a hidden effect": c["cause"] in rec["hidden"],
                              "gain on top (%)": 100 * c["heldout_gain"],
                              "its null (%)": 100 * c["second_threshold"], "structure kept": c["structure_kept"],
-                             "named now": c["cause"] in dg.replay(rec, **FIVE_PULSES, **LINEAR_DAMPING)["causes"]})
+                             "named now": c["cause"] in dg.replay(rec, **FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD)["causes"]})
     unseen_tab = pd.DataFrame(rows).set_index("seed")
     display(unseen_tab.sort_values("structure kept").round(2))
     print(f"SECOND_UNSEEN = {dg.SECOND_UNSEEN}: such a candidate is named second if its structure kept is at most this")
@@ -1047,7 +1070,7 @@ if former5 is not None:
     outside_by_kind(former5)
     before, lost = [], 0
     for rec in former5["cases"]:
-        rp = dg.replay(rec, remain_share=0.7, second_unseen=None, **FIVE_PULSES, **LINEAR_DAMPING) if "error" not in rec else None
+        rp = dg.replay(rec, remain_share=0.7, second_unseen=None, **FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD) if "error" not in rec else None
         if rp is None:
             lost += 1
         else:
@@ -1106,9 +1129,11 @@ from gymbar.lab import sweep as lab_sweep
 
 def replayed(sw):
     recs, lost = [], 0
-    # the test split (210000+) was fitted with nine pulses and the mixed damping candidate, as the
-    # diagnosis is now; development6 with nine pulses and the linear candidate; the others with five
-    rules = {} if sw is test else LINEAR_DAMPING if sw is former6 else {**FIVE_PULSES, **LINEAR_DAMPING}
+    # the test split (230000+) was fitted with nine pulses and the mixed damping candidate, and judged
+    # with SECOND_HELD, as the diagnosis is now; development7 (210000+) the same, without SECOND_HELD;
+    # development6 with nine pulses and the linear candidate; the others with five
+    rules = ({} if sw is test else NO_HELD if sw is former7 else {**LINEAR_DAMPING, **NO_HELD} if sw is former6
+             else {**FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD})
     for rec in sw["cases"]:
         if "error" in rec:
             continue
@@ -1319,7 +1344,7 @@ for split, base, runs in (("calibration2", trimmed_runs, {"pooled": (), "trimmed
         continue
     recs = [r for r in base["cases"] if "error" not in r]
     for stat in ("pooled", "trimmed"):
-        s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat], **FIVE_PULSES, **LINEAR_DAMPING)
+        s_, from_runs, lost, by_rule[(split, stat)] = verdicts(recs, stat, runs[stat], **FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD)
         rule_rows[(split, stat)] = {**summary_row(s_), "from a run": len(from_runs), "not known": len(lost)}
 display(pd.DataFrame(rule_rows).T)
 for split in ("calibration2", "calibration"):
@@ -1384,7 +1409,7 @@ for split, base in (("calibration2", trimmed_runs), ("calibration", cal_trimmed)
     for stat, scale in (("pooled", FIVE_PULSES["pooled_scale"]), ("trimmed", dg.TRIMMED_SCALE), ("trimmed", 2.6), ("trimmed", 3.0)):
         out = []
         for rec in recs:
-            v = dg.replay(rec, first_statistic=stat, null_scale=scale, **FIVE_PULSES, **LINEAR_DAMPING)
+            v = dg.replay(rec, first_statistic=stat, null_scale=scale, **FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD)
             if v is not None:
                 out.append(lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])["correct"])
         scale_rows[(split, stat, scale)] = {"replayed": len(out), "right": sum(out), "not known": len(recs) - len(out)}
@@ -1440,7 +1465,7 @@ if below_runs is not None:
     def with_below(rec, share):
         # the causes if the candidates held back by SECOND_RETAIN alone were admitted when their
         # extended model keeps at most `share` of the first cause's structure (dg.replay's what-if)
-        return dg.replay(rec, admit_held_back=share, **FIVE_PULSES, **LINEAR_DAMPING)["causes"]
+        return dg.replay(rec, second_held=share, **FIVE_PULSES, **LINEAR_DAMPING)["causes"]
 
     for share in (0.3, dg.SECOND_STRUCTURE):
         moved = [(rec["seed"], sorted(rec["causes"]) == sorted(rec["hidden"]),
@@ -1461,8 +1486,9 @@ at 0.3 or at `SECOND_STRUCTURE`'s 0.5, makes three verdicts right (a pull and a 
 named as one of them) and three wrong (a false second in a single-effect session): no gain, on data
 that were read. The three rescued are all pairs of a pull and a spine, and the three lost are
 pulls or spines taken as a second on top of a single effect; a rule for that pair alone would be
-chosen on three sessions. The rules stay as they are, and the recorded tests (`below_retain`) are
-there for the next calibration. What is left was put down, in an earlier version of this chapter,
+chosen on three sessions. The rules stayed as they were, and the recorded tests (`below_retain`)
+were kept for the next calibration: on the records of today's fits they tell more (the section on
+`SECOND_HELD` near the end). What is left was put down, in an earlier version of this chapter,
 to what these trials cannot tell apart (a pull at set times and a stiffening, over swings that all
 start near the handstand and so load the shoulder alike). That was not measured; the next section
 measures it, and finds the pull candidate itself short.
@@ -1549,7 +1575,7 @@ if all(v is not None for v in (*nine_runs.values(), *five_runs.values())):
         basis_rows[(split, "5 pulses, 1.8 (as run)")] = summary_row(lab_sweep.summarize(five["cases"]))
         basis_rows[(split, "9 pulses, 1.8 (as run)")] = summary_row(lab_sweep.summarize(nine["cases"]))
         for scale in (dg.NULL_SCALE, 2.0, 2.2):
-            s_, _, lost, _ = verdicts(nine["cases"], "pooled", null_scale=scale, **LINEAR_DAMPING)
+            s_, _, lost, _ = verdicts(nine["cases"], "pooled", null_scale=scale, **LINEAR_DAMPING, **NO_HELD)
             label = f"9 pulses, {scale:g} (replayed" + ("; the diagnosis)" if scale == dg.NULL_SCALE else ")")
             basis_rows[(split, label)] = {**summary_row(s_), "not replayable": ", ".join(map(str, lost)) or "-"}
         worst += [(margin(c), x["seed"], c["cause"]) for x in nine["cases"] if x["kind"] == "none"
@@ -1604,6 +1630,17 @@ code(r'''
 def blind_row(s_):
     """A blind split's figures (a `lab_sweep.summarize` summary): `summary_row`'s, and the share right by kind."""
     return {**summary_row(s_), **{f"right, {k}": fmt(s_["accuracy_by_kind"][k]) for k in ("single", "two", "outside")}}
+
+
+def wrong_at_2(sw):
+    """The sessions of a split wrong at a signature of twice the noise or more: what was hidden, and named."""
+    miss = [rec for rec in sw["cases"] if "error" not in rec and not rec["correct"]
+            and rec["signature_over_noise"] >= 2.0]
+    print(f"wrong at a signature of twice the noise or more: {len(miss)}")
+    if miss:
+        display(pd.DataFrame([{"seed": rec["seed"], "hidden": rec["effect"], "signature": rec["signature_over_noise"],
+                               "residual signature": rec["residual_signature_over_noise"],
+                               "named": lab_sweep.verdict_text(rec)} for rec in miss]).set_index("seed").round(2))
 
 if former6 is not None and former5 is not None:
     blind = {}
@@ -1665,9 +1702,10 @@ def friction_by_damping_law(sw):
                             ("other vocabulary sessions", voc.loc[~quad, "friction shift (SE)"]))}
 
 nine = {name: load(Path(current_dir) / f"{name}_nine.json") for name in ("calibration", "calibration2")}
-# the splits diagnosed with the linear candidate (the test split of seeds 210000+ was not)
+# the splits diagnosed with the linear candidate (those of seeds 210000+ and 230000+ were not)
 laws_tab = {name: friction_by_damping_law(sw) for name, sw in
-            [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:] if sw is not None and sw is not test}
+            [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:]
+            if sw is not None and sw is not test and sw is not former7}
 display(pd.DataFrame(laws_tab).T.rename_axis("friction shift (SE): sessions, range"))
 ''')
 
@@ -1777,11 +1815,12 @@ only the flag, so every record replays):
 
 code(r'''
 def replayed_now(sw, **rules):
-    """The records of a split diagnosed with the mixed candidate, through today's rules (each at
-    the null scale it was judged by; ``rules``: other thresholds, as `dg.replay` takes them); the
+    """The records of a split diagnosed with the mixed candidate, through the rules of its code (each
+    at the null scale it was judged by; without SECOND_HELD, which came after; ``rules``: other
+    thresholds, as `dg.replay` takes them, ``second_held=dg.SECOND_HELD`` today's rules); the
     records that cannot be replayed are left out."""
     done = [rec for rec in sw["cases"] if "error" not in rec]
-    got = [(rec, dg.replay(rec, pooled_scale=rec["first_round"]["scale"], **rules)) for rec in done]
+    got = [(rec, dg.replay(rec, pooled_scale=rec["first_round"]["scale"], **{**NO_HELD, **rules})) for rec in done]
     return [{**rec, **v} for rec, v in got if v is not None]
 
 mixed_splits = {name: load(Path(current_dir) / f"{name}_mixed.json") for name in ("calibration", "calibration3", "calibration4")}
@@ -1824,49 +1863,45 @@ a new test split, run once with them frozen: the next section.
 ''')
 
 md(r'''
-### Blind, on seeds 210000 and up: the diagnosis as it is now
+### Blind, on seeds 210000 and up: the mixed damping candidate
 
-The test split of seeds 210000 and up is drawn by the plan of the calibration split of seeds 190000
-and up (the bar's dry friction among the lab's damping laws), on seeds no rule was chosen on. It
-ran once on the code of `84109f5` (the mixed damping candidate, `FRICTION_DEFICIT` 4.5, every other
-rule as on seeds 150000 and up), and its figures were printed before any of its records was read.
-Beside it: the split of seeds 150000 and up, blind for the rules before the drag (now
-`development6`), and the calibration split of seeds 190000 and up with today's rules replayed on
-it, which is where `FRICTION_DEFICIT` was chosen and so no test figure.
+The test split of seeds 210000 and up (now `development7`) is drawn by the plan of the calibration
+split of seeds 190000 and up (the bar's dry friction among the lab's damping laws), on seeds no
+rule was chosen on. It ran once on the code of `84109f5` (the mixed damping candidate,
+`FRICTION_DEFICIT` 4.5, every other rule as on seeds 150000 and up), and its figures were printed
+before any of its records was read. Beside it: the split of seeds 150000 and up, blind for the
+rules before the drag (now `development6`), and the calibration split of seeds 190000 and up with
+the rules of `84109f5` replayed on it, which is where `FRICTION_DEFICIT` was chosen and so no test
+figure.
 ''')
 
 code(r'''
-if test is not None:
-    cal4 = mixed_splits.get("calibration4")
-    blind = {}
-    for name, recs in (("seeds 150000+, linear candidate (blind then)", former6["cases"] if former6 else None),
-                       ("seeds 190000+, calibration (today's rules replayed)", replayed_now(cal4) if cal4 else None),
-                       ("seeds 210000+, test (blind)", test["cases"])):
-        if recs is None:
-            continue
-        blind[name] = blind_row(lab_sweep.summarize(recs))
-    display(pd.DataFrame(blind))
-    print("seeds 210000+, outside the vocabulary:")
-    outside_by_kind(test)
-    inside_flagged_by_verdict(test)
-    ft = friction(test)
+def blind_report(columns, sw, label):
+    """A blind split's figures beside others (`columns`: (name, records or None) pairs), then what the
+    split `sw` (called `label`) did outside the vocabulary, its flags inside it and its friction shifts."""
+    display(pd.DataFrame({name: blind_row(lab_sweep.summarize(recs)) for name, recs in columns if recs is not None}))
+    print(f"{label}, outside the vocabulary:")
+    outside_by_kind(sw)
+    inside_flagged_by_verdict(sw)
+    ft = friction(sw)
     for group in ("hand_slip", "none", "vocabulary"):
         v = ft.loc[ft.group == group, "friction shift (SE)"]
         print(f"friction shift (SE), {group}: {len(v)} sessions, {v.min():.1f} to {v.max():.1f}, median {v.median():.1f}")
+
+
+if former7 is not None:
+    cal4 = mixed_splits.get("calibration4")
+    blind_report((("seeds 150000+, linear candidate (blind then)", former6["cases"] if former6 else None),
+                  ("seeds 190000+, calibration (its rules replayed)", replayed_now(cal4) if cal4 else None),
+                  ("seeds 210000+, test then (blind)", former7["cases"])), former7, "seeds 210000+")
     print(f"FRICTION_DEFICIT: {dg.FRICTION_DEFICIT:g}")
-    miss = [rec for rec in test["cases"] if "error" not in rec and not rec["correct"]
-            and rec["signature_over_noise"] >= 2.0]
-    print(f"wrong at a signature of twice the noise or more: {len(miss)}")
-    if miss:
-        display(pd.DataFrame([{"seed": rec["seed"], "hidden": rec["effect"], "signature": rec["signature_over_noise"],
-                               "residual signature": rec["residual_signature_over_noise"],
-                               "named": lab_sweep.verdict_text(rec)} for rec in miss]).set_index("seed").round(2))
+    wrong_at_2(former7)
 else:
-    print("the test split is not there (make sweep)")
+    print("data/sweep/development7.json is not there (gymbar sweep --split development7)")
 ''')
 
 md(r'''
-What the rules as they are did on seeds no rule was chosen on:
+What the rules of `84109f5` did on seeds no rule was chosen on:
 
 * **no false alarm in 20 `none` sessions**, for the fourth blind split running;
 * **right at a signature of twice the noise or more: 55 of 60** (0.92 [0.82, 0.96]), against the
@@ -1892,6 +1927,154 @@ The calibration split drawn by the same plan (seeds 190000 and up, middle column
 signature of twice the noise on 49 of 60; the test split's 55 of 60 lies within its interval, and
 the two intervals overlap widely: the figures of one draw of 104 sessions say no more than their
 intervals.
+''')
+
+md(r'''
+### `SECOND_HELD`: a held-back second named by the structure it removes
+
+On seeds 210000 and up, four of the five misses at a signature of twice the noise or more were
+two-effect sessions whose second effect was not named or not chosen. In three of them the true
+second passed its null on top of the first cause and was held back: by `SECOND_RETAIN` (210089,
+210091) or by the structure test, the first cause having left little structure to remove (210083);
+in the fourth a false second gained more than the true one (210090). The earlier section on
+`below_retain` found the structure such a held-back candidate removes useless for telling true
+seconds from false, but on records of older fits (five pulses, the linear damping candidate). Read
+again on the records of today's fits, the two calibration splits of the lab with the bar's dry
+friction (seeds 170000 and up and 190000 and up, 158 sessions, `*_mixed.json`): every held-back
+candidate, whether it was a hidden effect, and the share of the first cause's structure its
+extended model keeps (`dg._held_seconds` reads the same entry):
+''')
+
+code(r'''
+def held_back(sw):
+    """Every second-round candidate of a split held back by SECOND_RETAIN alone whose structure was
+    tested (`below_retain`): its session, whether it was a hidden effect, the share kept."""
+    rows = []
+    for rec in sw["cases"]:
+        for c in (rec.get("second_round") or {}).get("candidates") or []:
+            b = c.get("below_retain") or {}
+            if b.get("structure_kept") is None:
+                continue
+            rows.append({"seed": rec["seed"], "hidden": " + ".join(rec["hidden"]) or rec["kind"],
+                         "first cause": rec["second_round"]["given"][0], "candidate": c["cause"],
+                         "a hidden effect": c["cause"] in rec["hidden"], "retained": c["retained"],
+                         "structure kept": b["structure_kept"]})
+    return pd.DataFrame(rows).set_index("seed")
+
+
+def held_moves(sw, share):
+    """The sessions of a split whose causes move when SECOND_HELD is `share` instead of off (the
+    rules of its code otherwise): (seed, right now, the verdict now)."""
+    off = {rec["seed"]: rec for rec in replayed_now(sw)}
+    on = {rec["seed"]: rec for rec in replayed_now(sw, second_held=share)}
+    return [(seed, lab_sweep.judge(r["kind"], r["hidden"], r["causes"], r["unexplained"])["correct"],
+             lab_sweep.verdict_text(r))
+            for seed, r in on.items() if seed in off and sorted(r["causes"]) != sorted(off[seed]["causes"])]
+
+
+calibration_held = [mixed_splits[name] for name in ("calibration3", "calibration4") if mixed_splits.get(name)]
+if calibration_held:
+    held_tab = pd.concat([held_back(sw) for sw in calibration_held])
+    display(held_tab.groupby("a hidden effect")["structure kept"].agg(["count", "min", "median", "max"]).round(2))
+    display(held_tab.sort_values("structure kept").round(2))
+    rows = {}
+    for share in (None, 0.3, 0.35, 0.4, dg.SECOND_HELD, 0.5, 0.6):
+        for name in ("calibration3", "calibration4"):
+            sw = mixed_splits.get(name)
+            if sw is None:
+                continue
+            recs = replayed_now(sw, second_held=share)
+            label = "off" if share is None else f"{share:g}" + (" (the diagnosis)" if share == dg.SECOND_HELD else "")
+            rows[(name, label)] = summary_row(lab_sweep.summarize(recs))
+    display(pd.DataFrame(rows).T.rename_axis(["split", "SECOND_HELD"]))
+else:
+    print("data/sweep/current/calibration3_mixed.json and calibration4_mixed.json are not there (data/README.md names their commands)")
+''')
+
+md(r'''
+Here, unlike on the older records, the structure does tell them apart, if not perfectly: of the six
+held-back candidates that were a hidden effect, four kept at most 0.40 of the first cause's
+structure (a stiffening after a pull, a pull after a spine: the two-effect sessions' commonest
+misses); of the seventeen that were not, one kept 0.35 (a pull on top of a single stiffening,
+170023) and the others 0.50 and up. `SECOND_HELD` = 0.45 lies in the middle of that gap: a
+candidate held back by `SECOND_RETAIN` alone is named second all the same when its extended model
+keeps at most 0.45 of the structure the first cause left. On the two calibration splits that makes
+four verdicts right and one wrong, with no false alarm; any value above 0.40 up to 0.50 does the
+same there, and 0.35 makes two right and none wrong. It was frozen, with every other rule, before the test split of seeds 230000
+and up was run. The same replay on the first calibration split with the mixed candidate (seeds
+10000 and up, not used for this choice) and on the former test split of seeds 210000 and up (whose
+misses prompted the look: read, so no blind figure):
+''')
+
+code(r'''
+for name, sw in (("calibration (10000+), mixed candidate", mixed_splits.get("calibration")),
+                 ("former test (210000+)", former7)):
+    if sw is None:
+        continue
+    moved = held_moves(sw, dg.SECOND_HELD)
+    print(f"{name}: verdicts that move with SECOND_HELD {dg.SECOND_HELD:g}: "
+          + ("; ".join(f"{seed} now {'right' if ok else 'wrong'} ({v})" for seed, ok, v in moved) or "none"))
+''')
+
+md(r'''
+### Blind, on seeds 230000 and up: the diagnosis as it is now
+
+The test split of seeds 230000 and up is drawn by the same plan (the bar's dry friction among the
+lab's damping laws), on seeds no rule was chosen on. It ran once on the code of `1b87c4d` (every
+rule as on seeds 210000 and up, and `SECOND_HELD` 0.45), and its figures were printed before any of
+its records was read. Beside it: the split of seeds 210000 and up, blind for the rules before
+`SECOND_HELD` (now `development7`), and the two calibration splits of the same lab with today's
+rules replayed on them, where `SECOND_HELD` was chosen and so no test figure.
+''')
+
+code(r'''
+if test is not None:
+    now = {name: replayed_now(mixed_splits[name], second_held=dg.SECOND_HELD) if mixed_splits.get(name) else None
+           for name in ("calibration3", "calibration4")}
+    blind_report((("seeds 170000+, calibration (today's rules replayed)", now["calibration3"]),
+                  ("seeds 190000+, calibration (today's rules replayed)", now["calibration4"]),
+                  ("seeds 210000+, without SECOND_HELD (blind then)", former7["cases"] if former7 else None),
+                  ("seeds 230000+, test (blind)", test["cases"])), test, "seeds 230000+")
+    # the seconds named by SECOND_HELD: held back by SECOND_RETAIN, named all the same
+    held_named = [(rec["seed"], c["cause"], c["cause"] in rec["hidden"]) for rec in test["cases"] if "error" not in rec
+                  for c in (rec.get("second_round") or {}).get("candidates") or []
+                  if c["cause"] in rec["causes"][1:] and c["cause"] in dg._held_seconds([c])]
+    print("named second by SECOND_HELD: " + (", ".join(f"{seed} {cause} ({'a hidden effect' if hid else 'not hidden'})"
+                                                       for seed, cause, hid in held_named) or "none"))
+    wrong_at_2(test)
+else:
+    print("the test split is not there (make sweep)")
+''')
+
+md(r'''
+What the rules as they are did on seeds no rule was chosen on:
+
+* **no false alarm in 20 `none` sessions**, for the fifth blind split running;
+* **right at a signature of twice the noise or more: 50 of 59** (0.85 [0.73, 0.92]), against the
+  goal of 95 %, which stays unmet, and below the 55 of 60 of the split before (0.92 [0.82, 0.96]):
+  the two intervals overlap widely, and the two calibration splits with today's rules replayed
+  were right on 26 of 31 and 51 of 60 (0.84 and 0.85), as here. `SECOND_HELD` moved three verdicts here: two right (230085 and 230091, a pull under
+  a bending spine, named in full) and one wrong (230063, a single pull given a false second
+  stiffening); without it the split would have been right on 49 of 59. Four of the nine misses are
+  false seconds on a single effect (a stiffening or a pull on top of a spine or a pull), four are
+  two-effect sessions named as one of their effects (a damping under a spine, twice; a stiffening
+  under a pull, twice), and one pull was named a stiffening (230053, at 2.2);
+* **one diagnosis crashed** on the run: on 230075 (a spine, filtered at 9.3 Hz) the damping
+  candidate's last Jacobian held a column that was not finite, and the cross-validation's least
+  squares raised. The Jacobian now takes a backward difference where a forward step fails
+  (`a6120cb`), and the case was run again with that change alone (`gymbar sweep` resumes only the
+  failed case): a spine with a false second stiffening, wrong. The other 103 records were made
+  before the change; it alters a Jacobian only where a column was not finite, which a fit that went
+  on could still have met mid-way, so they are the frozen code's records, not the mended code's;
+* **outside the vocabulary, flagged at a signature of twice the noise or more: 10 of 10** (1.00
+  [0.72, 1.00]), against the goal of 90 %; the one elbow not flagged had a signature of 1.3;
+* **flagged `unexplained` inside the vocabulary: 4 of 92** (0.04 [0.02, 0.11]), two of them on
+  sessions whose causes were wrong.
+
+So the rule did on blind data what it did on calibration, a small net gain on two-effect sessions
+bought with a false second now and then, and the figure that matters most here is still short of
+its goal by more than one draw's luck: the misses are second-round decisions that neither the gain
+nor the structure tests tell apart on these trials.
 ''')
 
 md(r'''
@@ -1965,12 +2148,14 @@ md(r'''
   hide it. On the test split of seeds 110000 and up it named one of the two hidden effects in all
   twelve two-effect sessions and missed the other in six, six of its seven errors at a signature of
   twice the noise or more (on the single-effect sessions there it was right on 47 of 48); on seeds
-  130000 and up, and again on 150000 and up, it missed the other in seven, and on seeds 210000 and
-  up in four, four of its five errors at that signature. A stiffening
-  together with a pull named as the pull alone (110089) is the commonest such miss, on every split:
-  the stiffening on top of the pull keeps too little of its gain alone to pass `SECOND_RETAIN`, as
-  false seconds do, and the structure its extended model removes does not tell it from them either
-  (the section on `below_retain` above).
+  130000 and up, and again on 150000 and up, it missed the other in seven, on seeds 210000 and
+  up in four, four of its five errors at that signature, and on seeds 230000 and up, with
+  `SECOND_HELD`, in four again. A stiffening together with a pull named as the pull alone (110089,
+  230083, 230089) is the commonest such miss, on every split: the stiffening on top of the pull
+  keeps too little of its gain alone to pass `SECOND_RETAIN`, as false seconds do, and the share of
+  the pull's structure it removes is often no larger than theirs (`SECOND_HELD` names it only when
+  it removes at least 55 % of it). The converse is as common: a false second stiffening or pull on top
+  of a single spine or pull (four of the nine misses on seeds 230000 and up).
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only
