@@ -2062,7 +2062,7 @@ What the rules as they are did on seeds no rule was chosen on:
 * **one diagnosis crashed** on the run: on 230075 (a spine, filtered at 9.3 Hz) the damping
   candidate's last Jacobian held a column that was not finite, and the cross-validation's least
   squares raised. The Jacobian now takes a backward difference where a forward step fails
-  (`a6120cb`), and the case was run again with that change alone (`gymbar sweep` resumes only the
+  (`8a3ba77`), and the case was run again with that change alone (`gymbar sweep` resumes only the
   failed case): a spine with a false second stiffening, wrong. The other 103 records were made
   before the change; it alters a Jacobian only where a column was not finite, which a fit that went
   on could still have met mid-way, so they are the frozen code's records, not the mended code's;
