@@ -484,3 +484,69 @@ def test_a_record_is_replayed_under_the_null_scale_it_was_made_with():
     assert dg.first_round(run, "pooled", 2.0, pooled_scale=1.8)[0] is None
     assert dg._alone(run["candidates"], "trimmed", dg.TRIMMED_SCALE, pooled_scale=1.8) == {"nonlinear_shoulder": 0.0185}
     assert dg._alone(run["candidates"], "trimmed", dg.TRIMMED_SCALE, pooled_scale=2.0) == {}
+
+
+@pytest.mark.slow
+def test_a_first_fit_left_in_a_poorer_point_is_fitted_again_from_an_extended_models_point(tmp_path):
+    """``REFIT_MARGIN`` (``_refit_first``): a model left at a poorer point (its base values moved by
+    two standard errors and held there, only the initial states fitted) is fitted again from the
+    point of an extended model fitted well; that fit ends lower, near the well-fitted model's cost,
+    and is returned with its record; a model already at its minimum is left as it is."""
+    from gymbar.analysis.diagnosis import Model, _embed, _refit_first
+    from gymbar.analysis.fitting import fit
+    from gymbar.analysis.noise import NoiseModel
+
+    make_session(SessionSpec(seed=171, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    base = Problem(s.model, prepare_trials(s), (), nm)
+    good = fit(base, fit(base, free=base.state_columns(), max_iter=15, final_jacobian=False).z, max_iter=25)
+    poor_z = good.z.copy()
+    poor_z[:base.n_nuis] += 2.0                              # every base value 2 SE off (fit scales)
+    poor = fit(base, poor_z, free=base.state_columns(), max_iter=10)
+    assert poor.cost > 2.0 * good.cost
+    ext_p = Problem(s.model, prepare_trials(s), ("bar_damping",), nm)
+    ext_f = fit(ext_p, _embed(base, good.z, ext_p), max_iter=10)
+    ext = Model(ext_p, ext_f, crossval.cross_validate(ext_p, ext_f))
+    current = Model(base, poor, crossval.cross_validate(base, poor))
+    refit_, rec = _refit_first(current, [ext], quiet=True)
+    assert refit_ is not None and rec["refitted"] and rec["from"] == "bar_damping"
+    assert refit_.fit.cost < current.fit.cost * (1 - dg.REFIT_MARGIN)
+    assert refit_.fit.cost < 1.05 * good.cost and rec["rms"] == pytest.approx(refit_.fit.rms)
+    # (the held-out gain over the poorer fit is recorded, not asserted: the folds' linearised refits
+    # free the held base values too, so the poorer fit's held-out error is nearly the good one's)
+    assert np.isfinite(rec["heldout_gain_over_before"]) and rec["rms_from"]["bar_damping"] == pytest.approx(refit_.fit.rms)
+    settled = Model(base, refit_.fit, refit_.cv)
+    again, rec2 = _refit_first(settled, [ext], quiet=True)
+    assert again is None and not rec2["refitted"] and "from" not in rec2
+
+
+def test_replay_judges_the_second_round_against_the_first_causes_model_fitted_again():
+    """A first cause whose model was fitted again before its second round (``second_round.first_refit``):
+    the replay takes that fit's structure for the second round's structure test and for a first-only
+    verdict.  A stiffening that leaves 0.15 of structure removes most of the 1.0 the pull's first
+    fit left, not of the 0.2 its fit again left (``SECOND_STRUCTURE``); a refit whose structure is
+    flagged, and no smaller than the base model's, makes the first-only verdict unexplained."""
+    pull = _cand("active_shoulder", 0.21, 0.21, significant=True, left=1.0)
+    pull.update({"structure": {}, "shifts_se": {}})
+    stiff = _cand("nonlinear_shoulder", 0.07, 0.07, significant=True, left=1.8)
+    stiff.update({"structure": {}, "shifts_se": {}})
+    second = {"cause": "nonlinear_shoulder", "heldout_gain": 0.06, "second_threshold": 0.01, "physical": True,
+              "gain_alone": 0.07, "retained": 0.06 / 0.07, "passes_second": True, "structure_left": 0.15,
+              "explains_structure": True, "structure": {}, "shifts_se": {}}
+    assert 0.15 / 1.0 <= dg.SECOND_STRUCTURE < 0.15 / 0.2 and 0.06 / 0.07 >= dg.SECOND_RETAIN
+    run = {"causes": ["active_shoulder", "nonlinear_shoulder"], "candidates": [pull, stiff], "fit_failed": False,
+           "structure": {}, "base_structure": {}, "parameters": {},
+           "second_round": {"given": ["active_shoulder"], "candidates": [second], "first_refit": None}}
+    assert dg.replay(run)["causes"] == ["active_shoulder", "nonlinear_shoulder"]
+    refit = {"refitted": True, "structure": {}, "structure_left": 0.2, "explains_structure": True, "shifts_se": {}}
+    run["second_round"]["first_refit"] = refit
+    assert dg.replay(run) == {"causes": ["active_shoulder"], "unexplained": False, "fit_failed": False}
+    # the first-only verdict's final tests are the refit's: a flagged test whose excess the cause
+    # did not reduce from the base model's (not mended, REMAIN_SHARE)
+    refit["structure"] = {"torso": {"flag": True, "excess_rms": 1.0}}
+    run["base_structure"] = {"torso": {"flag": True, "excess_rms": 1.0}}
+    assert dg.replay(run)["unexplained"] is True
+    # a record made before the refit (no first_refit), or one whose refit found nothing lower
+    run["second_round"]["first_refit"] = {"refitted": False, "rms_before": 1.0, "rms_from": {}}
+    assert dg.replay(run)["causes"] == ["active_shoulder", "nonlinear_shoulder"]

@@ -174,6 +174,18 @@ SECOND_STRUCTURE = 0.5
 #: effect (all on ``development4``) kept 0.12, 0.41 and 0.49.  0.54 lies in the middle of that gap;
 #: frozen before the test split of seeds 130000+
 SECOND_UNSEEN = 0.54
+#: the first cause's model is fitted once, from the base fit; before its second round is judged it
+#: is fitted again from each second-round model's point (that model's values of the shared
+#: parameters and initial states, the second cause dropped), and if one of these fits ends with a
+#: cost lower by more than this share, it replaces the first cause's fit and the second round is run
+#: again on top of it.  A first fit left in a poorer minimum makes every second candidate gain
+#: alike, by letting the fit escape, not by its law: on a session with a spine alone (seed 230072)
+#: the three candidates gained 0.26-0.27 on top of it and a pull was named second; the spine's model
+#: fitted again from the pull's point went from 0.50 to 0.35 noise units, and against that fit
+#: every candidate gained nothing (-0.01 to 0.00).  The true seconds of the two-effect sessions kept
+#: their gains.  (No threshold is chosen here: the share only keeps a rounding-sized change from
+#: deciding; chapter 7)
+REFIT_MARGIN = 1e-3
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: Hz: the residuals' "slow" part, which the structure tests weigh, lies below this frequency
@@ -375,6 +387,35 @@ def _fit_model(problem: Problem, z0: np.ndarray, quiet: bool, label: str):
     _say(f"  {label}: RMS {f.rms:.3f} noise units after {f.iterations} iterations"
          f"{'' if f.converged else ' (not converged)'}", quiet)
     return f
+
+
+def _refit_first(current: Model, extended: list, quiet: bool):
+    """The first cause's model ``current`` fitted again from the point of each model in ``extended``
+    (second-round models: their shared parameters and initial states, the added cause dropped;
+    :data:`REFIT_MARGIN`).  Returns ``(model, record)``: the refitted model with the lowest cost and
+    its record if that cost is below ``current``'s by more than the margin, else ``(None, record)``;
+    ``record`` lists each start's RMS (noise units)."""
+    p = current.problem
+    fits = {}
+    for m in extended:
+        added = [c for c in m.causes if c not in current.causes]
+        fits[added[0]] = fit(p, _embed(m.problem, m.fit.z, p), max_iter=FIT_MAX_ITER, refresh=4, tol=FIT_TOL)
+    lower = {c: f for c, f in fits.items() if f.cost < current.fit.cost * (1.0 - REFIT_MARGIN)}
+    record = {"rms_before": float(current.fit.rms), "rms_from": {c: float(f.rms) for c, f in fits.items()},
+              "refitted": bool(lower)}
+    if not lower:
+        return None, record
+    # the lowest; of starts that reach one minimum (costs within 1e-6, relative), the first in
+    # order, so that which one is named does not turn on rounding
+    least = min(f.cost for f in lower.values())
+    cause = next(c for c, f in lower.items() if f.cost <= least * (1.0 + 1e-6))
+    f = lower[cause]
+    refit_ = Model(p, f, crossval.cross_validate(p, f))
+    record.update({"from": cause, "rms": float(f.rms), "converged": bool(f.converged),
+                   "heldout_gain_over_before": crossval.gain(refit_.cv, current.cv)})
+    _say(f"    the first cause's model fitted again from the {cause} model's point: RMS "
+         f"{current.fit.rms:.3f} -> {f.rms:.3f} noise units; the second round is run again on top of it", quiet)
+    return refit_, record
 
 
 def fit_base(problem: Problem, quiet: bool = True):
@@ -620,6 +661,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     rng_unseen = np.random.default_rng([seed, 1])     # the null draws of SECOND_UNSEEN's candidates
     rng_trimmed = np.random.default_rng([seed, 2])    # ... and of those significant by the trimmed gain only
     rng_retain = np.random.default_rng([seed, 3])     # ... and of the seconds held back by SECOND_RETAIN alone
+    rng_refit = np.random.default_rng([seed, 4])      # ... and of the first cause's model fitted again (REFIT_MARGIN)
     decided_by = {"statistic": FIRST_STATISTIC, "scale": _first_scale(FIRST_STATISTIC)}   # the first round's rule
     model = session.model
     trials = prepare_trials(session)
@@ -650,47 +692,67 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     alone: dict = {}        # cause -> its held-out gain on the base model, if significant there by the pooled gain (_alone)
     first_gain = 0.0        # the first cause's held-out gain on the base model
     first_left = 0.0        # ... and the structure its extended model leaves (_left_excess)
+    first_refit = None      # the first cause's model fitted again before its second round (_refit_first)
     if not failed:
         for round_ in range(max_causes):
             todo = [c for c in CANDIDATES if c not in causes]
-            round_res = {}
-            for cause in todo:
-                key = causes + (cause,)
-                p = Problem(model, trials, key, noise)
-                z0 = _embed(current.problem, current.fit.z, p)
-                cols = _cause_columns(p, cause)
-                J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, cols, p.jacobian(z0, columns=cols))
-                gains0, trimmed0 = _null_gains(p, J0, cols, _embed_rows(current.problem, e, p))
-                f = fit(p, z0, max_iter=FIT_MAX_ITER, jacobian=J0, refresh=4, tol=FIT_TOL)
-                cv = crossval.cross_validate(p, f)
-                g = crossval.gain(cv, current.cv)
-                q = _threshold(gains0, NULL_QUANTILE, NULL_SCALE)
-                models[key] = Model(p, f, cv)
-                phys = _physical(models[key], cause)
-                round_res[cause] = (g, q, gains0, phys)
-                rec = _candidate_record(cause, models[key], g, q, gains0, noise, phys, ref_cv=current.cv,
-                                        trimmed0=trimmed0)
-                rounds[round_].append(rec)
-                if round_ == 0:
-                    # the first round's rule (FIRST_STATISTIC)
-                    rec["significant"] = _first_gain(rec, decided_by["statistic"], decided_by["scale"]) is not None
-                _say(f"    {' + '.join(key):40s} " + _gain_text(rec, decided_by if round_ == 0 else None)
-                     + f" -> {'significant' if (rec['significant'] if round_ == 0 else g > q and phys) else 'not significant'}"
-                     + ("" if phys else " (unphysical: a damping that feeds energy in, or takes out none beyond its error)")
-                     + _diverged_text(rec["diverged_folds"], current.causes), quiet)
-                if round_ > 0:
-                    # the second round's own tests, recorded (alone: the first round's significant gains)
-                    q2 = _threshold(gains0, SECOND_QUANTILE, SECOND_SCALE)
-                    kept = g / alone[cause] if cause in alone else None
-                    rounds[round_][-1].update({
-                        "second_threshold": q2, "gain_alone": alone.get(cause), "retained": kept,
-                        "share_of_first": g / first_gain if first_gain > 0 else None,
-                        "passes_second": _passes_second(g, q2, alone.get(cause), first_gain, phys),
-                        "unseen_second": _unseen_second(g, q2, alone.get(cause), phys)})
-                if round_ == 0:
-                    # the null and threshold of the statistic that decides (FIRST_STATISTIC)
-                    nulls[cause] = trimmed0 if FIRST_STATISTIC == "trimmed" else gains0
-                    thresholds[cause] = _threshold(nulls[cause], NULL_QUANTILE, _first_scale(FIRST_STATISTIC))
+            # the first cause's model, fitted once from the base fit, is fitted again from each
+            # second-round model's point before its second round is judged (REFIT_MARGIN)
+            refitted = round_ != 1
+            while True:
+                round_res = {}
+                rounds[round_] = []
+                for cause in todo:
+                    key = causes + (cause,)
+                    p = Problem(model, trials, key, noise)
+                    z0 = _embed(current.problem, current.fit.z, p)
+                    cols = _cause_columns(p, cause)
+                    J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, cols, p.jacobian(z0, columns=cols))
+                    gains0, trimmed0 = _null_gains(p, J0, cols, _embed_rows(current.problem, e, p))
+                    f = fit(p, z0, max_iter=FIT_MAX_ITER, jacobian=J0, refresh=4, tol=FIT_TOL)
+                    cv = crossval.cross_validate(p, f)
+                    g = crossval.gain(cv, current.cv)
+                    q = _threshold(gains0, NULL_QUANTILE, NULL_SCALE)
+                    models[key] = Model(p, f, cv)
+                    phys = _physical(models[key], cause)
+                    round_res[cause] = (g, q, gains0, phys)
+                    rec = _candidate_record(cause, models[key], g, q, gains0, noise, phys, ref_cv=current.cv,
+                                            trimmed0=trimmed0)
+                    rounds[round_].append(rec)
+                    if round_ == 0:
+                        # the first round's rule (FIRST_STATISTIC)
+                        rec["significant"] = _first_gain(rec, decided_by["statistic"], decided_by["scale"]) is not None
+                    _say(f"    {' + '.join(key):40s} " + _gain_text(rec, decided_by if round_ == 0 else None)
+                         + f" -> {'significant' if (rec['significant'] if round_ == 0 else g > q and phys) else 'not significant'}"
+                         + ("" if phys else " (unphysical: a damping that feeds energy in, or takes out none beyond its error)")
+                         + _diverged_text(rec["diverged_folds"], current.causes), quiet)
+                    if round_ > 0:
+                        # the second round's own tests, recorded (alone: the first round's significant gains)
+                        q2 = _threshold(gains0, SECOND_QUANTILE, SECOND_SCALE)
+                        kept = g / alone[cause] if cause in alone else None
+                        rounds[round_][-1].update({
+                            "second_threshold": q2, "gain_alone": alone.get(cause), "retained": kept,
+                            "share_of_first": g / first_gain if first_gain > 0 else None,
+                            "passes_second": _passes_second(g, q2, alone.get(cause), first_gain, phys),
+                            "unseen_second": _unseen_second(g, q2, alone.get(cause), phys)})
+                    if round_ == 0:
+                        # the null and threshold of the statistic that decides (FIRST_STATISTIC)
+                        nulls[cause] = trimmed0 if FIRST_STATISTIC == "trimmed" else gains0
+                        thresholds[cause] = _threshold(nulls[cause], NULL_QUANTILE, _first_scale(FIRST_STATISTIC))
+                if not refitted:
+                    refitted = True
+                    better, first_refit = _refit_first(current, [models[causes + (c,)] for c in todo], quiet)
+                    if better is not None:
+                        current = models[causes] = better
+                        # its null draws and structure, from a generator of their own
+                        e = noise_around(better.problem, better.fit, rng_refit)
+                        st = _structure(better.problem, better.fit, e, rate)
+                        first_left = _left_excess(st)
+                        first_refit.update({"structure": st, "structure_left": first_left,
+                                            "explains_structure": not any(v["flag"] for v in st.values()),
+                                            "shifts_se": better.problem.shifts_se(better.fit.z)})
+                        continue
+                break
             unseen: set = set()
             if round_ == 0:
                 found = _first_significant(rounds[0], FIRST_STATISTIC, _first_scale(FIRST_STATISTIC))
@@ -794,7 +856,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
         "first_round": decided_by,
-        "second_round": {"given": list(causes[:1]), "candidates": rounds[1]} if len(rounds) > 1 and rounds[1] else None,
+        "second_round": ({"given": list(causes[:1]), "candidates": rounds[1], "first_refit": first_refit}
+                         if len(rounds) > 1 and rounds[1] else None),
         "unexplained": unexplained,
         "fit_failed": bool(failed),
         "structure": structure,
@@ -842,7 +905,9 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     or a structure test the diagnosis never ran (another first cause, whose second round was not
     run; a candidate significant now that was not then).  The structure of the final model is that
     recorded with its candidate (its own null draws, not the final ones: a test at the edge of its
-    threshold can come out otherwise in a full run)."""
+    threshold can come out otherwise in a full run).  Where the first cause's model was fitted again
+    before its second round (``second_round.first_refit``, :data:`REFIT_MARGIN`), the second round's
+    structure tests and a first-only verdict's final tests are that fit's."""
     import copy
 
     statistic = FIRST_STATISTIC if first_statistic is None else first_statistic
@@ -864,6 +929,10 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         _, src, rec = found[first]
         causes = [first]
         final = {"structure": src["structure"], "shifts_se": rec.get("shifts_se")}
+        refit = (result.get("second_round") or {}).get("first_refit") or {}
+        if refit.get("refitted"):
+            # the first cause's model fitted again before its second round (REFIT_MARGIN): its tests
+            src = final = refit
         alone = _alone(result["candidates"], statistic, scale, pooled_scale)
         seconds = (result.get("second_round") or {}).get("candidates") or []
         passed, unseen = _second_gated(seconds, alone, rec["heldout_gain"], second_retain, second_share)
