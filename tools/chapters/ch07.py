@@ -65,7 +65,7 @@ FIVE_PULSES = {"pooled_scale": 1.8}
 # judged with the friction check at 6 SE: a replay of such a record keeps that check (the section on
 # the damping law tells why the candidate has a quadratic drag now and FRICTION_DEFICIT is 4.5)
 LINEAR_DAMPING = {"friction_deficit": 6.0}
-# ... and every one but the test split's (seeds 230000+) was judged without SECOND_HELD (a second
+# ... and every one but the last two test splits' (seeds 230000+ and 250000+) was judged without SECOND_HELD (a second
 # held back by SECOND_RETAIN named by the structure it removes; its section, near the end): a replay
 # of the rules its code had keeps that rule off
 NO_HELD = {"second_held": None}
@@ -312,6 +312,13 @@ extended model leaves at most `SECOND_HELD` (0.45) of the structure the first ca
 stiffening under a pull and a pull under a bending spine: the first cause takes much of what the
 second gained alone, yet the second still removes most of the structure the first leaves (the
 section on `SECOND_HELD`, near the end).
+
+Every test of the second round compares a model with the first cause's model, so that model must
+be at its best. Since 2026-12-24 it is fitted again, before the second round is judged, from each
+second-round model's point (the added cause dropped); if one of these fits ends more than
+`REFIT_MARGIN` (0.1 %) lower, it replaces the first cause's fit and the second round is run again
+on top of it. Otherwise a second candidate can "gain" only by letting the fit leave a poorer
+minimum, and every candidate then gains alike (the section on `REFIT_MARGIN`, near the end).
 
 ## Step 4: is anything left?
 
@@ -601,7 +608,7 @@ The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE
 also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
 the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 230000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 250000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
 test split's from `1b87c4d` (the rules frozen in `e2d370c`, the lab mended as told next, the three
@@ -689,8 +696,18 @@ no rule read it; on the current code's two calibration splits it tells most true
 false, which gave the rule `SECOND_HELD` (chosen there alone, the section before the last). The
 split of seeds 210000 and up became `development7` (`gymbar sweep --split development7`), and the
 test split moved to seeds 230000 and up, drawn by the same plan. It was run once, on the code of
-`1b87c4d`, before any of its records was read: its figures are the blind measurement of the
-diagnosis as it is now (the last section). For every other split the chapter also shows what the
+`1b87c4d`, before any of its records was read: its figures were the blind measurement of the
+diagnosis with `SECOND_HELD` (near the end).
+
+**And an eighth time.** Those records were read in turn: three of their four false seconds on a
+single effect were on top of a spine whose model had been fitted once, from the base fit, and left
+in a poorer minimum; every candidate then gained alike on top of it, by letting the fit escape.
+The first cause's model is now fitted again from each second-round model's point before the second
+round is judged (`REFIT_MARGIN`, told near the end: no threshold was chosen for it). The split of
+seeds 230000 and up became `development8` (`gymbar sweep --split development8`), and the test split
+moved to seeds 250000 and up, drawn by the same plan. It was run once, on the code of `1618047`,
+before any of its records was read: its figures are the blind measurement of the diagnosis as it
+is now (the last section). For every other split the chapter also shows what the
 rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
 on the former test splits that replay is **not** a blind measurement.
 ''')
@@ -702,7 +719,8 @@ former3 = load(Path(sweep_file).with_name("development3.json"))  # a former test
 former4 = load(Path(sweep_file).with_name("development4.json"))  # a former test split (seeds 110000+)
 former5 = load(Path(sweep_file).with_name("development5.json"))  # a former test split (seeds 130000+)
 former6 = load(Path(sweep_file).with_name("development6.json"))  # a former test split (seeds 150000+)
-former7 = load(Path(sweep_file).with_name("development7.json"))  # the last former test split (seeds 210000+)
+former7 = load(Path(sweep_file).with_name("development7.json"))  # a former test split (seeds 210000+)
+former8 = load(Path(sweep_file).with_name("development8.json"))  # the last former test split (seeds 230000+)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -712,7 +730,8 @@ print("the verdicts of the code that ran each sweep:")
 splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), read", former),
           ("former test (90000+), read", former3), ("former test (110000+), read", former4),
           ("former test (130000+), read", former5), ("former test (150000+), read", former6),
-          ("former test (210000+), read", former7), ("test (230000+), blind", test)]
+          ("former test (210000+), read", former7), ("former test (230000+), read", former8),
+          ("test (250000+), blind", test)]
 for name, sw in splits:
     if sw is None:
         print(f"{name}: not run (make sweep)")
@@ -1129,10 +1148,12 @@ from gymbar.lab import sweep as lab_sweep
 
 def replayed(sw):
     recs, lost = [], 0
-    # the test split (230000+) was fitted with nine pulses and the mixed damping candidate, and judged
-    # with SECOND_HELD, as the diagnosis is now; development7 (210000+) the same, without SECOND_HELD;
-    # development6 with nine pulses and the linear candidate; the others with five
-    rules = ({} if sw is test else NO_HELD if sw is former7 else {**LINEAR_DAMPING, **NO_HELD} if sw is former6
+    # the test split (250000+) was fitted with nine pulses and the mixed damping candidate, and judged
+    # with SECOND_HELD, as the diagnosis is now (its first causes' models fitted again, REFIT_MARGIN:
+    # a fit, recorded, which the replay reads); development8 (230000+) the same, before REFIT_MARGIN;
+    # development7 (210000+) the same, without SECOND_HELD; development6 with nine pulses and the
+    # linear candidate; the others with five
+    rules = ({} if sw is test or sw is former8 else NO_HELD if sw is former7 else {**LINEAR_DAMPING, **NO_HELD} if sw is former6
              else {**FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD})
     for rec in sw["cases"]:
         if "error" in rec:
@@ -1702,10 +1723,10 @@ def friction_by_damping_law(sw):
                             ("other vocabulary sessions", voc.loc[~quad, "friction shift (SE)"]))}
 
 nine = {name: load(Path(current_dir) / f"{name}_nine.json") for name in ("calibration", "calibration2")}
-# the splits diagnosed with the linear candidate (those of seeds 210000+ and 230000+ were not)
+# the splits diagnosed with the linear candidate (those of seeds 210000+, 230000+ and 250000+ were not)
 laws_tab = {name: friction_by_damping_law(sw) for name, sw in
             [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:]
-            if sw is not None and sw is not test and sw is not former7}
+            if sw is not None and sw is not test and sw is not former7 and sw is not former8}
 display(pd.DataFrame(laws_tab).T.rename_axis("friction shift (SE): sessions, range"))
 ''')
 
@@ -2017,42 +2038,50 @@ for name, sw in (("calibration (10000+), mixed candidate", mixed_splits.get("cal
 ''')
 
 md(r'''
-### Blind, on seeds 230000 and up: the diagnosis as it is now
+### Blind, on seeds 230000 and up: `SECOND_HELD`
 
-The test split of seeds 230000 and up is drawn by the same plan (the bar's dry friction among the
-lab's damping laws), on seeds no rule was chosen on. It ran once on the code of `1b87c4d` (every
-rule as on seeds 210000 and up, and `SECOND_HELD` 0.45), and its figures were printed before any of
-its records was read. Beside it: the split of seeds 210000 and up, blind for the rules before
+The test split of seeds 230000 and up (now `development8`) was drawn by the same plan (the bar's
+dry friction among the lab's damping laws), on seeds no rule was chosen on. It ran once on the code
+of `1b87c4d` (every rule as on seeds 210000 and up, and `SECOND_HELD` 0.45), and its figures were
+printed before any of its records was read. Beside it: the split of seeds 210000 and up, blind for the rules before
 `SECOND_HELD` (now `development7`), and the two calibration splits of the same lab with today's
 rules replayed on them, where `SECOND_HELD` was chosen and so no test figure.
 ''')
 
 code(r'''
-if test is not None:
+def held_named(sw):
+    """The seconds a split's diagnosis named by SECOND_HELD (held back by SECOND_RETAIN, named all the
+    same): (seed, cause, whether it was a hidden effect)."""
+    return [(rec["seed"], c["cause"], c["cause"] in rec["hidden"]) for rec in sw["cases"] if "error" not in rec
+            for c in (rec.get("second_round") or {}).get("candidates") or []
+            if c["cause"] in rec["causes"][1:] and c["cause"] in dg._held_seconds([c])]
+
+
+def print_held_named(sw):
+    print("named second by SECOND_HELD: " + (", ".join(f"{seed} {cause} ({'a hidden effect' if hid else 'not hidden'})"
+                                                       for seed, cause, hid in held_named(sw)) or "none"))
+
+
+if former8 is not None:
     now = {name: replayed_now(mixed_splits[name], second_held=dg.SECOND_HELD) if mixed_splits.get(name) else None
            for name in ("calibration3", "calibration4")}
-    blind_report((("seeds 170000+, calibration (today's rules replayed)", now["calibration3"]),
-                  ("seeds 190000+, calibration (today's rules replayed)", now["calibration4"]),
+    blind_report((("seeds 170000+, calibration (1b87c4d's rules replayed)", now["calibration3"]),
+                  ("seeds 190000+, calibration (1b87c4d's rules replayed)", now["calibration4"]),
                   ("seeds 210000+, without SECOND_HELD (blind then)", former7["cases"] if former7 else None),
-                  ("seeds 230000+, test (blind)", test["cases"])), test, "seeds 230000+")
-    # the seconds named by SECOND_HELD: held back by SECOND_RETAIN, named all the same
-    held_named = [(rec["seed"], c["cause"], c["cause"] in rec["hidden"]) for rec in test["cases"] if "error" not in rec
-                  for c in (rec.get("second_round") or {}).get("candidates") or []
-                  if c["cause"] in rec["causes"][1:] and c["cause"] in dg._held_seconds([c])]
-    print("named second by SECOND_HELD: " + (", ".join(f"{seed} {cause} ({'a hidden effect' if hid else 'not hidden'})"
-                                                       for seed, cause, hid in held_named) or "none"))
-    wrong_at_2(test)
+                  ("seeds 230000+, test then (blind)", former8["cases"])), former8, "seeds 230000+")
+    print_held_named(former8)
+    wrong_at_2(former8)
 else:
-    print("the test split is not there (make sweep)")
+    print("data/sweep/development8.json is not there (gymbar sweep --split development8)")
 ''')
 
 md(r'''
-What the rules as they are did on seeds no rule was chosen on:
+What the rules of `1b87c4d` did on seeds no rule was chosen on:
 
 * **no false alarm in 20 `none` sessions**, for the fifth blind split running;
 * **right at a signature of twice the noise or more: 50 of 59** (0.85 [0.73, 0.92]), against the
   goal of 95 %, which stays unmet, and below the 55 of 60 of the split before (0.92 [0.82, 0.96]):
-  the two intervals overlap widely, and the two calibration splits with today's rules replayed
+  the two intervals overlap widely, and the two calibration splits with those rules replayed
   were right on 26 of 31 and 51 of 60 (0.84 and 0.85), as here. `SECOND_HELD` moved three verdicts here: two right (230085 and 230091, a pull under
   a bending spine, named in full) and one wrong (230063, a single pull given a false second
   stiffening); without it the split would have been right on 49 of 59. Four of the nine misses are
@@ -2075,6 +2104,123 @@ So the rule did on blind data what it did on calibration, a small net gain on tw
 bought with a false second now and then, and the figure that matters most here is still short of
 its goal by more than one draw's luck: the misses are second-round decisions that neither the gain
 nor the structure tests tell apart on these trials.
+''')
+
+md(r'''
+### `REFIT_MARGIN`: the first cause's model fitted again before its second round
+
+On seeds 230000 and up, four of the nine misses at a signature of twice the noise or more were a
+false second on a single effect. In three of them (230072, 230075 and 230077, a spine alone) every
+second-round candidate gained alike on top of the spine: a damping, a stiffening and a pull each
+took 0.14 to 0.27 off the held-out error, which no one law would do. The spine's model had been
+fitted once, from the base fit's point, and it had converged in a poorer minimum. Each second-round
+model, with more freedom, left that minimum, and its "gain" was the escape, not its law. Fitted
+again from a second-round model's point (that model's shared parameters and initial states, the
+added cause dropped), the spine's model reaches the lower minimum by itself.
+
+So the diagnosis now does this before each second round is judged (`dg._refit_first`): the first
+cause's model is fitted again from every second-round model's point. If one of these fits ends with
+a cost more than `REFIT_MARGIN` (0.1 %) lower, it replaces the first cause's fit, and the second
+round is run again on top of it (`second_round.first_refit` records each start's RMS, and the new
+fit's structure, which the second round's structure tests use). No threshold was chosen for it:
+the margin only keeps a rounding-sized change from deciding. Here are the sessions whose misses
+prompted it, with a true two-effect session and two earlier false seconds, run again on this code.
+They are read sessions, not a blind test (`tools/rerun_cases.py`, a few minutes a session):
+''')
+
+code(r'''
+def refit_rows(rows):
+    """Sessions diagnosed again on today's code: the verdict of the committed record, today's, and
+    the first cause's model fitted again (RMS in noise units, before and after) where it was."""
+    out = []
+    for row in rows:
+        after = row["after"]
+        fr = (after.get("second_round") or {}).get("first_refit") or {}
+        out.append({"seed": row["seed"], "hidden": " + ".join(row["hidden"]) or row["kind"],
+                    "signature": row["signature_over_noise"],
+                    "named before": lab_sweep.verdict_text(row["before"]),
+                    "right before": row["before"]["correct"],
+                    "named now": lab_sweep.verdict_text(after), "right now": after["correct"],
+                    "first RMS": fr.get("rms_before"), "refitted RMS": fr.get("rms") if fr.get("refitted") else None})
+    return pd.DataFrame(out).set_index("seed")
+
+
+rerun_refit = load(Path(current_dir) / "rerun_refit.json")
+if rerun_refit is not None:
+    display(refit_rows(rerun_refit["sessions"]).round(3))
+else:
+    print("data/sweep/current/rerun_refit.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+Each of the five spines alone given a false second is now named the spine alone: fitted again from
+a second-round model's point, its first fit fell from 0.50 to 0.35, 0.51 to 0.36, 1.16 to 1.04,
+1.22 to 1.01 and 1.60 to 1.07 noise units, and against that fit no candidate passed the second
+round's tests. The true stiffening under a spine (230084) stays named: its first fit moved a little
+(0.515 to 0.510) and the stiffening's gain was its own. What `REFIT_MARGIN` cannot mend is a false
+second that gains on top of a first fit that *is* at its best (230063, a pull given a stiffening),
+or a second effect whose gain the first cause's model takes (a damping under a spine, a stiffening
+under a pull).
+
+### Blind, on seeds 250000 and up: the diagnosis as it is now
+
+The test split of seeds 250000 and up is drawn by the same plan, on seeds no rule was chosen on. It
+ran once on the code of `1618047` (every rule as on seeds 230000 and up, and the first cause's
+model fitted again before its second round), and its figures were printed before any of its
+records was read. Beside it, the split of seeds 230000 and up, blind for the code before
+`REFIT_MARGIN` (now `development8`). The calibration splits cannot be replayed with the new rule:
+it is a fit, not a threshold on recorded numbers.
+''')
+
+code(r'''
+def refitted(sw):
+    """The sessions of a split whose first cause's model was fitted again before its second round:
+    what was hidden, the verdict, and the RMS (noise units) before and after."""
+    rows = [{"seed": rec["seed"], "hidden": rec["effect"], "signature": rec["signature_over_noise"],
+             "first cause": rec["second_round"]["given"][0], "first RMS": fr["rms_before"], "refitted RMS": fr["rms"],
+             "named": lab_sweep.verdict_text(rec), "right": rec["correct"]}
+            for rec in sw["cases"] if "error" not in rec
+            for fr in [((rec.get("second_round") or {}).get("first_refit") or {})] if fr.get("refitted")]
+    return pd.DataFrame(rows).set_index("seed") if rows else None
+
+
+if test is not None:
+    blind_report((("seeds 230000+, before REFIT_MARGIN (blind then)", former8["cases"] if former8 else None),
+                  ("seeds 250000+, test (blind)", test["cases"])), test, "seeds 250000+")
+    print_held_named(test)
+    tab = refitted(test)
+    print(f"first causes' models fitted again before the second round: {0 if tab is None else len(tab)}")
+    if tab is not None:
+        display(tab.round(3))
+    wrong_at_2(test)
+else:
+    print("the test split is not there (make sweep)")
+''')
+
+md(r'''
+What the rules as they are did on seeds no rule was chosen on:
+
+* **no false alarm in 20 `none` sessions**, for the sixth blind split running;
+* **right at a signature of twice the noise or more: 56 of 60** (0.93 [0.84, 0.97]), against the
+  goal of 95 %, which stays unmet by one session, and against 50 of 59 on the split before. Every
+  single effect at that signature was named right (48 of 48); the four misses are all two-effect
+  sessions named as one of their effects (250080: a damping and a stiffening named a pull; 250082:
+  a damping under a spine; 250087: a damping under a pull; 250089: a pull under a stiffening). The
+  first cause's model was fitted again in nine sessions, and all nine were named right;
+* **outside the vocabulary, flagged at a signature of twice the noise or more: 6 of 9** (0.67
+  [0.35, 0.88]), against the goal of 90 %, where the split before flagged 10 of 10: two elbows
+  (250097, at 3.2, nothing named; 250098, at 4.1, a pull named) and a slip whose grip needed its
+  friction only 3.8 standard errors below its measurement (250102, `FRICTION_DEFICIT` is 4.5) went
+  unflagged. None of the three had its first cause's model fitted again (two had no cause named
+  at all), so the refit did not make these misses; the tests that flag them are as before, and
+  these three left little the base model's nuisances cannot absorb (residual signatures of 0.25,
+  0.38 and 0.08 of the noise);
+* **flagged `unexplained` inside the vocabulary: 2 of 92** (0.02 [0.01, 0.08]).
+
+So the refit did on blind data what it did on the read sessions: the false seconds on a single
+effect are gone. What is left at twice the noise is the second effect of a pair, which the first
+cause's model takes up or which keeps too little of its gain on top of it, and, outside the
+vocabulary, elbows and slips mild enough to pass every test.
 ''')
 
 md(r'''
@@ -2112,7 +2258,8 @@ md(r'''
   "unexplained", and only when the missing effect leaves structure the null does not explain: a
   small elbow give that looks like a shoulder effect is named as one (the sweep's `outside` rows; on
   seeds 150000 and up two of the four elbows were named a stiffening shoulder, unflagged, and on
-  seeds 210000 and up one, at a signature of 1.8, a bar damping).
+  seeds 210000 and up one, at a signature of 1.8, a bar damping; on seeds 250000 and up one, at
+  4.1, a pull, and another, at 3.2, passed with nothing named and no flag).
   A knee that bends is caught by the legs' rigidity test, but a candidate that mimics part of it
   is still named beside the flag (`swing_knee`: a stiffening shoulder, under the warning that it
   is not adequate); the flag, not the name, is the verdict there. Hands that slip round the bar leave no
@@ -2150,12 +2297,15 @@ md(r'''
   twice the noise or more (on the single-effect sessions there it was right on 47 of 48); on seeds
   130000 and up, and again on 150000 and up, it missed the other in seven, on seeds 210000 and
   up in four, four of its five errors at that signature, and on seeds 230000 and up, with
-  `SECOND_HELD`, in four again. A stiffening together with a pull named as the pull alone (110089,
-  230083, 230089) is the commonest such miss, on every split: the stiffening on top of the pull
+  `SECOND_HELD`, in four again, and on seeds 250000 and up, with the first cause's model fitted
+  again before its second round, in four (all four of its misses at that signature). A stiffening
+  together with a pull named as the pull alone (110089, 230083, 230089) is the commonest such miss, on every split: the stiffening on top of the pull
   keeps too little of its gain alone to pass `SECOND_RETAIN`, as false seconds do, and the share of
   the pull's structure it removes is often no larger than theirs (`SECOND_HELD` names it only when
-  it removes at least 55 % of it). The converse is as common: a false second stiffening or pull on top
-  of a single spine or pull (four of the nine misses on seeds 230000 and up).
+  it removes at least 55 % of it). The converse was as common: a false second stiffening or pull on
+  top of a single spine or pull (four of the nine misses on seeds 230000 and up). Most of those came
+  from a first cause's model left in a poorer minimum, which `REFIT_MARGIN` now mends; on seeds
+  250000 and up no single effect at twice the noise was given a false second.
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only
