@@ -745,12 +745,10 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     if better is not None:
                         current = models[causes] = better
                         # its null draws and structure, from a generator of their own
-                        e = noise_around(better.problem, better.fit, rng_refit)
-                        st = _structure(better.problem, better.fit, e, rate)
-                        first_left = _left_excess(st)
-                        first_refit.update({"structure": st, "structure_left": first_left,
-                                            "explains_structure": not any(v["flag"] for v in st.values()),
-                                            "shifts_se": better.problem.shifts_se(better.fit.z)})
+                        refit_draws: list = []
+                        first_refit.update(_structure_entry(better, noise_around, rng_refit, rate, refit_draws),
+                                           shifts_se=better.problem.shifts_se(better.fit.z))
+                        e, first_left = refit_draws[0], first_refit["structure_left"]
                         continue
                 break
             unseen: set = set()
