@@ -1461,19 +1461,27 @@ model keeps:
 ''')
 
 code(r'''
-below_runs = load(Path(current_dir) / "below_retain.json")
-if below_runs is not None:
+def held_back(sw, measured=False):
+    """Every second-round candidate of a split's records held back by SECOND_RETAIN alone whose
+    structure was tested (`below_retain`): its session, whether it was a hidden effect, the share of
+    the first cause's structure it keeps (None where the first cause left none; `measured`: those
+    rows left out)."""
     rows = []
-    for rec in below_runs["cases"]:
-        for c in (rec.get("second_round") or {}).get("candidates", []):
+    for rec in sw["cases"]:
+        for c in (rec.get("second_round") or {}).get("candidates") or []:
             b = c.get("below_retain")
-            if b is None:
+            if b is None or (measured and b.get("structure_kept") is None):
                 continue
-            rows.append({"seed": rec["seed"], "split": rec["split"], "hidden": " + ".join(rec["hidden"]) or "none",
+            rows.append({"seed": rec["seed"], "split": rec["split"], "hidden": " + ".join(rec["hidden"]) or rec["kind"],
                          "first cause": rec["second_round"]["given"][0], "candidate": c["cause"],
                          "a hidden effect": c["cause"] in rec["hidden"], "retained": c["retained"],
                          "structure kept": b["structure_kept"], "explains the structure": b["explains_structure"]})
-    below_tab = pd.DataFrame(rows).set_index("seed")
+    return pd.DataFrame(rows).set_index("seed")
+
+
+below_runs = load(Path(current_dir) / "below_retain.json")
+if below_runs is not None:
+    below_tab = held_back(below_runs)
     display(below_tab.groupby("a hidden effect")["structure kept"].agg(["count", "min", "median", "max"]).round(2))
     display(below_tab[below_tab["a hidden effect"]].sort_values("structure kept").round(2))
     n_false = int((~below_tab["a hidden effect"]).sum())
@@ -1967,22 +1975,6 @@ extended model keeps (`dg._held_seconds` reads the same entry):
 ''')
 
 code(r'''
-def held_back(sw):
-    """Every second-round candidate of a split held back by SECOND_RETAIN alone whose structure was
-    tested (`below_retain`): its session, whether it was a hidden effect, the share kept."""
-    rows = []
-    for rec in sw["cases"]:
-        for c in (rec.get("second_round") or {}).get("candidates") or []:
-            b = c.get("below_retain") or {}
-            if b.get("structure_kept") is None:
-                continue
-            rows.append({"seed": rec["seed"], "hidden": " + ".join(rec["hidden"]) or rec["kind"],
-                         "first cause": rec["second_round"]["given"][0], "candidate": c["cause"],
-                         "a hidden effect": c["cause"] in rec["hidden"], "retained": c["retained"],
-                         "structure kept": b["structure_kept"]})
-    return pd.DataFrame(rows).set_index("seed")
-
-
 def held_moves(sw, share):
     """The sessions of a split whose causes move when SECOND_HELD is `share` instead of off (the
     rules of its code otherwise): (seed, right now, the verdict now)."""
@@ -1995,7 +1987,7 @@ def held_moves(sw, share):
 
 calibration_held = [mixed_splits[name] for name in ("calibration3", "calibration4") if mixed_splits.get(name)]
 if calibration_held:
-    held_tab = pd.concat([held_back(sw) for sw in calibration_held])
+    held_tab = pd.concat([held_back(sw, measured=True) for sw in calibration_held])
     display(held_tab.groupby("a hidden effect")["structure kept"].agg(["count", "min", "median", "max"]).round(2))
     display(held_tab.sort_values("structure kept").round(2))
     rows = {}
@@ -2221,6 +2213,60 @@ So the refit did on blind data what it did on the read sessions: the false secon
 effect are gone. What is left at twice the noise is the second effect of a pair, which the first
 cause's model takes up or which keeps too little of its gain on top of it, and, outside the
 vocabulary, elbows and slips mild enough to pass every test.
+''')
+
+md(r'''
+### What the damping's physical test saves, and what it costs
+
+In one of the four misses above (250082, a damping under a spine) the hidden damping's candidate
+gained beyond its null on the base model and was turned away by the physical test (a bar damping
+must take energy out of the swing, `dg._physical`): the lab's dry friction in the bar's fittings,
+fitted by the viscous-and-drag candidate, took a drag below zero (a force that levels off with
+speed: +54 N s/m horizontally, -7 N s/m vertically and -19 N s^2/m^2 of drag), and as the drag's
+|v| couples the axes, along the vertical the fitted force fed energy in. Would a looser test have named them? On the five splits of the lab with that
+friction (seeds 170000 and up, records as their code made them), every session whose damping
+candidate gained beyond its null in the first round (`dg.deciding_gain`), by whether a damping was
+hidden:
+''')
+
+code(r'''
+def damping_beyond(sw):
+    """The sessions of a split whose bar-damping candidate gained beyond its first-round threshold
+    (`dg.deciding_gain`): what was hidden, whether a damping was, whether the physical test passed it,
+    and the verdict."""
+    rows = []
+    for rec in sw["cases"]:
+        c = next(c for c in rec["candidates"] if c["cause"] == "bar_damping")
+        gain, threshold = dg.deciding_gain(c, rec)
+        if gain > threshold:
+            rows.append({"seed": rec["seed"], "hidden": " + ".join(rec["hidden"] + rec["outside"]) or rec["kind"],
+                         "a damping hidden": "bar_damping" in rec["hidden"], "physical": c["physical"],
+                         "gain": gain, "threshold": threshold, "verdict": lab_sweep.verdict_text(rec),
+                         "right": rec["correct"]})
+    return pd.DataFrame(rows)
+
+
+dry_friction = [("calibration3", mixed_splits.get("calibration3")), ("calibration4", mixed_splits.get("calibration4")),
+                ("development7", former7), ("development8", former8), ("test (250000+)", test)]
+beyond = pd.concat([damping_beyond(sw).assign(split=name) for name, sw in dry_friction if sw is not None])
+display(pd.crosstab(beyond["a damping hidden"], beyond["physical"], margins=True))
+print("where no damping was hidden, the candidate beyond its null came with:")
+display(beyond[~beyond["a damping hidden"]]["hidden"].value_counts())
+print("hidden dampings turned away by the physical test:")
+display(beyond[beyond["a damping hidden"] & ~beyond["physical"]]
+        .drop(columns=["a damping hidden", "physical"]).set_index("seed").round(3))
+''')
+
+md(r'''
+The test does far more good than harm. Where no damping was hidden, the candidate gained beyond
+its null in 42 sessions, 39 of them with a pull or a spine hidden (a time profile that a damping
+partly mimics), and the physical test turned away 41: without it, each could have been a damping
+named falsely. The one it let through (210096, outside the vocabulary) was named a damping. Where a damping was hidden it gained beyond its null in 80 sessions and
+the test turned away 6, three of which were named right all the same (by the second round, whose
+fit on top of the first cause was physical). A looser test would buy back at most three verdicts
+and risk forty. What the model lacks here is a candidate of the dry friction's form (a force
+that levels off with speed, on each axis alone); the drag stands in for it, and on the vertical
+it does so badly.
 ''')
 
 md(r'''
