@@ -2270,6 +2270,77 @@ it does so badly.
 ''')
 
 md(r'''
+### Why a second effect hides: how much of it the first cause's model takes up
+
+The commonest miss on every split is a stiffening together with a pull, named as the pull alone:
+the stiffening on top of the pull keeps too little of its gain alone to pass `SECOND_RETAIN`, as
+false seconds do. Is that a threshold set too high, or can the pull's model itself do what a
+stiffening does? Linearised around the pair model's fit, the question has an answer that needs
+no noise draw: of what a candidate fitted alone on the base model does to the markers that the
+base model cannot mimic, the *unabsorbed share* is the fraction the first cause's model cannot
+mimic either (`gymbar.analysis.absorption`; 1: the first cause takes none of it, 0: all). A genuine
+second effect of a kind whose share is small gains little on top of that first cause, whatever
+the rules. Measured on read sessions diagnosed again (`data/sweep/current/absorption.json`,
+`tools/absorption.py`; the two-effect sessions of seeds 230000 and 250000 up, and the single
+stiffenings and pulls of seeds 250000 up), by first cause and candidate:
+''')
+
+code(r'''
+absorb_runs = load(Path(current_dir) / "absorption.json")
+if absorb_runs is not None:
+    absorb_tab = pd.DataFrame([
+        {"seed": s["seed"], "hidden": " + ".join(s["hidden"]) or s["kind"], "first cause": s["first_cause"],
+         "candidate": r["cause"], "a hidden effect": r["a hidden effect"], "unabsorbed share": r["unabsorbed_share"],
+         "significant alone": r["significant_alone"], "retained": r["retained"], "gain on top": r["heldout_gain"],
+         "threshold": r["second_threshold"], "named": r["cause"] in s["causes"]}
+        for s in absorb_runs["sessions"] for r in s["seconds"]])
+    display(absorb_tab.groupby(["first cause", "candidate"])["unabsorbed share"]
+            .agg(["count", "min", "median", "max"]).round(2))
+    print("the hidden second effects, by their unabsorbed share:")
+    display(absorb_tab[absorb_tab["a hidden effect"]].drop(columns=["a hidden effect"])
+            .set_index("seed").sort_values("unabsorbed share").round(3))
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    alone_tab = absorb_tab[absorb_tab["significant alone"]]
+    for hidden_, style in ((False, dict(marker="o", color="0.6", label="no such effect hidden")),
+                           (True, dict(marker="*", s=140, color="C3", label="a hidden effect"))):
+        sub = alone_tab[alone_tab["a hidden effect"] == hidden_]
+        ax.scatter(sub["unabsorbed share"], sub["retained"].clip(-0.5, 2.0), **style)
+    ax.axhline(dg.SECOND_RETAIN, color="k", lw=0.8, ls="--", label=f"SECOND_RETAIN ({dg.SECOND_RETAIN:g})")
+    ax.set_xlabel("unabsorbed share of the candidate's signal (-)")
+    ax.set_ylabel("gain on top of the first cause / gain alone (-)\n(clipped to [-0.5, 2])")
+    ax.set_title("second-round candidates significant alone (read sessions)")
+    ax.legend(fontsize=8)
+    plt.show()
+else:
+    print("data/sweep/current/absorption.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+The answer is the model, not the threshold. On top of a pull, a stiffening keeps 0.05-0.17 of
+its signal (median 0.10, 21 sessions): the pull's model reproduces about nine tenths of what a
+stiffening does to the markers. The three stiffenings hidden under a pull (230083, 230089, and
+250080, where a pull was named first in place of the damping) kept 0.08-0.10, and none was
+named. The converse is milder (a pull on top of a stiffening keeps 0.05-0.39; the two hidden
+there, 0.21 and 0.35, one named). A damping and a stiffening hardly overlap (0.95-1.00 either
+way round, and every such hidden second was named), nor does a spine on top of a stiffening
+(0.65-1.00). The pull is a shift of the shoulder at set times from the bottom, the stiffening a
+force that grows with the shoulder's stretch; on swings that reach their largest stretch at the
+same moment of each swing the two move the markers alike, and five such trials cannot tell them
+apart however the rules are set: a stiffening beside a pull is below what these sessions resolve,
+at any signature of the pair. What would resolve it is data in which time and stretch part: trials
+of different amplitude, where a stiffening changes with the stretch and a pull does not.
+
+The dampings missed under a spine (230082, 230088, 250082) are another matter: they kept 0.55-0.69
+of their signal, not far below the one named (250088, 0.77). Their misses are in the tests, not
+the geometry: two were turned away as unphysical in the first round (the section above) and, on
+top of the spine, one fell just short of its threshold (250082) while the other removed too little
+of the spine's structure (230082); the third lost its gain on one trial's fold (230088).
+The share shown here is a diagnostic of the vocabulary, recorded for read sessions only; no
+decision rule uses it.
+''')
+
+md(r'''
 ## Truth appendix (the analysis above never read this)
 
 The lab keeps what it hid in `data/truth/`. Only now, after the verdict, does the chapter open it,
@@ -2348,7 +2419,10 @@ md(r'''
   together with a pull named as the pull alone (110089, 230083, 230089) is the commonest such miss, on every split: the stiffening on top of the pull
   keeps too little of its gain alone to pass `SECOND_RETAIN`, as false seconds do, and the share of
   the pull's structure it removes is often no larger than theirs (`SECOND_HELD` names it only when
-  it removes at least 55 % of it). The converse was as common: a false second stiffening or pull on
+  it removes at least 55 % of it). That is no threshold's fault: linearised, the pull's model
+  reproduces about nine tenths of a stiffening's signal on these swings (the unabsorbed share,
+  0.05-0.17), so the pair is below what five such trials resolve; trials of different amplitude
+  would part them. The converse was as common: a false second stiffening or pull on
   top of a single spine or pull (four of the nine misses on seeds 230000 and up). Most of those came
   from a first cause's model left in a poorer minimum, which `REFIT_MARGIN` now mends; on seeds
   250000 and up no single effect at twice the noise was given a false second.
