@@ -23,8 +23,9 @@ def _call(seed: int) -> dict:
 def run(doc: str, stamp: str, session: Callable[[int], dict], line: Callable[[dict], str], argv=None,
         extra: Callable[[], dict] | None = None) -> int:
     """Parse ``SEED ... --out FILE [--force] [--jobs N]``, call ``session(seed)`` for each seed (N
-    at a time in forked processes), print ``line(row)`` after each in seed order, and write ``{"about": doc's first line, **extra(), "sessions": rows}``
-    to ``--out`` with ``stamp``; return the exit code."""
+    at a time in forked processes), print ``line(row)`` after each in seed order, and write
+    ``{"about": doc's first line, **extra(), "sessions": rows}`` to ``--out`` with ``stamp``;
+    return the exit code."""
     name = Path(stamp).stem
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("seeds", nargs="+", type=int, metavar="SEED")
