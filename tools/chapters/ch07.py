@@ -2223,7 +2223,8 @@ gained beyond its null on the base model and was turned away by the physical tes
 must take energy out of the swing, `dg._physical`): the lab's dry friction in the bar's fittings,
 fitted by the viscous-and-drag candidate, took a drag below zero (a force that levels off with
 speed: +54 N s/m horizontally, -7 N s/m vertically and -19 N s^2/m^2 of drag), and as the drag's
-|v| couples the axes, along the vertical the fitted force fed energy in. Would a looser test have named them? On the five splits of the lab with that
+|v| couples the axes, along the vertical the fitted force fed energy in. Would a looser test name
+more real dampings than false ones? On the five splits of the lab with that
 friction (seeds 170000 and up, records as their code made them), every session whose damping
 candidate gained beyond its null in the first round (`dg.deciding_gain`), by whether a damping was
 hidden:
@@ -2239,7 +2240,7 @@ def damping_beyond(sw):
         c = next(c for c in rec["candidates"] if c["cause"] == "bar_damping")
         gain, threshold = dg.deciding_gain(c, rec)
         if gain > threshold:
-            rows.append({"seed": rec["seed"], "hidden": " + ".join(rec["hidden"] + rec["outside"]) or rec["kind"],
+            rows.append({"seed": rec["seed"], "hidden": rec["effect"],
                          "a damping hidden": "bar_damping" in rec["hidden"], "physical": c["physical"],
                          "gain": gain, "threshold": threshold, "verdict": lab_sweep.verdict_text(rec),
                          "right": rec["correct"]})
