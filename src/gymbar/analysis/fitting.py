@@ -44,12 +44,12 @@ from scipy.signal import butter, sosfiltfilt
 from gymbar.core.channels import Channels
 from gymbar.core.codegen import fit_model
 from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines, smoother, spline_basis
-from gymbar.core.model import ModelOptions
+from gymbar.core.model import BAR_DRY_SPEED, ModelOptions
 from gymbar.core.parameters import (default_split_offline, model_parameters, parameter_vector, spine_joint,
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_offset", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "DRY_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_offset", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -191,6 +191,14 @@ def with_pulses(spec: CandidateSpec, centres, width: float) -> CandidateSpec:
 #: friction in its fittings (``gymbar.lab.sweep.FITTINGS_FROM``; chapter 7)
 MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y", "damping_quadratic"),
                               (100.0, 100.0, 300.0), ("N s/m", "N s/m", "N s^2/m^2"), dissipative=True)
+#: the mixed candidate with a dry friction of constant magnitude besides (the core's ``"dry"`` law,
+#: a force that levels off with the bar's speed, smoothed below
+#: :data:`gymbar.core.model.BAR_DRY_SPEED`): a what-if for the studies of the lab's dry friction in
+#: the bar's fittings, which the mixed candidate fits with a negative drag whose ``|v|`` couples
+#: the axes (chapter 7), passed to :class:`Problem` in place of the cause's name.  Scale 30 N: the
+#: mixed candidate's viscous scale at a bar speed of 0.3 m/s
+DRY_DAMPING = CandidateSpec("bar_damping", "dry", ("damping_x", "damping_y", "damping_quadratic", "damping_dry"),
+                            (100.0, 100.0, 300.0, 30.0), ("N s/m", "N s/m", "N s^2/m^2", "N"), dissipative=True)
 #: the former bar-damping candidate, one viscous coefficient per axis (the core's
 #: ``"anisotropic"`` law): a what-if for the studies that compare it with :data:`MIXED_DAMPING`
 #: (``tools/damping_law.py``, chapter 7), passed to :class:`Problem` in place of the cause's name
@@ -215,16 +223,21 @@ def bar_work_basis(law: str, vx, vy, ts) -> np.ndarray:
     :class:`CandidateSpec` order), so that a damping with parameters ``c`` takes ``W @ c`` out along
     each axis, by the trapezoid rule.  ``"anisotropic"``: force ``-(c_x v_x, c_y v_y)`` (``c``: N s/m),
     ``W = [[int v_x^2 dt, 0], [0, int v_y^2 dt]]``; ``"mixed"``: besides, ``-c_q |v| v`` (N s^2/m^2),
-    a third column ``[int |v| v_x^2 dt, int |v| v_y^2 dt]`` (the core's laws,
+    a third column ``[int |v| v_x^2 dt, int |v| v_y^2 dt]``; ``"dry"``: besides, ``-F_d v /
+    sqrt(|v|^2 + v_d^2)`` (N), a fourth column ``[int v_x^2 / sqrt(|v|^2 + v_d^2) dt, ...]``
+    (``v_d``: :data:`gymbar.core.model.BAR_DRY_SPEED`; the core's laws,
     :class:`gymbar.core.model.ModelOptions`)."""
     vx, vy, ts = (np.asarray(a, float) for a in (vx, vy, ts))
-    if law not in ("anisotropic", "mixed"):
-        raise ValueError(f"bar damping law {law!r}: expected 'anisotropic' or 'mixed'")
+    if law not in ("anisotropic", "mixed", "dry"):
+        raise ValueError(f"bar damping law {law!r}: expected 'anisotropic', 'mixed' or 'dry'")
     x2, y2 = vx ** 2, vy ** 2
     cols = [[x2, 0.0 * x2], [0.0 * y2, y2]]
-    if law == "mixed":
+    if law in ("mixed", "dry"):
         speed = np.hypot(vx, vy)
         cols = [row + [speed * v2] for row, v2 in zip(cols, (x2, y2))]
+    if law == "dry":
+        level = 1.0 / np.sqrt(vx ** 2 + vy ** 2 + BAR_DRY_SPEED ** 2)
+        cols = [row + [level * v2] for row, v2 in zip(cols, (x2, y2))]
     return np.array([[np.trapezoid(f, ts) for f in row] for row in cols])
 
 
@@ -607,8 +620,10 @@ class Problem:
                 values.update(split)
             elif c.cause == "bar_damping":
                 values["bar_damping"], values["bar_damping_y"] = v[:2]
-                if c.law == "mixed":
+                if c.law in ("mixed", "dry"):
                     values["bar_damping_q"] = v[2]
+                if c.law == "dry":
+                    values["bar_damping_dry"] = v[3]
             elif c.cause == "nonlinear_shoulder":
                 values["shoulder_k2"] = v[0] * values["k_s"] / E_REF
                 values["shoulder_k3"] = v[1] * values["k_s"] / E_REF ** 2

@@ -47,6 +47,11 @@ import sympy.physics.mechanics as me
 from gymbar.core.generators import GENERATORS, PARAM_NAMES as TORQUE_NAMES, tmax_symbolic
 from gymbar.core.options import GENERATOR_PARAMETER_DOC, PARAMETER_DOC, ModelOptions
 
+#: m/s, the bar speed below which the direction of the ``"dry"`` bar damping's friction
+#: (:class:`gymbar.core.options.ModelOptions`) is smoothed, ``v / sqrt(|v|^2 + v_d^2)``: a bar
+#: swings at up to about 1 m/s and passes through rest at its turns
+BAR_DRY_SPEED = 0.05
+
 @dataclass
 class SymbolicModel:
     """What :func:`build_model` returns.  All expressions are in plain symbols (no functions of t).
@@ -131,10 +136,12 @@ def _used_parameters(o: ModelOptions) -> list:
                                              "spine_offset", "c_wl")]
     if not o.bar_damping:
         used.remove("bar_damping")
-    if o.bar_damping not in ("anisotropic", "mixed"):
+    if o.bar_damping not in ("anisotropic", "mixed", "dry"):
         used.remove("bar_damping_y")
-    if o.bar_damping != "mixed":
+    if o.bar_damping not in ("mixed", "dry"):
         used.remove("bar_damping_q")
+    if o.bar_damping != "dry":
+        used.remove("bar_damping_dry")
     if o.nonlinear_shoulder not in ("cubic", "poly"):
         used.remove("shoulder_k3")
     if o.nonlinear_shoulder != "poly":
@@ -261,13 +268,17 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     c_bx = c_by = 0
     if o.bar_damping == "viscous":
         c_bx = c_by = P["bar_damping"]
-    elif o.bar_damping in ("anisotropic", "mixed"):
+    elif o.bar_damping in ("anisotropic", "mixed", "dry"):
         c_bx, c_by = P["bar_damping"], P["bar_damping_y"]
-    if o.bar_damping == "mixed":
+    if o.bar_damping in ("mixed", "dry"):
         # a quadratic drag adds |v| times the quadratic coefficient to both viscous ones
         bar_speed = sm.sqrt(u[0] ** 2 + u[1] ** 2)
         c_bx = c_bx + P["bar_damping_q"] * bar_speed
         c_by = c_by + P["bar_damping_q"] * bar_speed
+    if o.bar_damping == "dry":
+        # a dry friction of constant magnitude: F_d / sqrt(|v|^2 + v_d^2) added to both coefficients
+        dry = P["bar_damping_dry"] / sm.sqrt(u[0] ** 2 + u[1] ** 2 + BAR_DRY_SPEED ** 2)
+        c_bx, c_by = c_bx + dry, c_by + dry
     if o.bar_damping:
         loads.append((B, -(c_bx * u[0] * N.x + c_by * u[1] * N.y)))
     for body in bodies:

@@ -19,7 +19,7 @@ DRIVES = ("angle", "torque", "muscle")
 #: the laws each extension can follow; the first is the diagnosis's candidate law (``True``).
 #: The others exist so that the virtual lab's "real" effects need not match a candidate's formula.
 LAWS = {
-    "bar_damping": ("viscous", "anisotropic", "mixed"),
+    "bar_damping": ("viscous", "anisotropic", "mixed", "dry"),
     "nonlinear_shoulder": ("cubic", "exponential", "poly"),
     "active_shoulder": ("shift",),
     "two_segment_torso": ("spine",),
@@ -37,7 +37,10 @@ class ModelOptions:
         ``"viscous"``: isotropic damping of the bar, force ``-c_b v`` (parameter ``bar_damping``,
         N s/m); ``"anisotropic"``: ``-(c_b v_x, c_y v_y)`` (``bar_damping``, ``bar_damping_y``);
         ``"mixed"``: the anisotropic law plus an isotropic quadratic drag, ``-(c_b v_x, c_y v_y) -
-        c_q |v| v`` (``bar_damping_q``, N s^2/m^2), a damping that grows with the bar's speed.
+        c_q |v| v`` (``bar_damping_q``, N s^2/m^2), a damping that grows with the bar's speed;
+        ``"dry"``: the mixed law plus a dry (Coulomb) friction of constant magnitude against the
+        bar's velocity, ``-F_d v / sqrt(|v|^2 + v_d^2)`` (``bar_damping_dry``, N; ``v_d``:
+        :data:`gymbar.core.model.BAR_DRY_SPEED`), a force that levels off with speed.
     nonlinear_shoulder
         a stiffening shoulder spring.  ``"cubic"``: tension ``k_s e + k3 e^3`` (``shoulder_k3``,
         N/m^3); ``"exponential"``: ``k_s e + k_n e0 (exp(e/e0) - 1 - e/e0)`` (``shoulder_kn``, N/m,
@@ -145,8 +148,9 @@ PARAMETER_DOC = {
     "k_s": "shoulder stiffness, N/m",
     "b_s": "shoulder damping, N s/m",
     "bar_damping": "bar viscous damping (horizontal, for the anisotropic law), N s/m",
-    "bar_damping_y": "bar viscous damping, vertical (anisotropic and mixed laws), N s/m",
-    "bar_damping_q": "bar quadratic damping (mixed law: force -c_q |v| v), N s^2/m^2",
+    "bar_damping_y": "bar viscous damping, vertical (anisotropic, mixed and dry laws), N s/m",
+    "bar_damping_q": "bar quadratic damping (mixed and dry laws: force -c_q |v| v), N s^2/m^2",
+    "bar_damping_dry": "bar dry friction (dry law: force -F_d v / sqrt(|v|^2 + v_d^2)), N",
     "shoulder_k2": "quadratic shoulder stiffness (poly law: k2 e |e|), N/m^2",
     "shoulder_k3": "cubic shoulder stiffness, N/m^3",
     "shoulder_kn": "exponential shoulder stiffening, N/m",

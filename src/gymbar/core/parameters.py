@@ -14,8 +14,9 @@ EXTENSION_DEFAULTS = {"bar_damping": 0.0, "bar_damping_y": 0.0, "shoulder_k2": 0
                       "shoulder_e0": 0.02, "spine_offset": 0.0, "c_wl": 0.0}
 #: extension parameters at zero magnitude that :func:`model_parameters` does not list (so the
 #: parameter sets the lab records in its truth files stay as they were made), filled in by
-#: :func:`parameter_vector` for a model that has them: the mixed bar damping's quadratic drag
-LATE_DEFAULTS = {"bar_damping_q": 0.0}
+#: :func:`parameter_vector` for a model that has them: the mixed bar damping's quadratic drag and
+#: the dry law's friction
+LATE_DEFAULTS = {"bar_damping_q": 0.0, "bar_damping_dry": 0.0}
 #: the sign() of the Coulomb friction is tanh(omega / friction_eps); 1e-3 rad/s is far below the
 #: arm angular speeds of a swing (several rad/s) except for the instant it turns.
 FRICTION_EPS = 1e-3
