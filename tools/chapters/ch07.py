@@ -2265,9 +2265,87 @@ partly mimics), and the physical test turned away 41: without it, each could hav
 named falsely. The one it let through (210096, outside the vocabulary) was named a damping. Where a damping was hidden it gained beyond its null in 80 sessions and
 the test turned away 6, three of which were named right all the same (by the second round, whose
 fit on top of the first cause was physical). A looser test would buy back at most three verdicts
-and risk forty. What the model lacks here is a candidate of the dry friction's form (a force
-that levels off with speed, on each axis alone); the drag stands in for it, and on the vertical
-it does so badly.
+and risk forty. What the model seemed to lack here is a candidate of the dry friction's form (a
+force that levels off with speed); the drag stands in for it, and on the vertical it does so
+badly. The next section tries one.
+''')
+
+md(r'''
+### A candidate with a dry friction: tried, not adopted
+
+The core has the law (`ModelOptions(bar_damping="dry")`: the mixed candidate's viscous and
+quadratic terms plus a dry friction of constant magnitude against the bar's velocity,
+$-F_d\,\mathbf v/\sqrt{|\mathbf v|^2 + v_d^2}$ with $v_d$ = 0.05 m/s; its work per newton is a
+fourth column of `fitting.bar_work_basis`, tested against the generated code's own energy) and
+the candidate (`fitting.DRY_DAMPING`). The lab's friction is not of this form: it grows with the
+load on the fittings and its smoothing speed is drawn per session. Eighteen read sessions were
+diagnosed again with it as the damping candidate, the rest of the rules as they are: the seven
+whose hidden dry friction was missed at a signature of 2 and more in the five splits above, three
+it was named in, two other dampings, three sessions with nothing hidden and one of each other
+single effect (`data/sweep/current/dry_damping.json`; data/README.md names the command). The
+first-round damping candidate before (the mixed candidate, as the committed record has it) and
+after, with the shift of the hands' friction it needed:
+''')
+
+code(r'''
+dry_runs = load(Path(current_dir) / "dry_damping.json")
+if dry_runs is not None:
+    records = {}
+    for sw in (test, former7, former8, mixed_splits.get("calibration3"), mixed_splits.get("calibration4")):
+        records.update({rec["seed"]: rec for rec in (sw or {"cases": []})["cases"]})
+    FRICTION = "hand.friction_coefficient"
+
+    def first_damping(rec):
+        """the first-round bar-damping candidate's gain, threshold, physical test, friction shift (SE)
+        and dry term (N; None for the mixed candidate) of a record"""
+        c = next(c for c in rec["candidates"] if c["cause"] == "bar_damping")
+        gain, threshold = dg.deciding_gain(c, rec)
+        return gain, threshold, c["physical"], c["shifts_se"][FRICTION], c["parameters"].get("damping_dry")
+
+    rows = []
+    for run in dry_runs["sessions"]:
+        old, new = records[run["seed"]], {**records[run["seed"]], **run["after"]}
+        g0, t0, p0, f0, _ = first_damping(old)
+        g1, t1, p1, f1, dry = first_damping(new)
+        rows.append({"seed": run["seed"], "hidden": old["effect"], "damping law": old["laws"].get("bar_damping", ""),
+                     "gain mixed": g0, "gain dry": g1, "threshold dry": t1, "physical mixed": p0, "physical dry": p1,
+                     "friction shift mixed (SE)": f0, "friction shift dry (SE)": f1, "F_d (N)": dry,
+                     "verdict mixed": lab_sweep.verdict_text(old), "verdict dry": lab_sweep.verdict_text(new),
+                     "right": new["correct"]})
+    dry_table = pd.DataFrame(rows).set_index("seed")
+    display(dry_table.round(3))
+    same = (dry_table["verdict mixed"] == dry_table["verdict dry"]).sum()
+    print(f"verdicts unchanged: {same} of {len(dry_table)}; right with the mixed candidate "
+          f"{sum(records[s]['correct'] for s in dry_table.index)}, with the dry one {int(dry_table['right'].sum())}")
+    print(f"dry term fitted below zero in {(dry_table['F_d (N)'] < 0).sum()} of {len(dry_table)} sessions")
+    fit = dry_table[dry_table["damping law"] == "fittings"]
+    nothing = dry_table[dry_table["hidden"] == "none"]
+    for name in ("mixed", "dry"):
+        shift = fit[f"friction shift {name} (SE)"]
+        print(f"the lab's dry friction hidden, {name} candidate: the hands' friction more than 3 SE above its "
+              f"measurement in {(shift > 3).sum()} of {len(fit)} sessions (median {shift.median():+.1f} SE); "
+              f"nothing hidden: {nothing[f'friction shift {name} (SE)'].min():+.1f} to "
+              f"{nothing[f'friction shift {name} (SE)'].max():+.1f} SE")
+else:
+    print("data/sweep/current/dry_damping.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+No verdict's correctness changed: the seven misses stay misses and nothing right was lost
+(250033 lost its `unexplained` flag, which does not enter correctness). Two things in the table
+say why. The dry term is hardly a new direction over these swings: fitted alongside the viscous
+and quadratic terms it trades against them (below zero in half the sessions, above in the
+others, the viscous and quadratic terms moving the other way), and the first-round gains of the
+single dampings move by a few thousandths to three hundredths; where another effect was hidden
+with the damping (250087, 210081) the larger model lost gain on held-out trials. And where the
+lab's dry friction was hidden, both candidates mostly leave the hands' friction several standard
+errors above its measurement, where with nothing hidden it stays within two: the fittings'
+friction grows with the load, as the grip's Coulomb friction does ($\mu N r$), so the base
+model's friction coefficient can stand in for it whatever the bar's law is, and what is left for a
+bar candidate is small and partly mimicked by the other effect hidden with it. A candidate whose friction grows with
+the load would be the lab's own law (only its smoothing speed differs); the lab's families would
+then no longer be wider than the candidates', so it is not tried. The candidate stays a what-if
+in `fitting` (as `ANISOTROPIC_DAMPING` does); the diagnosis keeps the mixed one.
 ''')
 
 md(r'''
