@@ -1,0 +1,64 @@
+"""What the study scripts of ``tools/`` share (``tools/_study.py``): one row per seed, in seed order
+whether the sessions run one at a time or N at once in forked processes, one stamped JSON file, and
+no other program's file overwritten."""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+STUDY = Path(__file__).resolve().parent.parent / "tools" / "_study.py"
+STAMP = "tools/a_study.py"
+
+
+@pytest.fixture()
+def study(monkeypatch):
+    """``tools/_study.py`` imported by the name the scripts import it by (the forked workers find
+    its functions under that name)."""
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    return importlib.import_module("_study")
+
+
+def _session(seed: int) -> dict:
+    """A session whose duration falls with its seed, so that with two processes the later seeds
+    finish first."""
+    time.sleep(0.05 * (5 - seed % 5))
+    return {"seed": seed, "square": seed * seed, "pid": os.getpid()}
+
+
+def test_jobs_give_the_rows_of_one_at_a_time_in_seed_order(study, tmp_path, capsys):
+    seeds = [14, 10, 13, 11, 12]
+    one, two = tmp_path / "one.json", tmp_path / "two.json"
+    line = lambda row: f"seed {row['seed']}"
+    assert study.run("A study.\n\nMore.", STAMP, _session, line, [*map(str, seeds), "--out", str(one)]) == 0
+    printed_one = capsys.readouterr().out
+    assert study.run("A study.", STAMP, _session, line, [*map(str, seeds), "--out", str(two), "--jobs", "2"]) == 0
+    printed_two = capsys.readouterr().out
+    a, b = (json.loads(p.read_text()) for p in (one, two))
+    assert a["written_by"] == b["written_by"] == STAMP and a["about"] == "A study."
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "pid"} for r in rows]
+    assert strip(a["sessions"]) == strip(b["sessions"]) == [{"seed": s, "square": s * s} for s in seeds]
+    assert {r["pid"] for r in a["sessions"]} == {os.getpid()}
+    pids = {r["pid"] for r in b["sessions"]}
+    assert os.getpid() not in pids and len(pids) == 2          # two forked workers did the work
+    assert printed_one.splitlines()[:5] == printed_two.splitlines()[:5] == [f"seed {s}" for s in seeds]
+
+
+def test_it_refuses_a_bad_job_count_and_another_programs_file(study, tmp_path, capsys):
+    out = tmp_path / "out.json"
+    assert study.run("A study.", STAMP, _session, str, ["1", "--out", str(out), "--jobs", "0"]) == 2
+    assert "--jobs" in capsys.readouterr().err and not out.exists()
+    other = tmp_path / "other.json"
+    other.write_text('{"written_by": "gymbar diagnose"}\n')
+    assert study.run("A study.", STAMP, _session, str, ["1", "--out", str(other), "--force"]) == 1
+    assert json.loads(other.read_text()) == {"written_by": "gymbar diagnose"}
+    # its own previous file only with --force
+    assert study.run("A study.", STAMP, _session, str, ["1", "--out", str(out)]) == 0
+    assert study.run("A study.", STAMP, _session, str, ["2", "--out", str(out)]) == 1
+    assert json.loads(out.read_text())["sessions"][0]["seed"] == 1
+    assert study.run("A study.", STAMP, _session, str, ["2", "--out", str(out), "--force"]) == 0
+    assert json.loads(out.read_text())["sessions"][0]["seed"] == 2
