@@ -721,6 +721,12 @@ former5 = load(Path(sweep_file).with_name("development5.json"))  # a former test
 former6 = load(Path(sweep_file).with_name("development6.json"))  # a former test split (seeds 150000+)
 former7 = load(Path(sweep_file).with_name("development7.json"))  # a former test split (seeds 210000+)
 former8 = load(Path(sweep_file).with_name("development8.json"))  # the last former test split (seeds 230000+)
+
+
+def fitted_mixed(sw):
+    """whether a split's records were made with the mixed damping candidate and nine pulses: the test
+    split (250000+) and the two former test splits before it (210000+, 230000+)"""
+    return any(sw is split for split in (test, former7, former8) if split is not None)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -1472,7 +1478,7 @@ def held_back(sw, measured=False):
             b = c.get("below_retain")
             if b is None or (measured and b.get("structure_kept") is None):
                 continue
-            rows.append({"seed": rec["seed"], "split": rec["split"], "hidden": " + ".join(rec["hidden"]) or rec["kind"],
+            rows.append({"seed": rec["seed"], "split": rec["split"], "hidden": rec["effect"],
                          "first cause": rec["second_round"]["given"][0], "candidate": c["cause"],
                          "a hidden effect": c["cause"] in rec["hidden"], "retained": c["retained"],
                          "structure kept": b["structure_kept"], "explains the structure": b["explains_structure"]})
@@ -1734,7 +1740,7 @@ nine = {name: load(Path(current_dir) / f"{name}_nine.json") for name in ("calibr
 # the splits diagnosed with the linear candidate (those of seeds 210000+, 230000+ and 250000+ were not)
 laws_tab = {name: friction_by_damping_law(sw) for name, sw in
             [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:]
-            if sw is not None and sw is not test and sw is not former7 and sw is not former8}
+            if sw is not None and not fitted_mixed(sw)}
 display(pd.DataFrame(laws_tab).T.rename_axis("friction shift (SE): sessions, range"))
 ''')
 
