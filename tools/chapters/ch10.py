@@ -43,6 +43,7 @@ committed = "../data/diagnosis/swing_mystery.json"    # `make diagnoses`: that s
 
 code(r'''
 import json
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -179,6 +180,7 @@ ref = json.loads(Path(committed).read_text())
 print(f"imported:  causes {d.result['causes']}, unexplained {d.result['unexplained']}")
 print(f"committed: causes {ref['causes']}, unexplained {ref['unexplained']}  ({committed})")
 assert d.result["causes"] == ref["causes"] and d.result["unexplained"] == ref["unexplained"]
+shutil.rmtree(work)          # the chapter's scratch folder (its recordings, the imported session) is not kept
 ''')
 
 md(r'''
