@@ -2036,6 +2036,47 @@ for name, sw in (("calibration (10000+), mixed candidate", mixed_splits.get("cal
 ''')
 
 md(r'''
+The replay reads each second's structure test off its record; a full run draws its own nulls and,
+since `REFIT_MARGIN`, may fit the first cause again before its second round, which no replay can
+do. So the calibration split of seeds 170000 and up was run again whole on the test split's code
+(`data/sweep/current/calibration3_current.json`; data/README.md names the command): its records
+as the code of the choice made them, those records replayed under today's rules, and today's code
+run in full, session by session:
+''')
+
+code(r'''
+cal3_now = load(Path(current_dir) / "calibration3_current.json")
+if cal3_now is not None and mixed_splits.get("calibration3") is not None:
+    made = {rec["seed"]: rec for rec in mixed_splits["calibration3"]["cases"]}
+    replay_now = {rec["seed"]: rec for rec in replayed_now(mixed_splits["calibration3"], second_held=dg.SECOND_HELD)}
+    full = {rec["seed"]: rec for rec in cal3_now["cases"]}
+    display(pd.DataFrame({"as made (code eb9cb97)": summary_row(lab_sweep.summarize(list(made.values()))),
+                          "replayed, today's rules": summary_row(lab_sweep.summarize(list(replay_now.values()))),
+                          "run in full, today's code": summary_row(lab_sweep.summarize(list(full.values())))}).T)
+    rows = []
+    for seed, rec in full.items():
+        verdicts = {"as made": made[seed], "replayed": replay_now.get(seed), "run in full": rec}
+        texts = {k: (lab_sweep.verdict_text(v) if v is not None else "(not replayable)") for k, v in verdicts.items()}
+        if len(set(texts.values())) > 1:
+            refit = ((rec.get("second_round") or {}).get("first_refit") or {}).get("refitted", False)
+            rows.append({"seed": seed, "hidden": rec["effect"], **texts, "first cause fitted again": refit,
+                         "right in full": lab_sweep.judge(rec["kind"], rec["hidden"], rec["causes"], rec["unexplained"])["correct"]})
+    display(pd.DataFrame(rows).set_index("seed") if rows else "every verdict the same three ways")
+else:
+    print("data/sweep/current/calibration3_current.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+The full run agrees with the replay in every session but one, and there the difference is the
+refit's: in 170041 (a spine alone) the spine's model fitted again from the pull's point left the
+pull nothing to gain, and the false second the replay keeps is gone. `SECOND_HELD`'s moves on
+this split (right in 170045 and 170047, wrong in 170023, a pull named on top of a single
+stiffening) happen in the full run as in the replay, and none of the ten sessions with nothing
+hidden was given a cause.
+This is a calibration split, not a blind one: the rules were chosen on it.
+''')
+
+md(r'''
 ### Blind, on seeds 230000 and up: `SECOND_HELD`
 
 The test split of seeds 230000 and up (now `development8`) was drawn by the same plan (the bar's
