@@ -127,12 +127,17 @@ def test_the_mixed_damping_candidate_is_the_linear_one_plus_a_quadratic_drag(tmp
     assert np.max(np.abs(mixed.residual(z_mix)[:-3] - r_lin)) > 1e3 * 1e-9 * np.max(np.abs(r_lin))
 
 
-def test_the_bar_work_basis_is_the_energy_a_damped_swing_loses():
+@pytest.mark.parametrize("law, coefficients", [
+    ("mixed", ((300.0, 150.0, 0.0), (-20.0, -10.0, 400.0), (0.0, 0.0, 250.0))),
+    ("dry", ((0.0, 0.0, 0.0, 40.0), (120.0, 60.0, 0.0, 25.0), (-30.0, -15.0, 100.0, 20.0))),
+])
+def test_the_bar_work_basis_is_the_energy_a_damped_swing_loses(law, coefficients):
     """:func:`bar_work_basis` against the generated code's own energy (kinetic + potential, an
     independent output): with the joints held and the hands' friction and the shoulder's damping
     off, the bar damping is all that takes energy out, so the energy lost over a swing is
     ``sum(W @ c)`` for the bar velocities the swing had -- also with a viscous term below zero that
-    the quadratic drag outweighs."""
+    the quadratic drag outweighs.  The mixed law's columns begin with the anisotropic law's, the
+    dry law's (a dry friction ``-F_d v / sqrt(|v|^2 + v_d^2)`` besides) with the mixed law's."""
     from gymbar.analysis.fitting import bar_work_basis
     from gymbar.core.channels import Channels
     from gymbar.core.codegen import compiled_model
@@ -140,60 +145,21 @@ def test_the_bar_work_basis_is_the_energy_a_damped_swing_loses():
     from gymbar.core.parameters import example_model, model_parameters
     from gymbar.core.simulate import initial_state, simulate
 
-    m = compiled_model(ModelOptions(bar_damping="mixed"))
+    names = ("bar_damping", "bar_damping_y", "bar_damping_q", "bar_damping_dry")
+    lesser = {"mixed": ("anisotropic", 2), "dry": ("mixed", 3)}[law]
+    m = compiled_model(ModelOptions(bar_damping=law))
     ts = np.linspace(0.0, 2.0, 8001)
     held = Channels.constant(["phi_s", "phi_h"], [0.3, -0.4])
-    for c in ((300.0, 150.0, 0.0), (-20.0, -10.0, 400.0), (0.0, 0.0, 250.0)):
-        p = model_parameters(example_model(), mu=0.0, b_s=0.0, bar_damping=c[0], bar_damping_y=c[1],
-                             bar_damping_q=c[2])
+    for c in coefficients:
+        p = model_parameters(example_model(), mu=0.0, b_s=0.0, **dict(zip(names, c)))
         f = simulate(m, p, initial_state(m, theta_a=2.6, u_theta_a=-1.0), ts, held, rtol=1e-10, atol=1e-11).frame
         lost = f["energy"].iloc[0] - f["energy"].iloc[-1]
-        W = bar_work_basis("mixed", f["u_x_b"], f["u_y_b"], ts)
+        W = bar_work_basis(law, f["u_x_b"], f["u_y_b"], ts)
+        assert W.shape == (2, len(c))
         assert f["y_b"].min() < -0.05                       # the bar was loaded: it moved
         assert lost > 1.0                                    # joules
         assert np.sum(W @ np.array(c)) == pytest.approx(lost, rel=1e-4), c
-        if c[2] == 0.0:                                      # the anisotropic law's columns are the mixed law's first two
-            np.testing.assert_allclose(bar_work_basis("anisotropic", f["u_x_b"], f["u_y_b"], ts), W[:, :2], rtol=1e-12)
-
-
-def test_the_dry_bar_friction_takes_out_the_energy_its_work_basis_says():
-    """The core's ``"dry"`` bar damping (the mixed law plus ``-F_d v / sqrt(|v|^2 + v_d^2)``) and
-    :func:`bar_work_basis`'s fourth column, against the generated code's own energy (as the test
-    above): with the joints held and the other losses off, the energy lost over a swing is
-    ``sum(W @ c)``, and without any damping the energy is kept.  With ``F_d = 0`` the law is the
-    mixed one."""
-    from gymbar.analysis.fitting import bar_work_basis
-    from gymbar.core.channels import Channels
-    from gymbar.core.codegen import compiled_model
-    from gymbar.core.model import ModelOptions
-    from gymbar.core.parameters import example_model, model_parameters
-    from gymbar.core.simulate import initial_state, simulate
-
-    m = compiled_model(ModelOptions(bar_damping="dry"))
-    assert "bar_damping_dry" in m.param_names
-    ts = np.linspace(0.0, 2.0, 8001)
-    held = Channels.constant(["phi_s", "phi_h"], [0.3, -0.4])
-    x0 = initial_state(m, theta_a=2.6, u_theta_a=-1.0)
-    for c in ((0.0, 0.0, 0.0, 40.0), (120.0, 60.0, 0.0, 25.0), (0.0, 0.0, 0.0, 0.0)):
-        p = model_parameters(example_model(), mu=0.0, b_s=0.0, bar_damping=c[0], bar_damping_y=c[1],
-                             bar_damping_q=c[2], bar_damping_dry=c[3])
-        f = simulate(m, p, x0, ts, held, rtol=1e-10, atol=1e-11).frame
-        lost = f["energy"].iloc[0] - f["energy"].iloc[-1]
-        W = bar_work_basis("dry", f["u_x_b"], f["u_y_b"], ts)
-        if c[3] == 0.0 and c[0] == 0.0:
-            assert abs(lost) < 1e-6                          # nothing takes energy out: it is kept
-            continue
-        assert f["y_b"].min() < -0.05 and lost > 1.0         # the bar was loaded; joules lost
-        assert np.sum(W @ np.array(c)) == pytest.approx(lost, rel=1e-4), c
-        np.testing.assert_allclose(bar_work_basis("mixed", f["u_x_b"], f["u_y_b"], ts), W[:, :3], rtol=1e-12)
-    # with F_d = 0 the dry law is the mixed law (the same swing, to the integrator's tolerance)
-    mixed = compiled_model(ModelOptions(bar_damping="mixed"))
-    p = model_parameters(example_model(), mu=0.0, b_s=0.0, bar_damping=120.0, bar_damping_y=60.0, bar_damping_q=0.0)
-    f = simulate(mixed, p, initial_state(mixed, theta_a=2.6, u_theta_a=-1.0), ts, held, rtol=1e-10, atol=1e-11).frame
-    p_dry = model_parameters(example_model(), mu=0.0, b_s=0.0, bar_damping=120.0, bar_damping_y=60.0, bar_damping_q=0.0,
-                             bar_damping_dry=0.0)
-    g = simulate(m, p_dry, x0, ts, held, rtol=1e-10, atol=1e-11).frame
-    np.testing.assert_allclose(g["y_b"], f["y_b"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(bar_work_basis(lesser[0], f["u_x_b"], f["u_y_b"], ts), W[:, :lesser[1]], rtol=1e-12)
 
 
 def test_a_damping_is_physical_by_the_work_it_does(tmp_path):

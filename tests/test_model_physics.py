@@ -174,6 +174,8 @@ def angle_channels(extra_names=(), extra_funcs=()):
     (ModelOptions(bar_damping=True), {"bar_damping": 0.0}, {}),
     (ModelOptions(bar_damping="anisotropic"), {"bar_damping": 0.0, "bar_damping_y": 0.0}, {}),
     (ModelOptions(bar_damping="mixed"), {"bar_damping": 0.0, "bar_damping_y": 0.0, "bar_damping_q": 0.0}, {}),
+    (ModelOptions(bar_damping="dry"), {"bar_damping": 0.0, "bar_damping_y": 0.0, "bar_damping_q": 0.0,
+                                       "bar_damping_dry": 0.0}, {}),
     (ModelOptions(nonlinear_shoulder=True), {"shoulder_k3": 0.0}, {}),
     (ModelOptions(nonlinear_shoulder="exponential"), {"shoulder_kn": 0.0}, {}),
     (ModelOptions(nonlinear_shoulder="poly"), {"shoulder_k2": 0.0, "shoulder_k3": 0.0}, {}),

@@ -196,7 +196,8 @@ MIXED_DAMPING = CandidateSpec("bar_damping", "mixed", ("damping_x", "damping_y",
 #: :data:`gymbar.core.model.BAR_DRY_SPEED`): a what-if for the studies of the lab's dry friction in
 #: the bar's fittings, which the mixed candidate fits with a negative drag whose ``|v|`` couples
 #: the axes (chapter 7), passed to :class:`Problem` in place of the cause's name.  Scale 30 N: the
-#: mixed candidate's viscous scale at a bar speed of 0.3 m/s
+#: mixed candidate's viscous scale at a bar speed of 0.3 m/s.  As the damping candidate on 18 read
+#: sessions (``data/sweep/current/dry_damping.json``) it changed no verdict's correctness: not adopted
 DRY_DAMPING = CandidateSpec("bar_damping", "dry", ("damping_x", "damping_y", "damping_quadratic", "damping_dry"),
                             (100.0, 100.0, 300.0, 30.0), ("N s/m", "N s/m", "N s^2/m^2", "N"), dissipative=True)
 #: the former bar-damping candidate, one viscous coefficient per axis (the core's
