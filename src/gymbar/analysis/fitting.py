@@ -45,6 +45,7 @@ from gymbar.core.channels import Channels
 from gymbar.core.codegen import fit_model
 from gymbar.core.markers import MARKER_COLUMNS, line_angle, lsq_spline, marker_lines, smoother, spline_basis
 from gymbar.core.model import BAR_DRY_SPEED, ModelOptions
+from gymbar.core.options import PER_AXIS_DAMPING, QUADRATIC_DAMPING
 from gymbar.core.parameters import (default_split_offline, model_parameters, parameter_vector, spine_joint,
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
@@ -229,11 +230,11 @@ def bar_work_basis(law: str, vx, vy, ts) -> np.ndarray:
     (``v_d``: :data:`gymbar.core.model.BAR_DRY_SPEED`; the core's laws,
     :class:`gymbar.core.model.ModelOptions`)."""
     vx, vy, ts = (np.asarray(a, float) for a in (vx, vy, ts))
-    if law not in ("anisotropic", "mixed", "dry"):
-        raise ValueError(f"bar damping law {law!r}: expected 'anisotropic', 'mixed' or 'dry'")
+    if law not in PER_AXIS_DAMPING:
+        raise ValueError(f"bar damping law {law!r}: expected one of {PER_AXIS_DAMPING}")
     x2, y2 = vx ** 2, vy ** 2
     cols = [[x2, 0.0 * x2], [0.0 * y2, y2]]
-    if law in ("mixed", "dry"):
+    if law in QUADRATIC_DAMPING:
         speed = np.hypot(vx, vy)
         cols = [row + [speed * v2] for row, v2 in zip(cols, (x2, y2))]
     if law == "dry":
@@ -621,7 +622,7 @@ class Problem:
                 values.update(split)
             elif c.cause == "bar_damping":
                 values["bar_damping"], values["bar_damping_y"] = v[:2]
-                if c.law in ("mixed", "dry"):
+                if c.law in QUADRATIC_DAMPING:
                     values["bar_damping_q"] = v[2]
                 if c.law == "dry":
                     values["bar_damping_dry"] = v[3]

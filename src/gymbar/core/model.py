@@ -45,7 +45,7 @@ import sympy as sm
 import sympy.physics.mechanics as me
 
 from gymbar.core.generators import GENERATORS, PARAM_NAMES as TORQUE_NAMES, tmax_symbolic
-from gymbar.core.options import GENERATOR_PARAMETER_DOC, PARAMETER_DOC, ModelOptions
+from gymbar.core.options import GENERATOR_PARAMETER_DOC, PARAMETER_DOC, PER_AXIS_DAMPING, QUADRATIC_DAMPING, ModelOptions
 
 #: m/s, the bar speed below which the direction of the ``"dry"`` bar damping's friction
 #: (:class:`gymbar.core.options.ModelOptions`) is smoothed, ``v / sqrt(|v|^2 + v_d^2)``: a bar
@@ -136,9 +136,9 @@ def _used_parameters(o: ModelOptions) -> list:
                                              "spine_offset", "c_wl")]
     if not o.bar_damping:
         used.remove("bar_damping")
-    if o.bar_damping not in ("anisotropic", "mixed", "dry"):
+    if o.bar_damping not in PER_AXIS_DAMPING:
         used.remove("bar_damping_y")
-    if o.bar_damping not in ("mixed", "dry"):
+    if o.bar_damping not in QUADRATIC_DAMPING:
         used.remove("bar_damping_q")
     if o.bar_damping != "dry":
         used.remove("bar_damping_dry")
@@ -268,9 +268,9 @@ def build_model(options: ModelOptions = ModelOptions()) -> SymbolicModel:
     c_bx = c_by = 0
     if o.bar_damping == "viscous":
         c_bx = c_by = P["bar_damping"]
-    elif o.bar_damping in ("anisotropic", "mixed", "dry"):
+    elif o.bar_damping in PER_AXIS_DAMPING:
         c_bx, c_by = P["bar_damping"], P["bar_damping_y"]
-    if o.bar_damping in ("mixed", "dry"):
+    if o.bar_damping in QUADRATIC_DAMPING:
         # a quadratic drag adds |v| times the quadratic coefficient to both viscous ones
         bar_speed = sm.sqrt(u[0] ** 2 + u[1] ** 2)
         c_bx = c_bx + P["bar_damping_q"] * bar_speed

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from gymbar.core.generators import GENERATORS, PARAM_DOC as TORQUE_DOC, PARAM_NAMES as TORQUE_NAMES
 from gymbar.core.markers import MARKERS
 
-__all__ = ["EXTENSIONS", "DRIVES", "MARKERS", "LAWS", "ModelOptions", "PARAMETER_DOC", "GENERATOR_PARAMETER_DOC"]
+__all__ = ["EXTENSIONS", "DRIVES", "MARKERS", "LAWS", "PER_AXIS_DAMPING", "QUADRATIC_DAMPING", "ModelOptions", "PARAMETER_DOC", "GENERATOR_PARAMETER_DOC"]
 
 EXTENSIONS = ("bar_damping", "nonlinear_shoulder", "active_shoulder", "two_segment_torso")
 DRIVES = ("angle", "torque", "muscle")
@@ -24,6 +24,10 @@ LAWS = {
     "active_shoulder": ("shift",),
     "two_segment_torso": ("spine",),
 }
+#: the bar-damping laws with a viscous coefficient per axis (``bar_damping``, ``bar_damping_y``) ...
+PER_AXIS_DAMPING = ("anisotropic", "mixed", "dry")
+#: ... and those of them that add a quadratic drag (``bar_damping_q``)
+QUADRATIC_DAMPING = ("mixed", "dry")
 
 
 @dataclass(frozen=True)
