@@ -1152,15 +1152,22 @@ run on the frozen rules: its two rows agree, since the replay applies the rules 
 code(r"""
 from gymbar.lab import sweep as lab_sweep
 
-def replayed(sw):
+#: the rules each split's code judged by, as `dg.replay` takes them, by the split's name in `splits`:
+#: the test split (250000+) was fitted with nine pulses and the mixed damping candidate, and judged
+#: with SECOND_HELD, as the diagnosis is now (its first causes' models fitted again, REFIT_MARGIN: a
+#: fit, recorded, which the replay reads); development8 (230000+) the same, before REFIT_MARGIN;
+#: development7 (210000+) the same, without SECOND_HELD; development6 (150000+) with nine pulses and
+#: the linear candidate; every other split with five pulses
+RULES_OF_SPLIT = {"test (250000+), blind": {}, "former test (230000+), read": {},
+                  "former test (210000+), read": NO_HELD,
+                  "former test (150000+), read": {**LINEAR_DAMPING, **NO_HELD}}
+OLDEST_RULES = {**FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD}
+assert set(RULES_OF_SPLIT) <= {name for name, _ in splits}, "RULES_OF_SPLIT names a split that `splits` has not"
+
+
+def replayed(name, sw):
     recs, lost = [], 0
-    # the test split (250000+) was fitted with nine pulses and the mixed damping candidate, and judged
-    # with SECOND_HELD, as the diagnosis is now (its first causes' models fitted again, REFIT_MARGIN:
-    # a fit, recorded, which the replay reads); development8 (230000+) the same, before REFIT_MARGIN;
-    # development7 (210000+) the same, without SECOND_HELD; development6 with nine pulses and the
-    # linear candidate; the others with five
-    rules = ({} if sw is test or sw is former8 else NO_HELD if sw is former7 else {**LINEAR_DAMPING, **NO_HELD} if sw is former6
-             else {**FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD})
+    rules = RULES_OF_SPLIT.get(name, OLDEST_RULES)
     for rec in sw["cases"]:
         if "error" in rec:
             continue
@@ -1175,7 +1182,7 @@ rows = {}
 for name, sw in splits:
     if sw is None:
         continue
-    for rules, (s_, lost) in (("as run", (lab_sweep.summarize(sw["cases"]), 0)), ("frozen rules, replayed", replayed(sw))):
+    for rules, (s_, lost) in (("as run", (lab_sweep.summarize(sw["cases"]), 0)), ("frozen rules, replayed", replayed(name, sw))):
         rows[(name, rules)] = {"sessions": s_["n"], "not replayable": lost, "accuracy": fmt(s_["accuracy"]),
                                "false alarms": fmt(s_["false_alarm_rate"]),
                                "right at signature >= 2": fmt(s_["accuracy_signature_ge_2"]),
@@ -2038,21 +2045,29 @@ for name, sw in (("calibration (10000+), mixed candidate", mixed_splits.get("cal
 md(r'''
 The replay reads each second's structure test off its record; a full run draws its own nulls and,
 since `REFIT_MARGIN`, may fit the first cause again before its second round, which no replay can
-do. So the calibration split of seeds 170000 and up was run again whole on the test split's code
-(`data/sweep/current/calibration3_current.json`; data/README.md names the command): its records
-as the code of the choice made them, those records replayed under today's rules, and today's code
-run in full, session by session:
+do. So both calibration splits of the current lab (seeds 170000 and up, 190000 and up) were run
+again whole on the test split's code (`data/sweep/current/calibration3_current.json`,
+`calibration4_current.json`; data/README.md names the commands, 40 and 60 minutes on two cores):
+for each, its records as the code of the choice made them, those records replayed under today's
+rules, and today's code run in full, then the sessions whose verdicts differ:
 ''')
 
 code(r'''
-cal3_now = load(Path(current_dir) / "calibration3_current.json")
-if cal3_now is not None and mixed_splits.get("calibration3") is not None:
-    made = {rec["seed"]: rec for rec in mixed_splits["calibration3"]["cases"]}
-    replay_now = {rec["seed"]: rec for rec in replayed_now(mixed_splits["calibration3"], second_held=dg.SECOND_HELD)}
-    full = {rec["seed"]: rec for rec in cal3_now["cases"]}
+def three_ways(name):
+    """A calibration split's records as made (code eb9cb97), replayed under today's rules, and run
+    again in full on today's code (``{name}_current.json``): the summary of each, and the sessions
+    whose verdicts differ between them."""
+    now, made_sw = load(Path(current_dir) / f"{name}_current.json"), mixed_splits.get(name)
+    if now is None or made_sw is None:
+        print(f"data/sweep/current/{name}_current.json is not there (data/README.md names its command)")
+        return
+    made = {rec["seed"]: rec for rec in made_sw["cases"]}
+    replay_now = {rec["seed"]: rec for rec in replayed_now(made_sw, second_held=dg.SECOND_HELD)}
+    full = {rec["seed"]: rec for rec in now["cases"]}
     display(pd.DataFrame({"as made (code eb9cb97)": summary_row(lab_sweep.summarize(list(made.values()))),
                           "replayed, today's rules": summary_row(lab_sweep.summarize(list(replay_now.values()))),
-                          "run in full, today's code": summary_row(lab_sweep.summarize(list(full.values())))}).T)
+                          "run in full, today's code": summary_row(lab_sweep.summarize(list(full.values())))},
+                         ).T.rename_axis(name))
     rows = []
     for seed, rec in full.items():
         verdicts = {"as made": made[seed], "replayed": replay_now.get(seed), "run in full": rec}
@@ -2062,18 +2077,34 @@ if cal3_now is not None and mixed_splits.get("calibration3") is not None:
             rows.append({"seed": seed, "hidden": rec["effect"], **texts, "first cause fitted again": refit,
                          "right in full": lab_sweep.judge(rec["kind"], rec["hidden"], rec["causes"], rec["unexplained"])["correct"]})
     display(pd.DataFrame(rows).set_index("seed") if rows else "every verdict the same three ways")
-else:
-    print("data/sweep/current/calibration3_current.json is not there (data/README.md names its command)")
+
+
+for name in ("calibration3", "calibration4"):
+    three_ways(name)
 ''')
 
 md(r'''
-The full run agrees with the replay in every session but one, and there the difference is the
-refit's: in 170041 (a spine alone) the spine's model fitted again from the pull's point left the
-pull nothing to gain, and the false second the replay keeps is gone. `SECOND_HELD`'s moves on
-this split (right in 170045 and 170047, wrong in 170023, a pull named on top of a single
-stiffening) happen in the full run as in the replay, and none of the ten sessions with nothing
-hidden was given a cause.
-This is a calibration split, not a blind one: the rules were chosen on it.
+On seeds 170000 and up the full run agrees with the replay in every session but one, and there
+the difference is the refit's: in 170041 (a spine alone) the spine's model fitted again from the
+pull's point left the pull nothing to gain, and the false second the replay keeps is gone.
+`SECOND_HELD`'s moves on this split (right in 170045 and 170047, wrong in 170023, a pull named on
+top of a single stiffening) happen in the full run as in the replay. On seeds 190000 and up the
+two differ in two sessions, both by the refit. In 190079 (a spine alone) it is 170041 again: the
+spine's model fitted again from the pull's point went from 1.59 to 1.07 noise units, and on top of
+that fit the pull gained 0.008, below its threshold of 0.020, where it had gained 0.057 on the
+first fit; the false second is gone. In 190091 (a pull and a spine) the refit moved the spine's
+model by a tenth of a percent (from the damping's point), and on top of it the second round's pull
+*diverged* in one held-out trial (swing 3 predicted at 10.4 mm against 2.5 mm for the others): a
+held-out gain of -0.95, decided by one failed fold, and so no second is named where the records as
+made named a false one (a stiffening). Both are wrong; the full run's miss is a failed fit taken as
+a verdict, which the first round guards against (the trimmed statistic, above) and the second does
+not yet. (Judged by its trimmed gain, 0.019 against a null of 0.007, the pull would still be held
+back by `SECOND_RETAIN`: it keeps 0.03 of the 0.55 it gained alone.) The split's other three rows
+differ only from the records as made, the same in the replay and in full: `SECOND_HELD` named the
+true second in 190083 and 190085, and the friction check (`FRICTION_DEFICIT`, 4.5 SE now, 6 then)
+flagged the grip's slip in 190101. In none of the 30 sessions
+with nothing hidden was a cause named. These are calibration splits, not blind ones: the rules were
+chosen on them.
 ''')
 
 md(r'''
