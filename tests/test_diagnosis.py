@@ -550,3 +550,34 @@ def test_replay_judges_the_second_round_against_the_first_causes_model_fitted_ag
     # a record made before the refit (no first_refit), or one whose refit found nothing lower
     run["second_round"]["first_refit"] = {"refitted": False, "rms_before": 1.0, "rms_from": {}}
     assert dg.replay(run)["causes"] == ["active_shoulder", "nonlinear_shoulder"]
+
+
+def test_a_candidate_whose_held_out_prediction_diverged_is_said_not_judged():
+    """A failed fold is no verdict: on recorded sweep sessions (``calibration4_current.json``), the
+    round that ended the search warns of each of its candidates whose held-out prediction diverged
+    on some trial, by name and trial, and of no other; a round a cause was named in warns of none."""
+    from pathlib import Path
+
+    recs = json.loads((Path(__file__).parents[1] / "data/sweep/current/calibration4_current.json").read_text())["cases"]
+    warned = 0
+    for rec in recs:
+        if rec.get("fit_failed") or not rec["candidates"]:
+            continue
+        rounds = [rec["candidates"], (rec.get("second_round") or {}).get("candidates") or []]
+        causes = tuple(rec["causes"])
+        got = dg._undecided_warnings(rounds, causes, 2)
+        ending = [] if len(causes) == 2 else rounds[len(causes)]
+        diverged = [c for c in ending if c["diverged_folds"]]
+        assert len(got) == len(diverged)
+        for c, w in zip(diverged, got):
+            assert w.startswith(f"{c['cause']} was not judged ")
+            assert all(trial in w for trial in c["diverged_folds"])
+            assert (f"on top of {' + '.join(causes)}" if causes else "on the base model") in w
+        warned += len(got)
+        # a round that named a cause ends nothing: its diverged candidates are not warned of
+        assert dg._undecided_warnings(rounds, causes + ("bar_damping",) * (2 - len(causes)), 2) == []
+    # 190091: the pull on top of the spine diverged on swing 3
+    rec = next(r for r in recs if r["seed"] == 190091)
+    got = dg._undecided_warnings([rec["candidates"], rec["second_round"]["candidates"]], ("two_segment_torso",), 2)
+    assert got and got[0].startswith("active_shoulder was not judged on top of two_segment_torso") and "swing_03" in got[0]
+    assert warned >= 1

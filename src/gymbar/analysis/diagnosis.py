@@ -868,7 +868,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "extension_parameters": _cause_values(final),
         "extension_standard_errors": _cause_errors(final),
         "residual_rms_over_noise": final.fit.rms,
-        "warnings": _warnings(causes, unexplained, failed, structure, implausible, friction),
+        "warnings": _warnings(causes, unexplained, failed, structure, implausible, friction)
+        + _undecided_warnings(rounds, causes, max_causes),
     }
     seconds = time.perf_counter() - t_start
     result["seconds"] = seconds
@@ -1342,6 +1343,21 @@ def _warnings(causes, unexplained, failed, structure, implausible=None, friction
         elif v.get("flag"):
             w.append(f"{text} (slow residual {v['excess_rms']:.2f} noise units above the null's median)")
     return w
+
+
+def _undecided_warnings(rounds: list, causes: tuple, max_causes: int) -> list:
+    """The candidates of the round that ended the search (the round after the last cause named, if
+    there was one) whose held-out prediction diverged on some trial (``diverged_folds``): their
+    held-out gain is that failed fold's, not evidence against them, and the warning says so.  (The
+    rules judge them by that gain all the same; this only says what the verdict rests on.)"""
+    k = len(causes)
+    if k >= max_causes or k >= len(rounds):
+        return []
+    on = f"on top of {' + '.join(causes)}" if causes else "on the base model"
+    return [f"{rec['cause']} was not judged {on}: its held-out prediction diverged on "
+            f"{', '.join(rec['diverged_folds'])} (a fit that failed there, not evidence against it), so "
+            f"{'a further' if causes else 'a'} cause may be missing"
+            for rec in rounds[k] if rec.get("diverged_folds")]
 
 
 def report(d: Diagnosis, timing: bool = False) -> str:
