@@ -2368,9 +2368,8 @@ after, with the shift of the hands' friction it needed:
 code(r'''
 dry_runs = load(Path(current_dir) / "dry_damping.json")
 if dry_runs is not None:
-    records = {}
-    for sw in (test, former7, former8, mixed_splits.get("calibration3"), mixed_splits.get("calibration4")):
-        records.update({rec["seed"]: rec for rec in (sw or {"cases": []})["cases"]})
+    # the committed record of each session, from the five splits of the lab with the dry friction
+    records = {rec["seed"]: rec for _, sw in dry_friction if sw is not None for rec in sw["cases"]}
     FRICTION = "hand.friction_coefficient"
 
     def first_damping(rec):
@@ -2498,6 +2497,89 @@ decision rule uses it.
 ''')
 
 md(r'''
+### Is the goal within reach of the thresholds? A replay grid
+
+The goal is 95 % right at a signature of twice the noise; the blind split of seeds 250000 and up
+gave 93 %, both calibration splits run in full on today's code 87 %. Could other second-round
+thresholds close the gap? The records of the two calibration splits run in full on today's code
+(`calibration3_current.json`, `calibration4_current.json`: the splits thresholds are chosen on)
+replayed on a grid of the three that decide a second cause, `SECOND_RETAIN` (the share of its gain
+alone a second must keep), `SECOND_HELD` (the structure share that admits one held back by it;
+None: not applied) and `SECOND_STRUCTURE` (the structure share a second may leave), every other
+rule as it is. A session the replay cannot judge (it would need a structure test the diagnosis
+never ran) keeps its verdict as run, and is counted:
+''')
+
+code(r'''
+import itertools
+
+GRID = {"second_retain": (0.25, 0.35, dg.SECOND_RETAIN, 0.6), "second_held": (None, 0.35, dg.SECOND_HELD, 0.55, 0.65),
+        "second_structure": (0.4, dg.SECOND_STRUCTURE, 0.6, 0.7)}
+
+
+def grid_replay(records, **rules):
+    """A split's records replayed under ``rules`` (`dg.replay`'s keywords): the summary, and how many
+    sessions kept their verdict as run because the replay could not judge them."""
+    out, lost = [], 0
+    for rec in records:
+        v = dg.replay(rec, **rules)
+        if v is None:
+            lost, v = lost + 1, rec
+        out.append({**rec, "causes": v["causes"], "unexplained": v["unexplained"],
+                    "correct": lab_sweep.judge(rec["kind"], rec["hidden"], v["causes"], v["unexplained"])["correct"]})
+    return lab_sweep.summarize(out), lost
+
+
+current_runs = [load(Path(current_dir) / f"{name}_current.json") for name in ("calibration3", "calibration4")]
+if all(sw is not None for sw in current_runs):
+    cal_now = [rec for sw in current_runs for rec in sw["cases"] if "error" not in rec]
+    grid_rows = []
+    for values in itertools.product(*GRID.values()):
+        rules = dict(zip(GRID, values))
+        s_, lost = grid_replay(cal_now, **rules)
+        grid_rows.append({**rules, "right at signature >= 2": s_["accuracy_signature_ge_2"]["k"],
+                          "of": s_["accuracy_signature_ge_2"]["n"], "false alarms": s_["false_alarm_rate"]["k"],
+                          "not replayable": lost})
+    grid_tab = pd.DataFrame(grid_rows)
+    today = grid_tab[(grid_tab.second_retain == dg.SECOND_RETAIN) & (grid_tab.second_held == dg.SECOND_HELD)
+                     & (grid_tab.second_structure == dg.SECOND_STRUCTURE)].iloc[0]
+    n_ge2 = int(today["of"])
+    print(f"{len(grid_tab)} combinations on {len(cal_now)} sessions ({n_ge2} in the vocabulary at a signature >= 2):")
+    print(f"  right at signature >= 2: {grid_tab['right at signature >= 2'].min()}-{grid_tab['right at signature >= 2'].max()} "
+          f"of {n_ge2} (today's rules {int(today['right at signature >= 2'])}); 95 % would be "
+          f"{int(np.ceil(0.95 * n_ge2))}")
+    fa = (f"{grid_tab['false alarms'].min()} in every combination" if grid_tab["false alarms"].nunique() == 1
+          else f"{grid_tab['false alarms'].min()}-{grid_tab['false alarms'].max()}")
+    print(f"  false alarms: {fa}, of {sum(rec['kind'] == 'none' for rec in cal_now)} sessions with nothing hidden")
+    display(grid_tab.groupby("right at signature >= 2").size().rename("combinations").to_frame().T)
+    display(grid_tab.sort_values("right at signature >= 2", ascending=False).head(7).set_index(list(GRID)))
+else:
+    print("the calibration splits run on today's code are not there (data/README.md names their commands)")
+''')
+
+md(r'''
+No combination comes near the goal. Over the 80 the calibration splits are right on 77 to 80 of
+91 sessions at twice the noise (0.85-0.88), today's rules on 79, and 95 % would take 87; none
+gives a false alarm. The best gain one session (190088, a damping under a spine, whose second
+damping left 0.56 of the spine's structure), and the seven combinations that do all have a
+structure share of 0.6 or 0.7 and the held rule at 0.35 or 0.45: a plateau, not a peak. Two other
+changes were looked at on the records of the five splits of this lab (the two calibration splits
+above and the former test splits of seeds 210000, 230000 and 250000 up, read) and not kept.
+Admitting a second damping whatever structure it leaves (a damping and a spine hardly overlap, the
+section above), replayed, made 190088 and 230082 right and 230057 and 210073 wrong. A lower
+threshold for the damping would buy as much as it cost: the physical damping candidates that fell
+short of their threshold by less than 15 % were no hidden damping in two sessions (210019, with
+nothing hidden, and 210075, a spine) and a missed hidden one in two (170015 and 250082; a third,
+190081, was named all the same by its second round). What is missed at twice the noise is missed
+for the reasons the sections above measured: a pair the sessions cannot resolve (a stiffening and
+a pull), effects the base model's nuisances absorb (residual signatures of 0.15 to 0.48 of the
+noise in four of the six single-effect sessions among the twelve calibration misses: two ramps to
+a held pull, one more filtered at 6.6 Hz, and a dry friction in the fittings), and second effects the first cause's model takes up.
+Closing the gap needs sessions that carry more information about these effects, or
+candidates that the lab's families cannot mimic one with another, not other thresholds.
+''')
+
+md(r'''
 ## Truth appendix (the analysis above never read this)
 
 The lab keeps what it hid in `data/truth/`. Only now, after the verdict, does the chapter open it,
@@ -2602,6 +2684,9 @@ md(r'''
    for every record of `pooled`): how many single-effect sessions does it gain?
 4. Run `seconds(former)`: does the former test split keep the gap that `SECOND_RETAIN` was placed
    in? Does `structure kept` separate its groups better?
+5. Replay the blind split's records (`test["cases"]`) with `grid_replay` at the grid's best
+   structure share (`second_structure=0.6`, the rest as they are). Which verdicts move? Why would
+   choosing the share there, rather than on the calibration splits, not be a test of it?
 
 ```{admonition} Solutions
 :class: dropdown
@@ -2625,6 +2710,11 @@ md(r'''
    passed the gain tests have it); where it is, compare the groups. A gap seen on 54 calibration
    sessions was not a law; a larger calibration set, not a number read off a test split, is where a
    rule is chosen.
+5. None: every record replays, and the split stays at 56 of 60 right at twice the noise (no false
+   alarm). A share picked because it looks best on the split that is then reported has been fitted
+   to that split: its figure would no longer estimate what the rule does on sessions it was not
+   chosen on. That is why every rule here is chosen on the calibration splits and frozen before a
+   new test split is run.
 ```
 ''')
 
