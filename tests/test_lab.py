@@ -86,6 +86,41 @@ def test_same_seed_same_session_other_seed_other_session(tmp_path):
     assert not a.trials["swing_01"].equals(c.trials["swing_01"])
 
 
+def test_releases_lower_under_the_handstand_swing_with_less_bar_force(tmp_path):
+    """``SessionSpec.start_below``: every trial is released within the range asked for, and trials
+    released further below the handstand swing through the bottom with less energy, so with the
+    same other draws their peak bar force is lower (a pendulum's bottom force grows with its drop),
+    and varies more across trials than the lab's default releases give."""
+    from dataclasses import replace
+
+    from gymbar.lab.sessions import START_BELOW
+
+    spec = SessionSpec(seed=11, n_trials=4, duration=1.5, real_lab=False)
+    wide = replace(spec, start_below=(0.3, 1.6))
+    lab = make_session(spec, tmp_path / "lab")
+    low = make_session(wide, tmp_path / "wide")
+    assert "start_below" not in lab["spec"] and low["spec"]["start_below"] == [0.3, 1.6]
+    for truth, (lo, hi) in ((lab, START_BELOW), (low, (0.3, 1.6))):
+        below = [np.pi - t["technique"]["theta0"] for t in truth["trials"]]
+        assert all(lo <= b <= hi for b in below)
+    force = lambda truth: np.array([t["peak_bar_force_bw"] for t in truth["trials"]])
+    drop = lambda truth: np.array([np.pi - t["technique"]["theta0"] for t in truth["trials"]])
+    # the same uniform draws, mapped to the wider range: each trial released lower swings with less force
+    assert np.all(drop(low) > drop(lab)) and np.all(force(low) < force(lab))
+    assert np.ptp(force(low)) > 2 * np.ptp(force(lab))
+    # and reaches its bottom sooner, which its window still holds, where the lab's release would have it
+    from gymbar.lab.sessions import MARGIN
+    for a, b in zip(lab["trials"], low["trials"]):
+        assert b["bottom_time_s"] < a["bottom_time_s"]
+        for t in (a, b):
+            start = t["measurement"]["start"]
+            assert start < t["bottom_time_s"] < start + t["measurement"]["duration"]
+        if b["measurement"]["start"] > MARGIN + 1e-9:
+            # (each window starts on a sample: to half a sampling interval)
+            offset = lambda t: t["bottom_time_s"] - t["measurement"]["start"]
+            assert abs(offset(b) - offset(a)) <= 0.5 / spec.rate + 1e-9
+
+
 def clean_swing(rate=200.0, duration=2.0):
     t = np.arange(0, duration + 0.5 / rate, 1 / rate)
     cols = {"t": t}

@@ -34,8 +34,10 @@ class Technique:
     timing: float        # s, shift of the actions relative to the bottom of the swing
 
     @classmethod
-    def draw(cls, rng) -> "Technique":
-        return cls(theta0=float(np.pi - rng.uniform(0.08, 0.3)), omega0=float(-rng.uniform(0.0, 0.6)),
+    def draw(cls, rng, below: tuple = (0.08, 0.3)) -> "Technique":
+        """A technique drawn from the family: the release ``below`` (rad, a range) under the handstand,
+        the rest as the virtual lab draws it (the same draws from ``rng`` whatever ``below``)."""
+        return cls(theta0=float(np.pi - rng.uniform(*below)), omega0=float(-rng.uniform(0.0, 0.6)),
                    shoulder=float(rng.uniform(0.1, 0.45)), hip=float(rng.uniform(0.2, 0.6)),
                    timing=float(rng.uniform(-0.06, 0.06)))
 

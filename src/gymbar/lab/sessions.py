@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import copy
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +55,7 @@ __all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_sig
            "BOOK_DATASETS", "residual_signature"]
 
 MARGIN = 0.25           # s recorded beyond each end of the window (for the filter)
+START_BELOW = (0.08, 0.3)   # rad below the handstand: the range of the trials' release angles (SessionSpec)
 
 
 @dataclass
@@ -76,12 +77,20 @@ class SessionSpec:
     real_lab: bool = True
     uncertainty: str = "stated"
     model: dict = field(default_factory=example_model)
+    #: rad: the range each trial's release angle is drawn from, below the handstand
+    #: (:meth:`gymbar.core.technique.Technique.draw`).  The sweeps' sessions all use the default, swings
+    #: from near the handstand of much the same amplitude; a wider range gives trials of different
+    #: amplitude (a what-if for the book: ``tools/amplitude_study.py``)
+    start_below: tuple = START_BELOW
 
     def to_json(self) -> dict:
-        return {"seed": self.seed, "effects": [{"name": e.name, "law": e.law, "magnitude": e.magnitude,
-                                                "shape": e.shape} for e in self.effects],
-                "n_trials": self.n_trials, "rate": self.rate, "noise": self.noise, "cutoff": self.cutoff,
-                "duration": self.duration, "real_lab": self.real_lab, "uncertainty": self.uncertainty}
+        out = {"seed": self.seed, "effects": [{"name": e.name, "law": e.law, "magnitude": e.magnitude,
+                                               "shape": e.shape} for e in self.effects],
+               "n_trials": self.n_trials, "rate": self.rate, "noise": self.noise, "cutoff": self.cutoff,
+               "duration": self.duration, "real_lab": self.real_lab, "uncertainty": self.uncertainty}
+        if tuple(self.start_below) != START_BELOW:      # the sweeps' truth files stay as they were
+            out["start_below"] = list(self.start_below)
+        return out
 
 
 def _held(value):
@@ -167,11 +176,18 @@ def _chord_state(frame, L_a: float, t0: float) -> dict:
             "u_theta_a": at(th, 1), "u_e": at(e, 1)}
 
 
+def _lab_release(tech: Technique, below: tuple) -> Technique:
+    """The technique ``tech`` (released within ``below``, rad under the handstand) with the release
+    that the same uniform draw gives within the lab's range, :data:`START_BELOW`."""
+    u = (np.pi - tech.theta0 - below[0]) / (below[1] - below[0])
+    return replace(tech, theta0=float(np.pi - (START_BELOW[0] + u * (START_BELOW[1] - START_BELOW[0]))))
+
+
 def simulate_trial(spec: SessionSpec, rng, skin=None) -> tuple:
     """Simulate one trial in the truth simulator and measure it (with ``skin`` markers, if any);
     returns (measured frame, truth dict)."""
     true = spec.model
-    tech = Technique.draw(rng)
+    tech = Technique.draw(rng, tuple(spec.start_below))
     tb = bottom_time(true, tech)
     weight = true["subject"]["mass"] * true["gravity"]
     built = build_truth(true, spec.effects, tb, weight)
@@ -184,6 +200,12 @@ def simulate_trial(spec: SessionSpec, rng, skin=None) -> tuple:
     meas = Measurement(rate=spec.rate, noise=spec.noise, cutoff=spec.cutoff, duration=spec.duration,
                        start=float(rng.uniform(MARGIN, latest)), clock_offset=float(np.round(rng.uniform(0, 120), 3)),
                        mirror=bool(rng.random() < 0.5))
+    if tuple(spec.start_below) != START_BELOW:
+        # releases from another range: the window keeps the bottom where the lab's release of the same
+        # draw would have it (a swing released lower reaches its bottom sooner, and a window drawn from
+        # the release could start after it), within the simulated span
+        meas.start = float(np.clip(meas.start + tb - bottom_time(true, _lab_release(tech, spec.start_below)),
+                                   MARGIN, latest))
     dt = 1.0 / spec.rate
     t = np.arange(0.0, SIM_SPAN + 0.5 * dt, dt)
     meas.start = float(np.round(meas.start / dt) * dt)       # the window starts on a sample
