@@ -2497,6 +2497,82 @@ decision rule uses it.
 ''')
 
 md(r'''
+### Would trials of different amplitude part them? (noise-free fits, a what-if)
+
+The claim just made can be measured. The lab releases every trial 0.08-0.3 rad below the handstand
+(`gymbar.lab.sessions.START_BELOW`): the trials of a session reach much the same bar force and
+shoulder stretch, at the same moment from the bottom. `SessionSpec.start_below` draws the
+releases from another range, every other draw of the session the same (the window placed so that
+the bottom lies where the lab's release of the same draw has it). The single stiffenings and
+single pulls of the calibration split of seeds 190000 and up were made again without noise twice,
+with the lab's releases and with releases 0.08-1.8 rad below the handstand (down to below the
+horizontal: swings of every amplitude from a giant's down), and fitted by the base model, the
+stiffening and the pull, one at a time (`tools/amplitude_study.py`,
+`data/sweep/current/amplitude.json`; data/README.md names the command, 12 minutes on two cores).
+Noise-free, what a candidate leaves no amount of such data removes. For each session, the share
+of the base model's residual power (its mean square) each candidate removes:
+''')
+
+code(r'''
+amp_runs = load(Path(current_dir) / "amplitude.json")
+if amp_runs is not None:
+    amp_rows = []
+    for run in amp_runs["sessions"]:
+        true_c = run["hidden"][0]
+        other = "active_shoulder" if true_c == "nonlinear_shoulder" else "nonlinear_shoulder"
+        row = {"seed": run["seed"], "hidden": true_c, "law": run["laws"][true_c]}
+        for trials in ("lab", "wide"):
+            r = run[trials]["residual_over_noise"]
+            row[f"base, {trials}"] = r["base"]
+            row[f"removed by the true candidate, {trials}"] = 1 - (r[true_c] / r["base"]) ** 2
+            row[f"removed by the other, {trials}"] = 1 - (r[other] / r["base"]) ** 2
+            row[f"all converged, {trials}"] = all(run[trials]["converged"].values())
+        amp_rows.append(row)
+    amp_tab = pd.DataFrame(amp_rows).set_index("seed")
+    display(amp_tab.round(3))
+    print("median share of the base model's residual power removed:")
+    display(amp_tab.groupby("hidden")[[c for c in amp_tab.columns if c.startswith("removed")]].median().round(2).T)
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for hidden_, marker in (("nonlinear_shoulder", "o"), ("active_shoulder", "^")):
+        sub = amp_tab[amp_tab["hidden"] == hidden_]
+        other = "the pull" if hidden_ == "nonlinear_shoulder" else "the stiffening"
+        ax.scatter(sub["removed by the other, lab"], sub["removed by the other, wide"], marker=marker,
+                   label=f"{hidden_} hidden: what {other} removes")
+    ax.plot([0, 1], [0, 1], color="0.5", lw=0.8)
+    ax.set_xlim(-0.05, 1.0)
+    ax.set_ylim(-0.05, 1.0)
+    ax.set_xlabel("lab's trials (released 0.08-0.3 rad below the handstand): share removed (-)")
+    ax.set_ylabel("trials released 0.08-1.8 rad below: share removed (-)")
+    ax.set_title("how much of one effect the other candidate mimics (noise-free)")
+    ax.legend(fontsize=8)
+    plt.show()
+else:
+    print("data/sweep/current/amplitude.json is not there (data/README.md names its command)")
+''')
+
+md(r'''
+The lab's trials are where the pair hides. With its releases, a pull fitted to a session with a
+single stiffening removes 0.87 of the base model's residual power (median of 15; 0.77-0.93),
+nearly the 0.97 the stiffening itself removes; with releases spread from near the handstand to
+below the horizontal (peak bar forces of 2.4 to 4.2 body weights, the trials of one session a
+median 1.1 apart, where the lab's trials reach 3.8 to 4.4 and differ by 0.2 within a session;
+measured on ten of these sessions) it removes 0.46 (0.36-0.68), and the stiffening still 0.98.
+The converse gap widens too: a stiffening fitted to a single pull removes 0.29 (0.00-0.85) with the
+lab's trials and 0.10 (0.01-0.29) with the spread ones, the pull itself 0.97 and 0.96. The other
+candidate mimics less with the spread trials in 27 of the 30 sessions; the three exceptions are
+ramps to a held pull that the stiffening hardly mimics either way (0.00-0.07 of them with the
+lab's trials, 0.02-0.10 with the spread ones). In four of
+the pull sessions one fit of the six stopped at the iteration limit (the table's last columns);
+without them the stiffening removes 0.28 and 0.08. A stiffening is a force of the shoulder's
+stretch and a pull a shift at times from the bottom: only trials whose stretch differs at the same
+moment of the swing let the data say which. This is a what-if on noise-free data, one split's
+sessions: it says what such trials would make *possible*, not what the diagnosis would then name
+(its thresholds were chosen on the lab's trials). For a lab recording a gymnast, it says what to
+ask for: swings of different amplitude in one session, not five alike.
+''')
+
+md(r'''
 ### Is the goal within reach of the thresholds? A replay grid
 
 The goal is 95 % right at a signature of twice the noise; the blind split of seeds 250000 and up
@@ -2661,7 +2737,9 @@ md(r'''
   it removes at least 55 % of it). That is no threshold's fault: linearised, the pull's model
   reproduces about nine tenths of a stiffening's signal on these swings (the unabsorbed share,
   0.05-0.17), so the pair is below what five such trials resolve; trials of different amplitude
-  would part them. The converse was as common: a false second stiffening or pull on
+  would part them (noise-free, a pull removes 0.87 of a stiffening's residual power with the
+  lab's releases and 0.46 with releases spread to below the horizontal: the section "Would trials
+  of different amplitude part them?"). The converse was as common: a false second stiffening or pull on
   top of a single spine or pull (four of the nine misses on seeds 230000 and up). Most of those came
   from a first cause's model left in a poorer minimum, which `REFIT_MARGIN` now mends; on seeds
   250000 and up no single effect at twice the noise was given a false second.
