@@ -62,3 +62,17 @@ def test_it_refuses_a_bad_job_count_and_another_programs_file(study, tmp_path, c
     assert json.loads(out.read_text())["sessions"][0]["seed"] == 1
     assert study.run("A study.", STAMP, _session, str, ["2", "--out", str(out), "--force"]) == 0
     assert json.loads(out.read_text())["sessions"][0]["seed"] == 2
+
+
+def test_rerun_cases_takes_releases_as_two_ordered_angles(monkeypatch):
+    """``tools/rerun_cases.py --start-below LO HI``: taken out of the arguments as a pair of angles,
+    the rest left for the study's own parser; anything but 0 <= LO < HI is refused, naming the option."""
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    rerun = importlib.import_module("rerun_cases")
+    argv = ["12", "--start-below", "0.08", "1.8", "--out", "x.json"]
+    assert rerun._start_below(argv) == (0.08, 1.8) and argv == ["12", "--out", "x.json"]
+    assert rerun._start_below(["12"]) is None
+    for bad in (["--start-below", "0.5"], ["--start-below", "1.8", "0.08"], ["--start-below", "a", "b"],
+                ["--start-below", "-0.1", "1.0"]):
+        with pytest.raises(SystemExit, match="--start-below"):
+            rerun._start_below(list(bad))

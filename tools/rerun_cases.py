@@ -5,13 +5,16 @@ the current code as a user would (``gymbar.lab.sweep.run_case``: ``gymbar diagno
 subprocess); its record is stored beside the verdict of the committed sweep record of that seed
 (``--records``, the sweep file the seed's split wrote), so that a change of the rules' fits (not
 their thresholds, which ``replay`` reads off records) can be read session by session.  These are
-read sessions, not a blind test.  Usage (one to three minutes per session on one core):
+read sessions, not a blind test.  ``--start-below LO HI`` makes each session with its trials'
+releases drawn LO-HI rad below the handstand (``SessionSpec.start_below``; a what-if: the committed
+verdict is then that of the lab's releases).  Usage (one to three minutes per session on one core):
 
     .venv/bin/python tools/rerun_cases.py --records data/sweep/sweep.json --out FILE SEED [SEED ...]
 """
 import json
 import sys
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import _study
@@ -39,17 +42,36 @@ def _records(argv) -> dict:
     return out
 
 
+def _start_below(argv) -> tuple | None:
+    """``--start-below LO HI`` (rad), taken out of ``argv``; None if not given."""
+    if "--start-below" not in argv:
+        return None
+    i = argv.index("--start-below")
+    try:
+        lo, hi = float(argv[i + 1]), float(argv[i + 2])
+    except (IndexError, ValueError):
+        raise SystemExit("rerun_cases: --start-below: expected two angles LO HI (rad below the handstand)")
+    if not 0.0 <= lo < hi:
+        raise SystemExit(f"rerun_cases: --start-below: expected 0 <= LO < HI, got {lo} {hi}")
+    del argv[i:i + 3]
+    return (lo, hi)
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     before = _records(argv)
+    below = _start_below(argv)
 
     def session(seed: int) -> dict:
         if seed not in before:
             raise SystemExit(f"rerun_cases: seed {seed} is in no --records file")
         old = before[seed]
+        c = sweep.case(seed)
+        spec = None if below is None else replace(sweep.session_spec(c), start_below=below)
         with tempfile.TemporaryDirectory() as d:
-            rec = sweep.run_case(sweep.case(seed), d)
+            rec = sweep.run_case(c, d, spec=spec)
         return {"seed": seed, "split": rec["split"], "kind": rec["kind"], "hidden": rec["hidden"],
+                **({} if below is None else {"start_below": list(below)}),
                 "outside": rec["outside"], "signature_over_noise": rec["signature_over_noise"],
                 "before": {"causes": old["causes"], "unexplained": old["unexplained"], "correct": old["correct"]},
                 "after": {k: rec.get(k) for k in KEEP}}

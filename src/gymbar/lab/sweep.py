@@ -254,9 +254,10 @@ def session_spec(c: dict):
     return calibrate(spec, [e["ratio"] for e in c["effects"]])
 
 
-def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
+def run_case(c: dict, workdir, python: str = sys.executable, spec=None) -> dict:
     """Make case ``c`` (session under ``workdir/sessions``, truth under ``workdir/truth``), diagnose
-    it as a user would, and return its record."""
+    it as a user would, and return its record.  ``spec``: the session to make in place of the case's
+    own (:func:`session_spec`; a what-if, e.g. other releases), the record's keys as for the case."""
     from gymbar.lab.sessions import make_session, residual_signature
 
     workdir = Path(workdir)
@@ -265,7 +266,7 @@ def run_case(c: dict, workdir, python: str = sys.executable) -> dict:
     truth_file = workdir / "truth" / f"{key}.json"
     result_file = workdir / "results" / f"{key}.json"
     t0 = time.perf_counter()
-    spec = session_spec(c)
+    spec = session_spec(c) if spec is None else spec
     truth = make_session(spec, session, truth_file, overwrite=True)
     # how much of the effects no base-model fit can absorb (noise-free; see residual_signature)
     residual = residual_signature(spec) / spec.noise if spec.effects else 0.0
