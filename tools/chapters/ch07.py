@@ -2573,6 +2573,60 @@ ask for: swings of different amplitude in one session, not five alike.
 ''')
 
 md(r'''
+And the diagnosis itself? The nine sessions of the five splits of this lab that hide a stiffening
+with a pull, and six single stiffenings and pulls of seeds 190000 and up, were made again with
+releases 0.08-1.8 rad below the handstand (their effects' magnitudes as drawn for the lab's trials,
+every other draw the same) and diagnosed as a user would, by the rules as they are
+(`tools/rerun_cases.py --start-below 0.08 1.8`, `data/sweep/current/amplitude_diagnosis.json`;
+data/README.md names the command), beside their verdicts with the lab's trials on the same code
+(the calibration splits run on today's code, the test split, and the four sessions of older splits
+diagnosed again: `amplitude_diagnosis_lab.json`):
+''')
+
+code(r'''
+# the two calibration splits run in full on today's code (this cell and the grid below read them)
+current_runs = [load(Path(current_dir) / f"{name}_current.json") for name in ("calibration3", "calibration4")]
+amp_diag, amp_lab = (load(Path(current_dir) / f"{name}.json") for name in ("amplitude_diagnosis", "amplitude_diagnosis_lab"))
+if amp_diag is not None and amp_lab is not None and all(sw is not None for sw in current_runs):
+    # each session with the lab's trials under today's code: the calibration splits run on it, the
+    # test split (its code decides as today's), and the sessions of older splits diagnosed again
+    lab_records = {rec["seed"]: rec for sw in (*current_runs, test) for rec in sw["cases"]}
+    lab_records.update({run["seed"]: {**run["after"], "signature_over_noise": run["signature_over_noise"]}
+                        for run in amp_lab["sessions"]})
+    rows = []
+    for run in amp_diag["sessions"]:
+        old = lab_records[run["seed"]]
+        rows.append({"seed": run["seed"], "hidden": " + ".join(run["hidden"]),
+                     "signature, lab's trials": old["signature_over_noise"],
+                     "signature, spread trials": run["signature_over_noise"],
+                     "named, lab's trials": lab_sweep.verdict_text(old), "right, lab": old["correct"],
+                     "named, spread trials": lab_sweep.verdict_text(run["after"]), "right, spread": run["after"]["correct"]})
+    amp_diag_tab = pd.DataFrame(rows).set_index("seed")
+    display(amp_diag_tab.round(1))
+    for kind, sub in amp_diag_tab.groupby(amp_diag_tab["hidden"].str.contains("+", regex=False)):
+        label = "a stiffening with a pull" if kind else "a single stiffening or pull"
+        print(f"{label}: right with the lab's trials {int(sub['right, lab'].sum())} of {len(sub)}, "
+              f"with the spread trials {int(sub['right, spread'].sum())} of {len(sub)}")
+else:
+    print("data/sweep/current/amplitude_diagnosis.json or amplitude_diagnosis_lab.json is not there "
+          "(data/README.md names their commands)")
+''')
+
+md(r'''
+With the lab's trials the diagnosis names both effects in 3 of the 9 pairs; with the spread trials,
+on the same code and thresholds, in 7, and the six single effects stay named right, with no second
+added. The four sessions of the older splits stay wrong when diagnosed again with the lab's trials
+(so the gain is the trials', not the code's), and all four are right with the spread ones. In
+the two misses left (190089, 250089) one effect alone was named, the other one than before; their
+signatures fell with the lower releases, from 4.2 to 3.4 and from 4.9 to 3.7 (a lower swing
+stretches the shoulder less, so a stiffening shows less; 250083 fell further, to 2.7, and was
+named right). Fifteen read sessions and
+a what-if, not a test figure; but it turns the section's conclusion into a measured one: the pair
+the sweeps miss most is missed for want of information in the trials, which trials of different
+amplitude supply, not for want of a better threshold.
+''')
+
+md(r'''
 ### Is the goal within reach of the thresholds? A replay grid
 
 The goal is 95 % right at a signature of twice the noise; the blind split of seeds 250000 and up
@@ -2606,7 +2660,6 @@ def grid_replay(records, **rules):
     return lab_sweep.summarize(out), lost
 
 
-current_runs = [load(Path(current_dir) / f"{name}_current.json") for name in ("calibration3", "calibration4")]
 if all(sw is not None for sw in current_runs):
     cal_now = [rec for sw in current_runs for rec in sw["cases"] if "error" not in rec]
     grid_rows = []
