@@ -14,7 +14,7 @@ each candidate, one at a time (:func:`gymbar.lab.sessions.candidate_residuals`).
 candidate leaves of noise-free data no amount of such data removes: the wider the gap between the
 true candidate's residual and the other's, the better such trials tell them apart.  Residuals in
 noise units (the session's marker noise).  A what-if: the sweeps and the diagnosis are unchanged.
-Usage (about two minutes per session on one core):
+Usage (about a minute per session on one core):
 
     .venv/bin/python tools/amplitude_study.py --out data/sweep/current/amplitude.json SEED [SEED ...]
 """

@@ -18,9 +18,10 @@ from gymbar.core.channels import Channels
 from gymbar.core.model import ModelOptions
 from gymbar.core.simulate import initial_state, simulate
 
-__all__ = ["SIM_SPAN", "Technique", "bump", "step", "joint_angles", "bottom_time", "hanging_start"]
+__all__ = ["SIM_SPAN", "START_BELOW", "Technique", "bump", "step", "joint_angles", "bottom_time", "hanging_start"]
 
 SIM_SPAN = 2.6          # s simulated from the release near handstand
+START_BELOW = (0.08, 0.3)   # rad below the handstand: the range the virtual lab draws each release from
 
 
 @dataclass
@@ -34,7 +35,7 @@ class Technique:
     timing: float        # s, shift of the actions relative to the bottom of the swing
 
     @classmethod
-    def draw(cls, rng, below: tuple = (0.08, 0.3)) -> "Technique":
+    def draw(cls, rng, below: tuple = START_BELOW) -> "Technique":
         """A technique drawn from the family: the release ``below`` (rad, a range) under the handstand,
         the rest as the virtual lab draws it (the same draws from ``rng`` whatever ``below``)."""
         return cls(theta0=float(np.pi - rng.uniform(*below)), omega0=float(-rng.uniform(0.0, 0.6)),

@@ -43,7 +43,7 @@ from gymbar.core.markers import MARKER_COLUMNS, marker_lines
 from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import example_model, model_parameters
 from gymbar.core.simulate import initial_state, simulate
-from gymbar.core.technique import SIM_SPAN, Technique, joint_angles
+from gymbar.core.technique import SIM_SPAN, START_BELOW, Technique, joint_angles
 from gymbar.files import write_json_atomic
 from gymbar.lab import STAMP, truth as truth_sim
 from gymbar.lab.effects import FIRST_EFFECTS, REFERENCE, Effect, build_truth, draw_effect
@@ -55,7 +55,6 @@ __all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_sig
            "BOOK_DATASETS", "residual_signature"]
 
 MARGIN = 0.25           # s recorded beyond each end of the window (for the filter)
-START_BELOW = (0.08, 0.3)   # rad below the handstand: the range of the trials' release angles (SessionSpec)
 
 
 @dataclass
