@@ -93,23 +93,21 @@ def test_releases_lower_under_the_handstand_swing_with_less_bar_force(tmp_path):
     and varies more across trials than the lab's default releases give."""
     from dataclasses import replace
 
-    from gymbar.lab.sessions import START_BELOW
+    from gymbar.lab.sessions import MARGIN, START_BELOW
 
     spec = SessionSpec(seed=11, n_trials=4, duration=1.5, real_lab=False)
     wide = replace(spec, start_below=(0.3, 1.6))
     lab = make_session(spec, tmp_path / "lab")
     low = make_session(wide, tmp_path / "wide")
     assert "start_below" not in lab["spec"] and low["spec"]["start_below"] == [0.3, 1.6]
-    for truth, (lo, hi) in ((lab, START_BELOW), (low, (0.3, 1.6))):
-        below = [np.pi - t["technique"]["theta0"] for t in truth["trials"]]
-        assert all(lo <= b <= hi for b in below)
     force = lambda truth: np.array([t["peak_bar_force_bw"] for t in truth["trials"]])
     drop = lambda truth: np.array([np.pi - t["technique"]["theta0"] for t in truth["trials"]])
+    for truth, (lo, hi) in ((lab, START_BELOW), (low, (0.3, 1.6))):
+        assert np.all((lo <= drop(truth)) & (drop(truth) <= hi))
     # the same uniform draws, mapped to the wider range: each trial released lower swings with less force
     assert np.all(drop(low) > drop(lab)) and np.all(force(low) < force(lab))
     assert np.ptp(force(low)) > 2 * np.ptp(force(lab))
     # and reaches its bottom sooner, which its window still holds, where the lab's release would have it
-    from gymbar.lab.sessions import MARGIN
     for a, b in zip(lab["trials"], low["trials"]):
         assert b["bottom_time_s"] < a["bottom_time_s"]
         for t in (a, b):

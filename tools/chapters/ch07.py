@@ -2053,11 +2053,16 @@ rules, and today's code run in full, then the sessions whose verdicts differ:
 ''')
 
 code(r'''
+# the two calibration splits run in full on today's code (read here, and by the last sections)
+current_now = {name: load(Path(current_dir) / f"{name}_current.json") for name in ("calibration3", "calibration4")}
+current_runs = list(current_now.values())
+
+
 def three_ways(name):
     """A calibration split's records as made (code eb9cb97), replayed under today's rules, and run
     again in full on today's code (``{name}_current.json``): the summary of each, and the sessions
     whose verdicts differ between them."""
-    now, made_sw = load(Path(current_dir) / f"{name}_current.json"), mixed_splits.get(name)
+    now, made_sw = current_now[name], mixed_splits.get(name)
     if now is None or made_sw is None:
         print(f"data/sweep/current/{name}_current.json is not there (data/README.md names its command)")
         return
@@ -2584,8 +2589,6 @@ diagnosed again: `amplitude_diagnosis_lab.json`):
 ''')
 
 code(r'''
-# the two calibration splits run in full on today's code (this cell and the grid below read them)
-current_runs = [load(Path(current_dir) / f"{name}_current.json") for name in ("calibration3", "calibration4")]
 amp_diag, amp_lab = (load(Path(current_dir) / f"{name}.json") for name in ("amplitude_diagnosis", "amplitude_diagnosis_lab"))
 if amp_diag is not None and amp_lab is not None and all(sw is not None for sw in current_runs):
     # each session with the lab's trials under today's code: the calibration splits run on it, the
