@@ -17,6 +17,7 @@ import pytest
 from gymbar import batch
 from gymbar.lab import sweep
 from gymbar.core.parameters import example_model
+from gymbar.core.technique import SPREAD_BELOW, START_BELOW
 from gymbar.lab.effects import EFFECTS, OUTSIDE, VOCABULARY, Effect, build_truth
 
 
@@ -72,6 +73,22 @@ def test_the_bars_dry_friction_is_drawn_only_in_the_splits_made_after_it():
     assert set(new) == set(EFFECTS["bar_damping"]) and "fittings" in EFFECTS["bar_damping"]
 
 
+def test_only_the_splits_named_in_releases_release_their_trials_elsewhere():
+    """A split of :data:`sweep.RELEASES` (trials of different amplitude) carries its release range in
+    every case and passes it to the session; every other split's cases have no such key (their
+    records' keys hash the case as it was) and their sessions release where the lab does."""
+    assert sweep.RELEASES == {"calibration5": SPREAD_BELOW}
+    assert SPREAD_BELOW[0] == START_BELOW[0] and SPREAD_BELOW[1] > START_BELOW[1]
+    assert Counter(c["kind"] for c in sweep.plan("calibration5")) == Counter(c["kind"] for c in sweep.plan("test"))
+    for split in sweep.SEEDS:
+        cases = sweep.plan(split)
+        below = sweep.RELEASES.get(split)
+        assert all(c.get("start_below") == (None if below is None else list(below)) for c in cases), split
+        none = next(c for c in cases if c["kind"] == "none")      # no effect to calibrate: no simulation
+        assert sweep.session_spec(none).start_below == (START_BELOW if below is None else below), split
+        assert sweep.session_spec(none).other_releases == (below is not None)
+
+
 def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone():
     test, calib, dev = sweep.plan("test"), sweep.plan("calibration"), sweep.plan("development")
     calib2, dev2, dev3 = sweep.plan("calibration2"), sweep.plan("development2"), sweep.plan("development3")
@@ -91,7 +108,9 @@ def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone()
     assert max(seeds["development"]) > min(seeds["development"]) > max(seeds["calibration2"])
     assert min(seeds["calibration2"]) > max(seeds["calibration"])
     assert min(seeds["calibration4"]) > max(seeds["calibration3"]) > min(seeds["calibration3"]) > max(seeds["development6"])
+    assert min(seeds["calibration5"]) > max(seeds["test"])
     every = test + calib + dev + calib2 + dev2 + dev3 + dev4 + dev5 + dev6 + cal3 + cal4 + dev7 + dev8
+    every += sweep.plan("calibration5")
     for c in reversed(every):     # drawn in another order, one by one: the same cases
         assert sweep.case(c["seed"]) == c
     keys = [sweep.case_key(c) for c in every]

@@ -24,11 +24,11 @@ from dataclasses import replace
 import _study
 
 from gymbar.lab import sweep
-from gymbar.lab.sessions import START_BELOW, candidate_residuals
+from gymbar.lab.sessions import SPREAD_BELOW, START_BELOW, candidate_residuals
 
 STAMP = "tools/amplitude_study.py"
 #: rad below the handstand: the wide trial set's releases
-WIDE = (0.08, 1.8)
+WIDE = SPREAD_BELOW
 CAUSES = ("nonlinear_shoulder", "active_shoulder")
 
 

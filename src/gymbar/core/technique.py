@@ -18,10 +18,13 @@ from gymbar.core.channels import Channels
 from gymbar.core.model import ModelOptions
 from gymbar.core.simulate import initial_state, simulate
 
-__all__ = ["SIM_SPAN", "START_BELOW", "Technique", "bump", "step", "joint_angles", "bottom_time", "hanging_start"]
+__all__ = ["SIM_SPAN", "START_BELOW", "SPREAD_BELOW", "Technique", "bump", "step", "joint_angles", "bottom_time", "hanging_start"]
 
 SIM_SPAN = 2.6          # s simulated from the release near handstand
 START_BELOW = (0.08, 0.3)   # rad below the handstand: the range the virtual lab draws each release from
+#: rad below the handstand: releases of trials of different amplitude, from near the handstand down
+#: to 13 degrees below the horizontal (the lab's what-if and its split ``calibration5``)
+SPREAD_BELOW = (0.08, 1.8)
 
 
 @dataclass

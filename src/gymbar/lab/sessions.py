@@ -43,7 +43,7 @@ from gymbar.core.markers import MARKER_COLUMNS, marker_lines
 from gymbar.core.model import ModelOptions
 from gymbar.core.parameters import example_model, model_parameters
 from gymbar.core.simulate import initial_state, simulate
-from gymbar.core.technique import SIM_SPAN, START_BELOW, Technique, joint_angles
+from gymbar.core.technique import SIM_SPAN, SPREAD_BELOW, START_BELOW, Technique, joint_angles
 from gymbar.files import write_json_atomic
 from gymbar.lab import STAMP, truth as truth_sim
 from gymbar.lab.effects import FIRST_EFFECTS, REFERENCE, Effect, build_truth, draw_effect
@@ -52,7 +52,7 @@ from gymbar.session import write_session
 
 __all__ = ["MARGIN", "SessionSpec", "bottom_time", "simulate_trial", "effect_signature", "base_residual",
            "magnitude_for_signature", "session_signature", "calibrate", "make_session", "write_truth",
-           "BOOK_DATASETS", "residual_signature"]
+           "BOOK_DATASETS", "residual_signature", "START_BELOW", "SPREAD_BELOW"]
 
 MARGIN = 0.25           # s recorded beyond each end of the window (for the filter)
 
@@ -79,15 +79,21 @@ class SessionSpec:
     #: rad: the range each trial's release angle is drawn from, below the handstand
     #: (:meth:`gymbar.core.technique.Technique.draw`).  The sweeps' sessions all use the default, swings
     #: from near the handstand of much the same amplitude; a wider range gives trials of different
-    #: amplitude (a what-if for the book: ``tools/amplitude_study.py``)
+    #: amplitude (:data:`SPREAD_BELOW`: the book's what-if, ``tools/amplitude_study.py``, and the
+    #: sweep's split ``calibration5``)
     start_below: tuple = START_BELOW
+
+    @property
+    def other_releases(self) -> bool:
+        """Whether the trials are released from a range other than the lab's (:data:`START_BELOW`)."""
+        return tuple(self.start_below) != START_BELOW
 
     def to_json(self) -> dict:
         out = {"seed": self.seed, "effects": [{"name": e.name, "law": e.law, "magnitude": e.magnitude,
                                                "shape": e.shape} for e in self.effects],
                "n_trials": self.n_trials, "rate": self.rate, "noise": self.noise, "cutoff": self.cutoff,
                "duration": self.duration, "real_lab": self.real_lab, "uncertainty": self.uncertainty}
-        if tuple(self.start_below) != START_BELOW:      # the sweeps' truth files stay as they were
+        if self.other_releases:      # the sweeps' truth files stay as they were
             out["start_below"] = list(self.start_below)
         return out
 
@@ -199,7 +205,7 @@ def simulate_trial(spec: SessionSpec, rng, skin=None) -> tuple:
     meas = Measurement(rate=spec.rate, noise=spec.noise, cutoff=spec.cutoff, duration=spec.duration,
                        start=float(rng.uniform(MARGIN, latest)), clock_offset=float(np.round(rng.uniform(0, 120), 3)),
                        mirror=bool(rng.random() < 0.5))
-    if tuple(spec.start_below) != START_BELOW:
+    if spec.other_releases:
         # releases from another range: the window keeps the bottom where the lab's release of the same
         # draw would have it (a swing released lower reaches its bottom sooner, and a window drawn from
         # the release could start after it), within the simulated span

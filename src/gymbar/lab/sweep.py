@@ -1,6 +1,6 @@
 """The blind sweep: the diagnosis on virtual-lab sessions it has never seen (``gymbar sweep``).
 
-**The plan** (:func:`plan`).  Thirteen splits with disjoint seeds: ``calibration`` and ``calibration2``
+**The plan** (:func:`plan`).  Fourteen splits with disjoint seeds: ``calibration`` and ``calibration2``
 (seeds from :data:`SEEDS` ``["calibration"]`` and ``["calibration2"]``, to tune the diagnosis's
 thresholds on; the second, added on 2026-12-20 because a gap seen on the first's 54 sessions did not
 hold on new seeds, has the test split's composition), ``test`` (seeds from ``SEEDS["test"]``, to
@@ -20,7 +20,12 @@ changed, so they can no longer measure it blind; each was replaced by fresh seed
 that its cases can be run again.  ``calibration3`` (seeds from 170000, the calibration split's
 composition) and ``calibration4`` (from 190000, the test split's) were added on 2026-12-24 with the
 bar's dry friction in the lab (:data:`FITTINGS_FROM`), to calibrate a damping candidate with a
-quadratic drag on: that candidate holds every damping law the lab had before.  The test split
+quadratic drag on: that candidate holds every damping law the lab had before.  ``calibration5``
+(from 270000, the test split's composition, added on 2026-12-24) is the one split whose trials are
+not released near the handstand as the lab's are: each trial's release is drawn 0.08-1.8 rad below
+it (:data:`RELEASES`), so that a session holds swings of different amplitude, the recording that
+chapter 7 found parts a stiffening shoulder from a pull; it measures the rules on such sessions
+and is where any rule for them would be chosen.  The test split
 (seeds from 250000, drawn like ``calibration4``, with the bar's dry friction) holds
 
 * 20 sessions with nothing hidden (``none``; 10 of them low-pass filtered),
@@ -87,6 +92,7 @@ import numpy as np
 
 from gymbar.batch import PARENT_ENV, workdir
 from gymbar.core.parameters import example_model
+from gymbar.core.technique import SPREAD_BELOW, START_BELOW
 from gymbar.lab.effects import EFFECTS, FIRST_EFFECTS, OUTSIDE, REFERENCE, VOCABULARY, Effect, build_truth, draw_effect
 
 __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "label", "run_case", "judge", "verdict_text", "wilson",
@@ -96,7 +102,7 @@ __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "labe
 SEEDS = {"calibration": 10000, "calibration2": 30000, "development": 50000, "development2": 70000,
          "development3": 90000, "development4": 110000, "development5": 130000, "development6": 150000,
          "calibration3": 170000, "calibration4": 190000, "development7": 210000, "development8": 230000,
-         "test": 250000}
+         "test": 250000, "calibration5": 270000}
 #: a split whose first seed is at least this draws the bar damping's laws with the bar's dry
 #: friction (:data:`gymbar.lab.effects.EFFECTS`); one below, from the families it was first drawn
 #: from (:data:`gymbar.lab.effects.FIRST_EFFECTS`), so that its cases stay those its records hold
@@ -115,6 +121,11 @@ COMPOSITION["development8"] = dict(COMPOSITION["test"])
 COMPOSITION["calibration2"] = dict(COMPOSITION["test"])        # the second calibration split
 COMPOSITION["calibration3"] = dict(COMPOSITION["calibration"])  # the two calibration splits of the lab with
 COMPOSITION["calibration4"] = dict(COMPOSITION["test"])         # the bar's dry friction (FITTINGS_FROM)
+COMPOSITION["calibration5"] = dict(COMPOSITION["test"])         # trials of different amplitude (RELEASES)
+#: rad below the handstand: the range each trial's release is drawn from in a split that does not
+#: release near the handstand as the lab does (:data:`gymbar.lab.sessions.START_BELOW`); its cases
+#: carry it as ``start_below`` (the other splits' cases are what their records hold)
+RELEASES = {"calibration5": SPREAD_BELOW}
 #: where each split's results go by default: data/sweep/<split>.json, the test split's data/sweep/sweep.json
 OUT = {split: f"data/sweep/{'sweep' if split == 'test' else split}.json" for split in SEEDS}
 PAIRS = tuple(itertools.combinations(VOCABULARY, 2))
@@ -203,7 +214,8 @@ def case(seed: int) -> dict:
             "hidden": [n for n in names if n in VOCABULARY], "outside": [n for n in names if n in OUTSIDE],
             "rate": rate, "noise": noise, "cutoff": cutoff if filtered else None,
             "uncertainty": "stated" if slot % 2 == 0 else "none",
-            "n_trials": N_TRIALS, "duration": DURATION, "real_lab": True}
+            "n_trials": N_TRIALS, "duration": DURATION, "real_lab": True,
+            **({"start_below": list(RELEASES[split])} if split in RELEASES else {})}
 
 
 def plan(split: str = "test") -> list[dict]:
@@ -250,7 +262,7 @@ def session_spec(c: dict):
     effects = tuple(Effect(e["name"], e["law"], REFERENCE[e["name"]], e["shape"]) for e in c["effects"])
     spec = SessionSpec(seed=c["seed"], effects=effects, n_trials=c["n_trials"], rate=c["rate"], noise=c["noise"],
                        cutoff=c["cutoff"], duration=c["duration"], real_lab=c["real_lab"],
-                       uncertainty=c["uncertainty"])
+                       uncertainty=c["uncertainty"], start_below=tuple(c.get("start_below", START_BELOW)))
     return calibrate(spec, [e["ratio"] for e in c["effects"]])
 
 
