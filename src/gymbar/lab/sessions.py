@@ -77,10 +77,10 @@ class SessionSpec:
     uncertainty: str = "stated"
     model: dict = field(default_factory=example_model)
     #: rad: the range each trial's release angle is drawn from, below the handstand
-    #: (:meth:`gymbar.core.technique.Technique.draw`).  The sweeps' sessions all use the default, swings
-    #: from near the handstand of much the same amplitude; a wider range gives trials of different
-    #: amplitude (:data:`SPREAD_BELOW`: the book's what-if, ``tools/amplitude_study.py``, and the
-    #: sweep's split ``calibration5``)
+    #: (:meth:`gymbar.core.technique.Technique.draw`).  The default gives swings from near the
+    #: handstand of much the same amplitude (every sweep split's sessions but those of
+    #: :data:`gymbar.lab.sweep.RELEASES`); a wider range gives trials of different amplitude
+    #: (:data:`SPREAD_BELOW`: the book's what-if, ``tools/amplitude_study.py``, and those splits)
     start_below: tuple = START_BELOW
 
     @property
