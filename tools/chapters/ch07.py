@@ -2663,18 +2663,29 @@ def grid_replay(records, **rules):
     return lab_sweep.summarize(out), lost
 
 
-if all(sw is not None for sw in current_runs):
-    cal_now = [rec for sw in current_runs for rec in sw["cases"] if "error" not in rec]
-    grid_rows = []
+def grid_table(records):
+    """Every combination of GRID replayed on ``records``: the sessions right at a signature >= 2 (of
+    how many), the false alarms, and the sessions the replay could not judge."""
+    rows = []
     for values in itertools.product(*GRID.values()):
         rules = dict(zip(GRID, values))
-        s_, lost = grid_replay(cal_now, **rules)
-        grid_rows.append({**rules, "right at signature >= 2": s_["accuracy_signature_ge_2"]["k"],
-                          "of": s_["accuracy_signature_ge_2"]["n"], "false alarms": s_["false_alarm_rate"]["k"],
-                          "not replayable": lost})
-    grid_tab = pd.DataFrame(grid_rows)
-    today = grid_tab[(grid_tab.second_retain == dg.SECOND_RETAIN) & (grid_tab.second_held == dg.SECOND_HELD)
-                     & (grid_tab.second_structure == dg.SECOND_STRUCTURE)].iloc[0]
+        s_, lost = grid_replay(records, **rules)
+        rows.append({**rules, "right at signature >= 2": s_["accuracy_signature_ge_2"]["k"],
+                     "of": s_["accuracy_signature_ge_2"]["n"], "false alarms": s_["false_alarm_rate"]["k"],
+                     "not replayable": lost})
+    return pd.DataFrame(rows)
+
+
+def today_of(tab):
+    """The row of today's rules in a `grid_table`."""
+    return tab[(tab.second_retain == dg.SECOND_RETAIN) & (tab.second_held == dg.SECOND_HELD)
+               & (tab.second_structure == dg.SECOND_STRUCTURE)].iloc[0]
+
+
+if all(sw is not None for sw in current_runs):
+    cal_now = [rec for sw in current_runs for rec in sw["cases"] if "error" not in rec]
+    grid_tab = grid_table(cal_now)
+    today = today_of(grid_tab)
     n_ge2 = int(today["of"])
     print(f"{len(grid_tab)} combinations on {len(cal_now)} sessions ({n_ge2} in the vocabulary at a signature >= 2):")
     print(f"  right at signature >= 2: {grid_tab['right at signature >= 2'].min()}-{grid_tab['right at signature >= 2'].max()} "
@@ -2709,6 +2720,86 @@ noise in four of the six single-effect sessions among the twelve calibration mis
 a held pull, one more filtered at 6.6 Hz, and a dry friction in the fittings), and second effects the first cause's model takes up.
 Closing the gap needs sessions that carry more information about these effects, or
 candidates that the lab's families cannot mimic one with another, not other thresholds.
+''')
+
+md(r'''
+### Trials of different amplitude on a whole calibration split (seeds 270000 and up)
+
+The what-if above took fifteen read sessions. Would trials of different amplitude move the goal?
+A calibration split, `calibration5` (seeds 270000 and up, the test split's composition), releases
+every trial 0.08-1.8 rad below the handstand (`lab_sweep.RELEASES`; each effect's magnitude set
+on the session's own trials, as in every split). It was diagnosed on today's code
+(`gymbar sweep --split calibration5`, 72 minutes on two cores; data/README.md names the code and
+the command), beside the calibration split of seeds 190000 and up, with the lab's releases, run
+on the same rules. What would be done with it was written down before any of its records was read:
+if today's second-round thresholds were within one session of the best of the grid above on it,
+they would stay; otherwise they would be chosen on the three calibration splits pooled; then a
+blind split of such trials would measure them.
+''')
+
+code(r'''
+# seeds 270000+: every trial released 0.08-1.8 rad below the handstand (lab_sweep.RELEASES)
+spread = load(Path(sweep_file).with_name("calibration5.json"))
+lab_now = current_now["calibration4"]           # seeds 190000+: the lab's releases, the same rules
+if spread is not None and lab_now is not None:
+    assert all(rec["case"]["start_below"] == list(lab_sweep.RELEASES["calibration5"]) for rec in spread["cases"])
+    blind_report((("seeds 190000+, the lab's releases", lab_now["cases"]),
+                  ("seeds 270000+, releases 0.08-1.8 rad", spread["cases"])), spread, "seeds 270000+")
+    wrong_at_2(spread)
+    absorbed = {}
+    for name, sw in (("lab's releases (190000+)", lab_now), ("releases 0.08-1.8 rad (270000+)", spread)):
+        singles = [rec for rec in sw["cases"] if rec["kind"] == "single"]
+        absorbed[name] = pd.Series([rec["residual_signature_over_noise"] for rec in singles],
+                                   index=[rec["hidden"][0] for rec in singles]).groupby(level=0).median()
+    print("median residual signature of the single effects (x the noise; what no base-model fit absorbs):")
+    display(pd.DataFrame(absorbed).round(2))
+    spread_grid = grid_table([rec for rec in spread["cases"] if "error" not in rec])
+    pooled_grid = grid_table([rec for sw in (*current_runs, spread) for rec in sw["cases"] if "error" not in rec])
+    for name, tab in (("seeds 270000+", spread_grid), ("the three calibration splits pooled", pooled_grid)):
+        k = tab["right at signature >= 2"]
+        print(f"the grid on {name}: right at signature >= 2 {k.min()}-{k.max()} of {int(tab['of'].iloc[0])} "
+              f"(today's rules {int(today_of(tab)['right at signature >= 2'])}; the most in "
+              f"{int((k == k.max()).sum())} of {len(tab)} combinations), false alarms at most {tab['false alarms'].max()}")
+    display(pooled_grid.sort_values("right at signature >= 2", ascending=False).head(4).set_index(list(GRID)))
+else:
+    print("data/sweep/calibration5.json or data/sweep/current/calibration4_current.json is not there "
+          "(data/README.md names their commands)")
+''')
+
+md(r'''
+The spread trials leave more of each effect for the candidates: the median residual signature of
+the single dampings rises from 0.48 to 0.75 of the noise and of the pulls from 0.40 to 0.51 (the
+stiffenings and spines hardly move). Single effects at twice the noise or more are named right in
+47 of 48 sessions, against 45 of 48 with the lab's releases. **But the goal does not move:** right
+at twice the noise 53 of 60 (0.88) against 52 of 60, no false alarm on either. What is left is the
+sessions with two effects, 6 of 12 right (7 of 12 with the lab's releases), and in four of the six
+misses the diagnosis says `unexplained` (one of five with the lab's releases): it sees that the
+first cause does not account for the data, and the second-round tests turn the true second away.
+(The flag comes more often with these trials: on 7 of the 92 sessions with nothing or vocabulary
+effects hidden, five wrong verdicts and two right ones, against 2 of 92; and one elbow of four at
+twice the noise, 270099, was named a pull unflagged.) They turn it away by the rules built against
+mimicry. In 270080 (a dry friction in the fittings
+and a stiffening) the damping gained 0.21 on top of the stiffening, far beyond its null, and left
+0.64 of the structure the stiffening left (`SECOND_STRUCTURE` admits 0.5): the candidate's viscous
+law is not the fittings' friction. In 270090 and 270091 (a spine with a stiffening, a spine with
+a pull) the spine's model took up the other effect, which kept 0.36 and 0.02 of its gain alone
+(`SECOND_RETAIN` asks 0.47). In 270083 the ramp to a held pull gained 0.006 on top of the
+stiffening against a threshold of 0.007, and in 270087 (a damping and a ramp, filtered at 6.3 Hz)
+a spine stood in for the ramp.
+
+By the plan written before the run, today's rules are two sessions short of the grid's best on
+this split (53 against 55, which three combinations reach), so the grid was read on the three
+calibration splits pooled: 130 to 134 of 151, today's rules 132, one combination 134
+(`SECOND_RETAIN` 0.6, `SECOND_HELD` 0.45, `SECOND_STRUCTURE` 0.7). That plan would adopt it; it is
+not adopted, and this is a departure from the plan, said here: two sessions of 151 (1.3 %) at a
+single point of an 80-point grid is the grid's noise, not a finding, and no blind split of 60
+sessions at twice the noise could tell it from today's rules (its interval is about 13 points
+wide). No combination reaches 0.90 on the three calibration splits pooled (134 of 151 is 0.89).
+So the question the last sections left open has an answer: trials of different amplitude make
+single effects stand out more and part a stiffening from a pull where nothing else is hidden, but
+they do not carry the diagnosis to 95 % at twice the noise. The gap is the two-effect sessions,
+and there it is the model, not the recording: a candidate whose law is not the lab's leaves
+structure that the mimicry guards read as mending the first cause's law.
 ''')
 
 md(r'''
@@ -2795,7 +2886,11 @@ md(r'''
   0.05-0.17), so the pair is below what five such trials resolve; trials of different amplitude
   would part them (noise-free, a pull removes 0.87 of a stiffening's residual power with the
   lab's releases and 0.46 with releases spread to below the horizontal: the section "Would trials
-  of different amplitude part them?"). The converse was as common: a false second stiffening or pull on
+  of different amplitude part them?"). Such trials do not mend two effects in general, though: on
+  a whole calibration split of them (seeds 270000 and up) 6 of the 12 two-effect sessions were
+  right, four of the misses flagged `unexplained`, the true second turned away by the guards
+  against mimicry (a damping law not the candidate's that leaves structure, a spine's model that
+  takes up a pull). The converse was as common: a false second stiffening or pull on
   top of a single spine or pull (four of the nine misses on seeds 230000 and up). Most of those came
   from a first cause's model left in a poorer minimum, which `REFIT_MARGIN` now mends; on seeds
   250000 and up no single effect at twice the noise was given a false second.
