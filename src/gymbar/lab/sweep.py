@@ -123,7 +123,7 @@ COMPOSITION["calibration3"] = dict(COMPOSITION["calibration"])  # the two calibr
 COMPOSITION["calibration4"] = dict(COMPOSITION["test"])         # the bar's dry friction (FITTINGS_FROM)
 COMPOSITION["calibration5"] = dict(COMPOSITION["test"])         # trials of different amplitude (RELEASES)
 #: rad below the handstand: the range each trial's release is drawn from in a split that does not
-#: release near the handstand as the lab does (:data:`gymbar.lab.sessions.START_BELOW`); its cases
+#: release near the handstand as the lab does (:data:`gymbar.core.technique.START_BELOW`); its cases
 #: carry it as ``start_below`` (the other splits' cases are what their records hold)
 RELEASES = {"calibration5": SPREAD_BELOW}
 #: where each split's results go by default: data/sweep/<split>.json, the test split's data/sweep/sweep.json
