@@ -76,3 +76,31 @@ def test_rerun_cases_takes_releases_as_two_ordered_angles(monkeypatch):
                 ["--start-below", "-0.1", "1.0"]):
         with pytest.raises(SystemExit, match="--start-below"):
             rerun._start_below(list(bad))
+
+
+def test_the_order_study_forces_the_first_naming_alone_and_puts_the_rule_back(monkeypatch):
+    """``tools/order_study.py``: the runner-up is the significant first-round candidate with the
+    largest held-out gain beside the first cause named (none without one), and inside
+    ``first_named`` only the first naming is forced, and only to a significant candidate."""
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    order = importlib.import_module("order_study")
+    from gymbar.analysis import diagnosis as dg
+
+    rec = {"causes": ["two_segment_torso"], "candidates": [
+        {"cause": "bar_damping", "significant": False, "heldout_gain": 0.5},
+        {"cause": "active_shoulder", "significant": True, "heldout_gain": 0.17},
+        {"cause": "nonlinear_shoulder", "significant": True, "heldout_gain": 0.05},
+        {"cause": "two_segment_torso", "significant": True, "heldout_gain": 0.19}]}
+    assert order.runner_up(rec) == "active_shoulder"
+    assert order.runner_up({**rec, "causes": []}) is None
+    assert order.runner_up({**rec, "candidates": rec["candidates"][-1:]}) is None
+    rule = dg._name
+    gains, explains = {"two_segment_torso": 0.19, "active_shoulder": 0.17}, ["two_segment_torso"]
+    assert rule(gains, explains, {}) == "two_segment_torso"
+    with order.first_named("active_shoulder"):
+        assert dg._name(gains, explains, {}) == "active_shoulder"
+        assert dg._name(gains, explains, {}) == "two_segment_torso"      # every later naming: the rule's
+    assert dg._name is rule
+    with order.first_named("bar_damping"):                               # not significant: the rule's
+        assert dg._name(gains, explains, {}) == "two_segment_torso"
+    assert dg._name is rule
