@@ -85,8 +85,9 @@ def test_only_the_splits_named_in_releases_release_their_trials_elsewhere():
         below = sweep.RELEASES.get(split)
         assert all(c.get("start_below") == (None if below is None else list(below)) for c in cases), split
         none = next(c for c in cases if c["kind"] == "none")      # no effect to calibrate: no simulation
-        assert sweep.session_spec(none).start_below == (START_BELOW if below is None else below), split
-        assert sweep.session_spec(none).other_releases == (below is not None)
+        spec = sweep.session_spec(none)
+        assert spec.start_below == (START_BELOW if below is None else below), split
+        assert spec.other_releases == (below is not None)
 
 
 def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone():
