@@ -181,3 +181,21 @@ def test_a_candidate_fitted_to_noise_free_data_leaves_no_more_than_the_base_mode
         assert fits[cause]["rms_m"] <= base + 1e-6
     assert fits["bar_damping"]["rms_m"] < 0.2 * base
     assert fits["bar_damping"]["rms_m"] < fits["nonlinear_shoulder"]["rms_m"]
+
+
+def test_two_candidates_fitted_together_leave_no_more_than_the_better_one_alone_and_remove_both_effects():
+    """``candidate_residuals`` with a pair (a tuple): fitted together from the better single's fit,
+    the pair cannot end above it (a least-squares descent from its point); on a noise-free session
+    with a damping and a stiffening hidden it removes most of what either leaves alone."""
+    from gymbar.lab.sessions import candidate_residuals
+
+    from gymbar.lab.effects import draw_effect
+
+    stiffening = draw_effect("nonlinear_shoulder", np.random.default_rng(12), law="exponential")
+    spec = SessionSpec(seed=12, effects=(Effect("bar_damping", "linear", 60.0), stiffening), n_trials=2, duration=1.0)
+    fits = candidate_residuals(spec, {"bar_damping": "bar_damping", "nonlinear_shoulder": "nonlinear_shoulder",
+                                      "pair": ("bar_damping", "nonlinear_shoulder")})
+    single = min(fits["bar_damping"]["rms_m"], fits["nonlinear_shoulder"]["rms_m"])
+    assert fits["base"]["rms_m"] > 0.1 * spec.noise and single < fits["base"]["rms_m"]
+    assert fits["pair"]["rms_m"] <= single + 1e-6
+    assert fits["pair"]["rms_m"] < 0.5 * single

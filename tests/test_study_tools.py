@@ -104,3 +104,35 @@ def test_the_order_study_forces_the_first_naming_alone_and_puts_the_rule_back(mo
     with order.first_named("bar_damping"):                               # not significant: the rule's
         assert dg._name(gains, explains, {}) == "two_segment_torso"
     assert dg._name is rule
+
+
+def test_the_pair_study_measures_what_the_pair_removes_beyond_the_better_single(monkeypatch):
+    """``tools/pair_residuals.py``: beyond the better single candidate, the pair removes
+    ``sqrt(single^2 - pair^2)`` (noise units); nothing when the pair leaves as much."""
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    pairs = importlib.import_module("pair_residuals")
+    best, beyond = pairs.beyond_first({"base": 1.0, "a": 0.5, "b": 0.3, "pair": 0.24})
+    assert best == "b" and beyond == pytest.approx(0.18)
+    assert pairs.beyond_first({"base": 1.0, "a": 0.5, "b": 0.3, "pair": 0.3 + 1e-9}) == ("b", 0.0)
+
+
+def test_the_timing_study_moves_every_trials_key_by_the_lab_clock_and_puts_the_preparation_back(monkeypatch):
+    """``tools/timing_study.py``: inside ``keyed_to`` each prepared trial's bottom becomes its lab
+    key plus the session's mean difference (the differences between trials are the lab's), the
+    differences are reported, and ``fitting.prepare_trials`` is the original again after the block."""
+    from types import SimpleNamespace
+
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    timing = importlib.import_module("timing_study")
+    from gymbar.analysis import fitting
+
+    original = fitting.prepare_trials
+    made = lambda session: [SimpleNamespace(name="a", t_ref=0.50), SimpleNamespace(name="b", t_ref=0.62)]
+    monkeypatch.setattr(fitting, "prepare_trials", made)
+    seen = []
+    with timing.keyed_to({"a": 0.48, "b": 0.56}, seen):
+        trials = fitting.prepare_trials(None)
+    assert seen == pytest.approx([0.02, 0.06])
+    assert [t.t_ref for t in trials] == pytest.approx([0.52, 0.60])
+    assert fitting.prepare_trials is made
+    monkeypatch.setattr(fitting, "prepare_trials", original)

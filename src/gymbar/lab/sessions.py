@@ -327,8 +327,11 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     draws otherwise, as in :func:`residual_signature`), the base model fitted once by
     :func:`gymbar.analysis.diagnosis.fit_base`, then each candidate from that fit with its own
     parameters at zero, as the diagnosis starts it (weighted as a session with ``spec``'s noise).
-    ``causes``: candidates' names, or ``{label: name or CandidateSpec}`` (candidates of other forms,
-    :func:`gymbar.analysis.fitting.with_pulses`, under labels of their own).
+    ``causes``: candidates' names, or ``{label: name or CandidateSpec or tuple of them}``
+    (candidates of other forms, :func:`gymbar.analysis.fitting.with_pulses`, under labels of their
+    own; a tuple: those candidates fitted together, from the fit of whichever of them, fitted alone
+    under its own label, left least, else from the base fit, as the diagnosis's second round starts
+    from its first cause).
     Returns ``{"base" or cause or label: {"rms_m", "converged", "iterations", "shifts_se"}}``,
     ``shifts_se`` the fitted base values' shifts from their reported ones in standard errors
     (``{"hand.friction_coefficient": ...}``, as the diagnosis's ``parameters`` report them).
@@ -339,7 +342,7 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     import tempfile
     from dataclasses import replace
 
-    from gymbar.analysis.diagnosis import FIT_MAX_ITER, FIT_TOL, fit_base
+    from gymbar.analysis.diagnosis import FIT_MAX_ITER, FIT_TOL, _embed, fit_base
     from gymbar.analysis.fitting import Problem, fit, prepare_trials
     from gymbar.session import read_session
 
@@ -355,11 +358,20 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     out = {"base": entry(base)}
     if not isinstance(causes, dict):
         causes = {c: c for c in causes}
+    singles = {}                       # a cause fitted alone: (its problem, its fit), for the tuples
     for label, cause in causes.items():
-        p = Problem(session.model, trials, (cause,), nm)
-        # the base fit's values, the candidate's parameters at zero (the base model, to the integrator's error)
+        together = tuple(cause) if isinstance(cause, tuple) else (cause,)
+        p = Problem(session.model, trials, together, nm)
+        # the base fit's values, the candidates' parameters at zero (the base model, to the integrator's error)
         z0 = np.concatenate([base.z[:base_p.n_shared], np.zeros(p.n_cause), base.z[base_p.n_shared:]])
-        out[label] = entry(fit(p, z0, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4))
+        starts = [singles[c] for c in together if c in singles]
+        if len(together) > 1 and starts:
+            src, f0 = min(starts, key=lambda s: s[1].rms)
+            z0 = _embed(src, f0.z, p)
+        f = fit(p, z0, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4)
+        if len(together) == 1 and isinstance(cause, str):
+            singles[cause] = (p, f)
+        out[label] = entry(f)
     return out
 
 
