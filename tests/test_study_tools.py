@@ -9,6 +9,7 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 STUDY = Path(__file__).resolve().parent.parent / "tools" / "_study.py"
@@ -136,3 +137,39 @@ def test_the_timing_study_moves_every_trials_key_by_the_lab_clock_and_puts_the_p
     assert [t.t_ref for t in trials] == pytest.approx([0.52, 0.60])
     assert fitting.prepare_trials is made
     monkeypatch.setattr(fitting, "prepare_trials", original)
+
+
+def test_the_timing_studys_key_search_finds_each_trials_own_best_key(monkeypatch):
+    """``tools/timing_study.py --fitted``: each trial's key is moved to where that trial's own
+    residual is least (a grid of +-60 ms, refined by a parabola: exact for a quadratic), the other
+    trials' keys untouched while it is searched, then the model fitted again; the moves are returned."""
+    from types import SimpleNamespace
+
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    timing = importlib.import_module("timing_study")
+    from gymbar.analysis import fitting
+
+    target = [0.513, 0.4785]
+    trials = [SimpleNamespace(t_ref=0.5), SimpleNamespace(t_ref=0.5)]
+    refits = []
+    problem = SimpleNamespace(
+        trials=trials, _channels={}, frozen={},
+        trial_residual=lambda tr, z, k: np.array([tr.t_ref - target[k], 0.01]))
+    monkeypatch.setattr(fitting, "fit", lambda p, z, **kw: refits.append(z) or SimpleNamespace(z=z))
+    f, moves = timing.search_keys(problem, SimpleNamespace(z="z0"), rounds=2)
+    assert moves == pytest.approx([0.013, -0.0215], abs=1e-12)
+    assert [t.t_ref for t in trials] == pytest.approx(target, abs=1e-12)
+    assert len(refits) == 2 and f.z == "z0"
+
+
+def test_the_timing_study_takes_rounds_only_with_the_key_search(monkeypatch, tmp_path, capsys):
+    """``--rounds N`` needs ``--fitted`` and a count of at least 1, and is refused naming itself
+    before any session is made."""
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    timing = importlib.import_module("timing_study")
+    out = str(tmp_path / "t.json")
+    for argv in (["1", "--rounds", "3", "--out", out], ["1", "--fitted", "--rounds", "0", "--out", out],
+                 ["1", "--fitted", "--out", out, "--rounds"]):
+        assert timing.main(argv) == 2
+        assert "--rounds" in capsys.readouterr().err
+    assert not (tmp_path / "t.json").exists()

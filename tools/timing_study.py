@@ -15,10 +15,13 @@ noise units) of the base model, of each hidden effect's candidate and, for two, 
 twice: as the diagnosis keys them (``data``), and with every trial's key moved to the lab's own
 (``lab``: the lab's key plus the session's mean difference, so that the profile's window stays
 where it was; an oracle no analysis of measured data has).  What the ``lab`` fits remove beyond the
-``data`` fits is the clock's doing.  Read sessions; the diagnosis is not changed.  Usage (three to
-six minutes per session on one core):
+``data`` fits is the clock's doing.  With ``--fitted [--rounds N]`` a third keying, found from the data alone
+(``fitted``: :func:`search_keys`, each trial's key moved on a grid of +-60 ms with everything else
+held, the candidates fitted again, N rounds, default 2), shows whether a candidate with a key of its own per
+trial could find what the oracle is given.  Read sessions; the diagnosis is not changed.  Usage
+(three to six minutes per session on one core, twice that with ``--fitted``):
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python tools/timing_study.py --jobs 2 --out FILE SEED [SEED ...]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python tools/timing_study.py [--fitted [--rounds N]] --jobs 2 --out FILE SEED [SEED ...]
 """
 import json
 import tempfile
@@ -31,6 +34,7 @@ import numpy as np
 import _study
 
 from gymbar.analysis import fitting
+from gymbar.analysis.diagnosis import FIT_MAX_ITER, FIT_TOL
 from gymbar.lab import sweep
 from gymbar.lab.sessions import candidate_residuals, make_session
 
@@ -68,6 +72,42 @@ def keyed_to(keys: dict, seen: list):
         fitting.prepare_trials = original
 
 
+#: s, the moves of a trial's key that :func:`search_keys` tries (then refined by a parabola)
+KEY_GRID = tuple(np.round(np.arange(-0.06, 0.0601, 0.01), 3))
+#: set by ``--fitted [--rounds N]``: the study also searches each trial's key from the data
+#: (:func:`search_keys`, N rounds, default 2)
+FITTED = False
+ROUNDS = 2
+
+
+def search_keys(problem, fit_, rounds: int = 2) -> tuple:
+    """Each trial's key (``t_ref``, s) moved to where the fitted model at ``fit_``'s point predicts
+    that trial best, everything else held (:data:`KEY_GRID`, refined by a parabola through the best
+    point and its neighbours), then every parameter fitted again; ``rounds`` times.  Returns the
+    last fit and the moves (s, per trial, from the data's bottoms).  The problem's trials keep the
+    moved keys."""
+    start = [tr.t_ref for tr in problem.trials]
+    f = fit_
+    for _ in range(rounds):
+        for k, tr in enumerate(problem.trials):
+            ss = []
+            for move in KEY_GRID:
+                tr.t_ref = start[k] + move
+                problem._channels.clear()
+                problem.frozen.pop(k, None)
+                r = problem.trial_residual(tr, f.z, k)
+                ss.append(float(r @ r))
+            i = int(np.clip(np.argmin(ss), 1, len(ss) - 2))
+            a, b, c = ss[i - 1], ss[i], ss[i + 1]
+            step = KEY_GRID[1] - KEY_GRID[0]
+            shift = 0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c > 0 else 0.0
+            tr.t_ref = start[k] + KEY_GRID[i] + float(np.clip(shift, -1.0, 1.0)) * step
+        problem._channels.clear()
+        problem.frozen.clear()
+        f = fitting.fit(problem, f.z, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4)
+    return f, [tr.t_ref - s0 for tr, s0 in zip(problem.trials, start)]
+
+
 def session(seed: int) -> dict:
     """One session's clock differences (s) and noise-free residuals keyed both ways (noise units)."""
     t0 = time.perf_counter()
@@ -79,11 +119,19 @@ def session(seed: int) -> dict:
     causes = {h: h for h in c["hidden"]}
     if len(c["hidden"]) == 2:
         causes["pair"] = tuple(c["hidden"])
-    data = candidate_residuals(spec, causes)
+    kept = {}
+    data = candidate_residuals(spec, causes, problems=kept)
     diff = []
     with keyed_to(lab_keys(spec), diff):
         lab = candidate_residuals(spec, causes)
     rms = lambda fits: {k: v["rms_m"] / spec.noise for k, v in fits.items()}
+    found = {}
+    if FITTED:
+        for label in [h for h in timed] + (["pair"] if "pair" in causes else []):
+            p, f0 = kept[label]
+            f, moves = search_keys(p, f0, rounds=ROUNDS)
+            found[label] = {"residual_over_noise": f.rms * p.noise.white_sd / spec.noise, "converged": bool(f.converged),
+                            "key_moves_s": moves}
     return {"seed": seed, "split": c["split"], "kind": c["kind"], "hidden": c["hidden"],
             "laws": {e["name"]: e["law"] for e in c["effects"]}, "noise_m": spec.noise, "rate": spec.rate,
             "cutoff_hz": spec.cutoff, "bottom_minus_key_s": diff,
@@ -91,14 +139,35 @@ def session(seed: int) -> dict:
             "residual_over_noise": {"data": rms(data), "lab": rms(lab)},
             "converged": {"data": {k: v["converged"] for k, v in data.items()},
                           "lab": {k: v["converged"] for k, v in lab.items()}},
+            "fitted": found,
             "seconds": time.perf_counter() - t0}
 
 
 def line(row: dict) -> str:
     d, lab = row["residual_over_noise"]["data"], row["residual_over_noise"]["lab"]
+    found = row.get("fitted") or {}
     return (f"{row['seed']} ({' + '.join(row['hidden'])}): key spread {1e3 * row['key_spread_s']:.0f} ms; "
-            + ", ".join(f"{k} {d[k]:.3f} -> {lab[k]:.3f}" for k in d))
+            + ", ".join(f"{k} {d[k]:.3f} -> {lab[k]:.3f}"
+                        + (f" (found {found[k]['residual_over_noise']:.3f})" if k in found else "") for k in d))
+
+
+def main(argv=None) -> int:
+    import sys
+
+    global FITTED, ROUNDS
+    argv = list(sys.argv[1:] if argv is None else argv)
+    FITTED = "--fitted" in argv
+    argv = [a for a in argv if a != "--fitted"]
+    if "--rounds" in argv:
+        i = argv.index("--rounds")
+        value = argv[i + 1] if i + 1 < len(argv) else ""
+        if not (FITTED and value.isdigit() and int(value) >= 1):
+            print(f"timing_study: --rounds {value}: expected a count of at least 1, with --fitted", file=sys.stderr)
+            return 2
+        ROUNDS = int(value)
+        del argv[i:i + 2]
+    return _study.run(__doc__, STAMP, session, line, argv, extra=lambda: {"fitted_rounds": ROUNDS if FITTED else None})
 
 
 if __name__ == "__main__":
-    raise SystemExit(_study.run(__doc__, STAMP, session, line))
+    raise SystemExit(main())

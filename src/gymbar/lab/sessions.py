@@ -321,7 +321,7 @@ def _noise_model(noise: float, rate: float, cutoff: float | None):
     return NoiseModel(2.0 * noise ** 2 / rate, rate, cutoff, 4 if cutoff else 0)
 
 
-def candidate_residuals(spec: SessionSpec, causes) -> dict:
+def candidate_residuals(spec: SessionSpec, causes, problems: dict | None = None) -> dict:
     """What the base model, and the base model with each candidate of ``causes`` (one at a time),
     leave of the session ``spec``'s noise-free data: the session made again without noise (the same
     draws otherwise, as in :func:`residual_signature`), the base model fitted once by
@@ -332,7 +332,8 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     own; a tuple: those candidates fitted together, from the fit of whichever of them, fitted alone
     under its own label, left least, else from the base fit, as the diagnosis's second round starts
     from its first cause).
-    Returns ``{"base" or cause or label: {"rms_m", "converged", "iterations", "shifts_se"}}``,
+    ``problems``: a dict that receives ``{"base" or label: (Problem, Fit)}`` (for a study that goes
+    on from a fit).  Returns ``{"base" or cause or label: {"rms_m", "converged", "iterations", "shifts_se"}}``,
     ``shifts_se`` the fitted base values' shifts from their reported ones in standard errors
     (``{"hand.friction_coefficient": ...}``, as the diagnosis's ``parameters`` report them).
 
@@ -356,6 +357,8 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
     entry = lambda f: {"rms_m": float(f.rms * nm.white_sd), "converged": bool(f.converged), "iterations": int(f.iterations),
                        "shifts_se": base_p.shifts_se(f.z)}
     out = {"base": entry(base)}
+    kept = {} if problems is None else problems
+    kept["base"] = (base_p, base)
     if not isinstance(causes, dict):
         causes = {c: c for c in causes}
     singles = {}                       # a cause fitted alone: (its problem, its fit), for the tuples
@@ -371,6 +374,7 @@ def candidate_residuals(spec: SessionSpec, causes) -> dict:
         f = fit(p, z0, max_iter=FIT_MAX_ITER, tol=FIT_TOL, refresh=4)
         if len(together) == 1 and isinstance(cause, str):
             singles[cause] = (p, f)
+        kept[label] = (p, f)
         out[label] = entry(f)
     return out
 
