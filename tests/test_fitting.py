@@ -94,6 +94,52 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
         assert with_pulses(spec, *spec.basis) == spec
 
 
+def test_a_keyed_candidate_moves_each_trials_profile_by_that_trials_own_key(tmp_path):
+    """:func:`with_keys` (the what-if of ``tools/timing_study.py``): one more number per trial, after
+    its initial state; with every key at zero the model is the named candidate (the same data rows,
+    bit for bit); a key of 20 ms moves that trial's shoulder-shift channel by 20 ms (the profile at
+    ``t`` is the unkeyed one at ``t - 0.02``, to the least-squares spline's error) and no other
+    trial's; its prior row is the key over :data:`KEY_PRIOR`; the structured Jacobian gives a key's
+    column rows in its own trial only; a candidate without a time profile refuses."""
+    import pytest
+
+    from gymbar.analysis.fitting import CANDIDATES, KEY_PRIOR, KEY_SCALE, Problem, prepare_trials, with_keys
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.lab.sessions import SessionSpec, make_session
+    from gymbar.session import read_session
+
+    make_session(SessionSpec(seed=172, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    pull = CANDIDATES["active_shoulder"]
+    named = Problem(s.model, prepare_trials(s), ("active_shoulder",), nm)
+    keyed = Problem(s.model, prepare_trials(s), (with_keys(pull),), nm)
+    assert keyed.causes == ("active_shoulder",) and keyed.per_trial == 9 and keyed.n == named.n + 2
+    assert list(keyed.key_columns()) == [keyed.n_shared + 8, keyed.n_shared + 17]
+    z = named.z0()
+    z[named.n_nuis + named.n_skin:named.n_shared] = np.linspace(-1.0, 1.0, named.n_cause)
+    zk = np.concatenate([z[:named.n_shared], keyed.embed_states(named, z)])
+    data = keyed.row_blocks()[-1].start
+    assert np.array_equal(named.residual(z)[:data], keyed.residual(zk)[:data])
+
+    zk[keyed.key_columns()[0]] = 0.02 / KEY_SCALE                 # trial 0 acts 20 ms later
+    tr0, tr1 = keyed.trials
+    inner = (tr0.ts > tr0.ts[0] + 0.1) & (tr0.ts < tr0.ts[-1] - 0.1)
+    later = keyed.channels(tr0, zk).select(["u_s"])(tr0.ts[inner])[:, 0]
+    unkeyed = named.channels(named.trials[0], z).select(["u_s"])(tr0.ts[inner] - 0.02)[:, 0]
+    assert np.max(np.abs(later - unkeyed)) < 0.02 * np.max(np.abs(unkeyed))
+    np.testing.assert_array_equal(keyed.channels(tr1, zk).select(["u_s"])(tr1.ts)[:, 0],
+                                  named.channels(named.trials[1], z).select(["u_s"])(tr1.ts)[:, 0])
+    assert keyed.prior_rows(zk)[-2:] == pytest.approx([0.02 / KEY_PRIOR, 0.0])
+    J = keyed.jacobian(zk, columns=keyed.key_columns())
+    blocks = keyed.row_blocks()
+    col0 = J[:, keyed.key_columns()[0]]
+    assert np.any(col0[blocks[0]] != 0) and not np.any(col0[blocks[1]])
+    assert col0[blocks[-1]][keyed.n_shared] == pytest.approx(KEY_SCALE / KEY_PRIOR)
+    with pytest.raises(ValueError, match="bar_damping"):
+        with_keys(CANDIDATES["bar_damping"])
+
+
 def test_the_mixed_damping_candidate_is_the_linear_one_plus_a_quadratic_drag(tmp_path):
     """The named damping candidate (:data:`MIXED_DAMPING`): with its quadratic coefficient at zero
     it is the linear candidate (:data:`ANISOTROPIC_DAMPING`, a what-if) at the same viscous values,

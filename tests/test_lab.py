@@ -199,3 +199,31 @@ def test_two_candidates_fitted_together_leave_no_more_than_the_better_one_alone_
     assert fits["base"]["rms_m"] > 0.1 * spec.noise and single < fits["base"]["rms_m"]
     assert fits["pair"]["rms_m"] <= single + 1e-6
     assert fits["pair"]["rms_m"] < 0.5 * single
+
+
+def test_a_keyed_pull_recovers_the_clock_the_lab_timed_each_trial_by():
+    """The lab times a pull by the bottom of each trial's straight-body swing, which moves against
+    the data's bottom from trial to trial.  Noise-free, the pull candidate with a key per trial
+    (``fitting.with_keys``) finds those differences from the data (each within 4 ms, up to the
+    common shift its pulses take up), and leaves less than the unkeyed pull."""
+    import tempfile
+
+    from gymbar.analysis import fitting
+    from gymbar.lab.effects import draw_effect
+    from gymbar.lab.sessions import candidate_residuals
+
+    pull = draw_effect("active_shoulder", np.random.default_rng(1), law="pulse", magnitude=0.01)
+    spec = SessionSpec(seed=1, effects=(pull,), n_trials=3, duration=1.2, uncertainty="none")
+    with tempfile.TemporaryDirectory() as tmp:
+        make_session(spec, Path(tmp) / "S", Path(tmp) / "truth.json")
+        truth = json.loads((Path(tmp) / "truth.json").read_text())
+    lab = {d["trial"]: d["bottom_time_s"] - d["measurement"]["start"] for d in truth["trials"]}
+    kept = {}
+    fits = candidate_residuals(spec, {"plain": "active_shoulder",
+                                      "keyed": fitting.with_keys(fitting.CANDIDATES["active_shoulder"])}, problems=kept)
+    p, f = kept["keyed"]
+    found = np.array([p.key_of(f.z, k) for k in range(len(p.trials))])
+    true = np.array([lab[tr.name] - tr.t_ref for tr in p.trials])
+    assert np.ptp(true) > 0.02                              # the clocks do differ, by tens of ms
+    np.testing.assert_allclose(found - found.mean(), true - true.mean(), atol=0.004)
+    assert fits["keyed"]["rms_m"] < 0.7 * fits["plain"]["rms_m"]

@@ -18,10 +18,12 @@ where it was; an oracle no analysis of measured data has).  What the ``lab`` fit
 ``data`` fits is the clock's doing.  With ``--fitted [--rounds N]`` a third keying, found from the data alone
 (``fitted``: :func:`search_keys`, each trial's key moved on a grid of +-60 ms with everything else
 held, the candidates fitted again, N rounds, default 2), shows whether a candidate with a key of its own per
-trial could find what the oracle is given.  Read sessions; the diagnosis is not changed.  Usage
+trial could find what the oracle is given; with ``--keyed`` a fourth (``keyed``): the time-profiled
+candidates with a key per trial fitted with everything else (``gymbar.analysis.fitting.with_keys``).
+Read sessions; the diagnosis is not changed.  Usage
 (three to six minutes per session on one core, twice that with ``--fitted``):
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python tools/timing_study.py [--fitted [--rounds N]] --jobs 2 --out FILE SEED [SEED ...]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python tools/timing_study.py [--fitted [--rounds N]] [--keyed] --jobs 2 --out FILE SEED [SEED ...]
 """
 import json
 import tempfile
@@ -78,6 +80,8 @@ KEY_GRID = tuple(np.round(np.arange(-0.06, 0.0601, 0.01), 3))
 #: (:func:`search_keys`, N rounds, default 2)
 FITTED = False
 ROUNDS = 2
+#: set by ``--keyed``: the study also fits the time-profiled candidates with a key per trial
+KEYED = False
 
 
 def search_keys(problem, fit_, rounds: int = 2) -> tuple:
@@ -125,6 +129,11 @@ def session(seed: int) -> dict:
     with keyed_to(lab_keys(spec), diff):
         lab = candidate_residuals(spec, causes)
     rms = lambda fits: {k: v["rms_m"] / spec.noise for k, v in fits.items()}
+    keyed = {}
+    if KEYED:
+        key = lambda h: fitting.with_keys(fitting.CANDIDATES[h]) if h in timed else h
+        keyed = candidate_residuals(spec, {label: tuple(map(key, c)) if isinstance(c, tuple) else key(c)
+                                           for label, c in causes.items()})
     found = {}
     if FITTED:
         for label in [h for h in timed] + (["pair"] if "pair" in causes else []):
@@ -132,6 +141,10 @@ def session(seed: int) -> dict:
             f, moves = search_keys(p, f0, rounds=ROUNDS)
             found[label] = {"residual_over_noise": f.rms * p.noise.white_sd / spec.noise, "converged": bool(f.converged),
                             "key_moves_s": moves}
+    if keyed:
+        extra = {"keyed": rms(keyed), "keyed_converged": {k: v["converged"] for k, v in keyed.items()}}
+    else:
+        extra = {}
     return {"seed": seed, "split": c["split"], "kind": c["kind"], "hidden": c["hidden"],
             "laws": {e["name"]: e["law"] for e in c["effects"]}, "noise_m": spec.noise, "rate": spec.rate,
             "cutoff_hz": spec.cutoff, "bottom_minus_key_s": diff,
@@ -139,23 +152,27 @@ def session(seed: int) -> dict:
             "residual_over_noise": {"data": rms(data), "lab": rms(lab)},
             "converged": {"data": {k: v["converged"] for k, v in data.items()},
                           "lab": {k: v["converged"] for k, v in lab.items()}},
-            "fitted": found,
+            "fitted": found, **extra,
             "seconds": time.perf_counter() - t0}
 
 
 def line(row: dict) -> str:
     d, lab = row["residual_over_noise"]["data"], row["residual_over_noise"]["lab"]
     found = row.get("fitted") or {}
+    keyed = row.get("keyed") or {}
     return (f"{row['seed']} ({' + '.join(row['hidden'])}): key spread {1e3 * row['key_spread_s']:.0f} ms; "
             + ", ".join(f"{k} {d[k]:.3f} -> {lab[k]:.3f}"
-                        + (f" (found {found[k]['residual_over_noise']:.3f})" if k in found else "") for k in d))
+                        + (f" (found {found[k]['residual_over_noise']:.3f})" if k in found else "")
+                        + (f" (keyed {keyed[k]:.3f})" if k in keyed else "") for k in d))
 
 
 def main(argv=None) -> int:
     import sys
 
-    global FITTED, ROUNDS
+    global FITTED, ROUNDS, KEYED
     argv = list(sys.argv[1:] if argv is None else argv)
+    KEYED = "--keyed" in argv
+    argv = [a for a in argv if a != "--keyed"]
     FITTED = "--fitted" in argv
     argv = [a for a in argv if a != "--fitted"]
     if "--rounds" in argv:
@@ -166,7 +183,7 @@ def main(argv=None) -> int:
             return 2
         ROUNDS = int(value)
         del argv[i:i + 2]
-    return _study.run(__doc__, STAMP, session, line, argv, extra=lambda: {"fitted_rounds": ROUNDS if FITTED else None})
+    return _study.run(__doc__, STAMP, session, line, argv, extra=lambda: {"fitted_rounds": ROUNDS if FITTED else None, "keyed": KEYED})
 
 
 if __name__ == "__main__":

@@ -96,7 +96,7 @@ def cross_validate(problem, fit) -> CrossValidation:
     blocks = problem.row_blocks()
     n_tr = len(problem.trials)
     shared = np.arange(problem.n_shared)
-    states = [np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1)) for k in range(n_tr)]
+    states = [problem.trial_columns(k) for k in range(n_tr)]
     ss = heldout_ss(fit.jacobian, blocks, shared, states, fit.residual)[:, 0]
     held = {tr.name: float(v) for tr, v in zip(problem.trials, ss)}
     n = {tr.name: int(blocks[k].stop - blocks[k].start) for k, tr in enumerate(problem.trials)}

@@ -311,7 +311,7 @@ def _embed(src: Problem, z_src: np.ndarray, dst: Problem) -> np.ndarray:
         if c.cause in src_c:
             z[i_dst:i_dst + len(c.names)] = z_src[offs[c.cause]:offs[c.cause] + len(c.names)]
         i_dst += len(c.names)
-    z[dst.n_shared:] = z_src[src.n_shared:]
+    z[dst.n_shared:] = dst.embed_states(src, z_src)
     return z
 
 
@@ -362,7 +362,7 @@ def _fit_states(problem: Problem, z: np.ndarray, quiet: bool) -> np.ndarray:
     z = z.copy()
     blocks = problem.row_blocks()
     for k, tr in enumerate(problem.trials):
-        cols = np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1))
+        cols = problem.trial_columns(k)[:8]
         best = None
         for du in (0.0, 0.15, -0.15, 0.4, -0.4):
             zk = z.copy()
@@ -443,7 +443,7 @@ def _null_gains(problem: Problem, J: np.ndarray, cand_cols, e: np.ndarray) -> tu
     blocks = problem.row_blocks()
     n_tr = len(problem.trials)
     shared = np.array([j for j in range(problem.n_shared) if j not in set(cand_cols)])
-    states = [np.arange(problem.n_shared + 8 * k, problem.n_shared + 8 * (k + 1)) for k in range(n_tr)]
+    states = [problem.trial_columns(k) for k in range(n_tr)]
     base, ext = null.heldout_ss_pair(J, blocks, shared, states, np.asarray(cand_cols), e)
     return crossval.gain_ss(ext, base), crossval.trimmed_gain_ss(ext, base)
 

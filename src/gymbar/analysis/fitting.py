@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import copy
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -150,6 +150,10 @@ class CandidateSpec:
     #: ``len(centres) + 1`` parameters are the pulses' amplitudes and the held step's; ``()`` for a
     #: candidate with constant parameters
     basis: tuple = ()
+    #: a time-profiled candidate whose profile each trial times by a key of its own: the model then
+    #: has one more parameter per trial, its key (s, :data:`KEY_SCALE`, prior SD :data:`KEY_PRIOR`),
+    #: by which every time-profiled candidate's profile is moved in that trial (:func:`with_keys`)
+    keyed: bool = False
 
 
 def pulse_candidate(cause: str, law: str, prefix: str, scale: float, unit: str, centres, width: float,
@@ -166,6 +170,23 @@ def pulse_candidate(cause: str, law: str, prefix: str, scale: float, unit: str, 
                          basis=(centres, float(width)))
 
 
+#: s, the scale of a trial's key in the fit (:attr:`CandidateSpec.keyed`) ...
+KEY_SCALE = 0.01
+#: ... and the SD of its normal prior at zero (the data's bottom): the same action, timed a few tens
+#: of ms apart from one swing to the next
+KEY_PRIOR = 0.03
+
+
+def with_keys(spec: CandidateSpec) -> CandidateSpec:
+    """The time-profiled candidate ``spec`` with a key of each trial's own
+    (:attr:`CandidateSpec.keyed`): a what-if for a study (``tools/timing_study.py``), passed to
+    :class:`Problem` in place of the cause's name.  The lab times a pull or a spine's bend by a
+    clock that moves against the data's bottom by tens of ms from trial to trial (chapter 7)."""
+    if not spec.basis:
+        raise ValueError(f"candidate {spec.cause!r} has no time profile to key")
+    return replace(spec, keyed=True)
+
+
 def with_pulses(spec: CandidateSpec, centres, width: float) -> CandidateSpec:
     """The time-profiled candidate ``spec`` with another basis (pulses at ``centres``, s from the
     bottom, of ``width``, s), its other parameters as they are: a what-if for a study
@@ -175,8 +196,8 @@ def with_pulses(spec: CandidateSpec, centres, width: float) -> CandidateSpec:
     n = len(spec.basis[0]) + 1
     extra = tuple(zip(spec.names[n:], spec.scale[n:], spec.units[n:]))
     prefix = spec.names[n - 1].removesuffix("_held")       # pulse_candidate's name of the held step
-    return pulse_candidate(spec.cause, spec.law, prefix, spec.scale[0], spec.units[0],
-                           centres, width, extra)
+    return replace(pulse_candidate(spec.cause, spec.law, prefix, spec.scale[0], spec.units[0],
+                                   centres, width, extra), keyed=spec.keyed)
 
 
 #: the bar-damping candidate: a quadratic drag besides the anisotropic viscous terms (the core's
@@ -496,7 +517,9 @@ class Problem:
     Parameter vector ``z`` (all scaled to be of order one): nuisance base values in standard
     errors from the reported value (:data:`NUISANCE`), skin parameters in prior SDs (:data:`SKIN`),
     the causes' parameters in their scales, then 8 initial-state numbers per trial (scaled by
-    :data:`STATE_SCALE`, offset from each trial's guess).
+    :data:`STATE_SCALE`, offset from each trial's guess), followed, if a candidate is keyed
+    (:attr:`CandidateSpec.keyed`), by the trial's key (in :data:`KEY_SCALE`): :attr:`per_trial`
+    numbers per trial.
     """
 
     STATE_SCALE = np.array([0.002, 0.002, 0.01, 0.002, 0.02, 0.02, 0.1, 0.02])
@@ -530,7 +553,9 @@ class Problem:
         self.n_cause = sum(len(c.names) for c in self.cand)
         self._cause_scale = np.array([s for cs in self.cand for s in cs.scale])
         self.n_shared = self.n_nuis + self.n_skin + self.n_cause
-        self.n = self.n_shared + 8 * len(self.trials)
+        self.keyed = any(c.keyed for c in self.cand)
+        self.per_trial = 9 if self.keyed else 8
+        self.n = self.n_shared + self.per_trial * len(self.trials)
         self.skin = np.zeros(self.n_skin)
         self._skin_key = None
         self._channels = {}       # (trial, causes' parameters) -> prescribed channels, see channels()
@@ -569,8 +594,31 @@ class Problem:
 
     def x0_of(self, z, k: int) -> np.ndarray:
         """Trial ``k``'s initial state from ``z`` (``split(z)[3][k]``)."""
-        c = self.n_shared + 8 * k
+        c = self.n_shared + self.per_trial * k
         return self.trials[k].x0 + np.asarray(z, float)[c:c + 8] * self.STATE_SCALE
+
+    def key_of(self, z, k: int) -> float:
+        """Trial ``k``'s key (s: its time-profiled candidates' profiles move by it), 0 if none is keyed."""
+        return float(np.asarray(z, float)[self.n_shared + self.per_trial * k + 8]) * KEY_SCALE if self.keyed else 0.0
+
+    def key_columns(self) -> np.ndarray:
+        """The columns of ``z`` that hold the trials' keys (none if no candidate is keyed)."""
+        n_tr = len(self.trials)
+        return self.n_shared + self.per_trial * np.arange(n_tr) + 8 if self.keyed else np.zeros(0, int)
+
+    def trial_columns(self, k: int) -> np.ndarray:
+        """The columns of ``z`` that only trial ``k`` sees: its initial state (and its key)."""
+        return np.arange(self.n_shared + self.per_trial * k, self.n_shared + self.per_trial * (k + 1))
+
+    def embed_states(self, src: "Problem", z_src) -> np.ndarray:
+        """This problem's per-trial part of ``z`` from ``src``'s ``z_src``: every trial's initial
+        state, and its key where both have one (zero where only this problem has)."""
+        out = np.zeros(self.n - self.n_shared)
+        per = min(self.per_trial, src.per_trial)
+        for k in range(len(self.trials)):
+            a, b = self.per_trial * k, src.n_shared + src.per_trial * k
+            out[a:a + per] = np.asarray(z_src, float)[b:b + per]
+        return out
 
     def skin_values(self, z) -> np.ndarray:
         """Skin parameters (m, m/rad) from ``z``."""
@@ -637,10 +685,12 @@ class Problem:
         shift), least-squares fitted on the angle splines' own knots, so that every channel is a
         spline on the same breakpoints and a candidate at zero is the base model to rounding."""
         _, _, cause, _ = self.split(z)
-        # the channels depend on the skin parameters (through the angles, see set_skin) and on the
-        # causes' parameters only: a Jacobian column of an initial state or a base value reuses them
-        # (keyed on the angle splines' coefficients: null.angle_jacobian perturbs them directly)
-        key = (id(trial), trial.phi_s.c.tobytes(), trial.phi_h.c.tobytes(), np.asarray(cause, float).tobytes())
+        shift = self.key_of(z, next(k for k, tr in enumerate(self.trials) if tr is trial)) if self.keyed else 0.0
+        # the channels depend on the skin parameters (through the angles, see set_skin), on the
+        # causes' parameters and on the trial's key only: a Jacobian column of an initial state or a
+        # base value reuses them (keyed on the angle splines' coefficients: null.angle_jacobian
+        # perturbs them directly)
+        key = (id(trial), trial.phi_s.c.tobytes(), trial.phi_h.c.tobytes(), np.asarray(cause, float).tobytes(), shift)
         hit = self._channels.get(key)
         if hit is not None:
             return hit
@@ -659,13 +709,13 @@ class Problem:
                     L_u = self.reported["L_u"]
                     L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
                     L_w, rest = spine_joint(L_lower, off)
-                    phi_p = rest + self._basis(trial, *c.basis) @ v[:-1]
+                    phi_p = rest + self._basis(trial, *c.basis, shift) @ v[:-1]
                     beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta
                     add["phi_p"] = phi_p
                     add["phi_h"] = beta - phi_p
                 elif c.cause == "active_shoulder":
-                    add["u_s"] = self._basis(trial, *c.basis) @ v
+                    add["u_s"] = self._basis(trial, *c.basis, shift) @ v
             for name, values in add.items():
                 coef = trial.lsq @ values
                 if name in splines:
@@ -679,9 +729,12 @@ class Problem:
         return out
 
     @staticmethod
-    def _basis(trial: Trial, centres: tuple, width: float) -> np.ndarray:
-        """:func:`shift_basis` with ``centres`` and ``width`` at the trial's simulated frames
-        (computed once per trial and basis)."""
+    def _basis(trial: Trial, centres: tuple, width: float, shift: float = 0.0) -> np.ndarray:
+        """:func:`shift_basis` with ``centres`` and ``width`` at the trial's simulated frames, its
+        times counted from the trial's bottom moved by ``shift`` (s, the trial's key; computed once
+        per trial and basis when there is none: a key moves with every step of a fit)."""
+        if shift:
+            return shift_basis(trial.ts - trial.t_ref - shift, centres, width)
         key = (trial.t_ref, trial.ts.tobytes(), centres, width)
         if trial.basis is None or key not in trial.basis:
             # a new dict, not an update: Problem's trials are shallow copies that share it
@@ -756,17 +809,27 @@ class Problem:
 
     def prior_rows(self, z) -> np.ndarray:
         """The prior rows: the nuisances' and skin parameters' ``z`` (standard errors, prior SDs),
-        then the causes' ``z / CAUSE_PRIOR`` (a weak prior at zero, see :data:`CAUSE_PRIOR`)."""
+        then the causes' ``z / CAUSE_PRIOR`` (a weak prior at zero, see :data:`CAUSE_PRIOR`), then
+        the trials' keys, if any, in their prior SDs (:data:`KEY_PRIOR`)."""
         z = np.asarray(z, float)
-        return np.concatenate([z[:self.n_nuis + self.n_skin], z[self.n_nuis + self.n_skin:self.n_shared] / CAUSE_PRIOR])
+        return np.concatenate([z[:self.n_nuis + self.n_skin], z[self.n_nuis + self.n_skin:self.n_shared] / CAUSE_PRIOR,
+                               z[self.key_columns()] * (KEY_SCALE / KEY_PRIOR)])
 
     @property
     def n_prior(self) -> int:
-        return self.n_shared
+        return self.n_shared + len(self.key_columns())
 
     def prior_scale(self) -> np.ndarray:
         """d(prior row)/dz of each shared parameter: 1, or 1/CAUSE_PRIOR for a cause's."""
         return np.concatenate([np.ones(self.n_nuis + self.n_skin), np.full(self.n_cause, 1.0 / CAUSE_PRIOR)])
+
+    def set_prior_jacobian(self, J: np.ndarray) -> None:
+        """Write the prior rows of the Jacobian ``J`` (rows of :meth:`residual`, columns of ``z``)."""
+        pr = self.row_blocks()[-1]
+        J[pr] = 0.0
+        J[pr.start + np.arange(self.n_shared), np.arange(self.n_shared)] = self.prior_scale()
+        keys = self.key_columns()
+        J[pr.start + self.n_shared + np.arange(len(keys)), keys] = KEY_SCALE / KEY_PRIOR
 
     def residual(self, z, cache=None, known=None) -> np.ndarray:
         """Residual rows at ``z``: every trial's data rows, then the priors'; ``known``: trial index ->
@@ -833,8 +896,7 @@ class Problem:
         else:
             J = np.zeros((len(r), self.n))
             J[:, wanted] = self._columns(z, r, step, wanted)
-        pr = self.row_blocks()[-1]
-        J[pr, :self.n_shared] = np.diag(self.prior_scale())
+        self.set_prior_jacobian(J)
         self.set_skin(self.skin_values(z))
         return J
 
@@ -849,7 +911,7 @@ class Problem:
         for i, j in enumerate(cols):
             zj = z.copy()
             zj[j] += step
-            trials = range(len(self.trials)) if j < self.n_shared else [(j - self.n_shared) // 8]
+            trials = range(len(self.trials)) if j < self.n_shared else [(j - self.n_shared) // self.per_trial]
             for k in trials:
                 col = (self.trial_residual(self.trials[k], zj, k) - r[blocks[k]]) / step
                 if not np.all(np.isfinite(col)):
@@ -916,7 +978,7 @@ def fit(problem: Problem, z0=None, free=None, max_iter: int = 25, tol: float = 1
     z = problem.z0() if z0 is None else np.array(z0, float)
     free = np.arange(problem.n) if free is None else np.asarray(free)
     touched = (None if np.any(free < problem.n_shared)
-               else sorted({int(j - problem.n_shared) // 8 for j in free}))
+               else sorted({int(j - problem.n_shared) // problem.per_trial for j in free}))
     r = problem.residual(z, known=problem.freeze(z, touched))
     cost = float(r @ r)
     lam = lam0

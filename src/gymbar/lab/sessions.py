@@ -365,8 +365,9 @@ def candidate_residuals(spec: SessionSpec, causes, problems: dict | None = None)
     for label, cause in causes.items():
         together = tuple(cause) if isinstance(cause, tuple) else (cause,)
         p = Problem(session.model, trials, together, nm)
-        # the base fit's values, the candidates' parameters at zero (the base model, to the integrator's error)
-        z0 = np.concatenate([base.z[:base_p.n_shared], np.zeros(p.n_cause), base.z[base_p.n_shared:]])
+        # the base fit's values, the candidates' parameters (and keys) at zero (the base model, to the
+        # integrator's error)
+        z0 = _embed(base_p, base.z, p)
         starts = [singles[c] for c in together if c in singles]
         if len(together) > 1 and starts:
             src, f0 = min(starts, key=lambda s: s[1].rms)
