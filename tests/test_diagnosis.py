@@ -581,3 +581,21 @@ def test_a_candidate_whose_held_out_prediction_diverged_is_said_not_judged():
     got = dg._undecided_warnings([rec["candidates"], rec["second_round"]["candidates"]], ("two_segment_torso",), 2)
     assert got and got[0].startswith("active_shoulder was not judged on top of two_segment_torso") and "swing_03" in got[0]
     assert warned >= 1
+
+
+@pytest.mark.slow
+def test_a_diagnosis_whose_time_profiled_candidates_are_keyed_runs_through_and_names_the_pull(tmp_path, monkeypatch):
+    """The what-if of a key per trial (``fitting.with_keys``) through the whole diagnosis: with the
+    pull and the spine keyed, a session with a pull hidden (the lab times it by a clock that moves
+    against the data's bottom; the session of ``test_a_clear_effect_is_named``) is diagnosed, its
+    result keeps the contract, and the pull is named first.  (Not the diagnosis's candidates: their
+    null is not yet calibrated, chapter 7.)"""
+    from gymbar.analysis import fitting
+
+    monkeypatch.setenv("GYMBAR_WORKERS", "1")
+    for name in ("active_shoulder", "two_segment_torso"):
+        monkeypatch.setitem(fitting.CANDIDATES, name, fitting.with_keys(fitting.CANDIDATES[name]))
+    session, truth = blind(tmp_path, 112, [effect("active_shoulder", 112)], [4.0], noise=0.002, uncertainty="none")
+    r = dg.diagnose(read_session(session), quiet=True, draws=100).result
+    check_contract(r)
+    assert r["causes"][:1] == ["active_shoulder"]

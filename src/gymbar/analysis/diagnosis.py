@@ -336,7 +336,8 @@ def _embed_rows(src: Problem, M: np.ndarray, dst: Problem) -> np.ndarray:
 
 def _embed_jacobian(src: Problem, J_src: np.ndarray, dst: Problem, new_cols, J_new: np.ndarray) -> np.ndarray:
     """The Jacobian of ``dst`` at the point embedded from ``src``: ``src``'s columns where the two
-    share a parameter, the newly computed ``new_cols`` (of ``J_new``) for the added cause."""
+    share a parameter, the newly computed ``new_cols`` (of ``J_new``) for the added cause (and for
+    the trials' keys, if ``dst`` has them and ``src`` has not: :func:`_new_columns`)."""
     J_src = _embed_rows(src, J_src, dst)
     J = np.zeros((J_src.shape[0], dst.n))
     n_ns = src.n_nuis + src.n_skin
@@ -349,11 +350,18 @@ def _embed_jacobian(src: Problem, J_src: np.ndarray, dst: Problem, new_cols, J_n
             J[:, i_dst:i_dst + k] = J_src[:, i_src:i_src + k]
             i_src += k
         i_dst += k
-    J[:, dst.n_shared:] = J_src[:, src.n_shared:]
+    per = min(src.per_trial, dst.per_trial)
+    for k in range(len(dst.trials)):
+        J[:, dst.trial_columns(k)[:per]] = J_src[:, src.trial_columns(k)[:per]]
     J[:, new_cols] = J_new[:, new_cols]
-    pr = dst.row_blocks()[-1]
-    J[pr, :dst.n_shared] = np.diag(dst.prior_scale())
+    dst.set_prior_jacobian(J)
     return J
+
+
+def _new_columns(src: Problem, dst: Problem, cols) -> np.ndarray:
+    """The columns of ``dst`` that :func:`_embed_jacobian` cannot take from ``src``: the added
+    cause's ``cols``, and the trials' keys if only ``dst`` has them."""
+    return np.concatenate([cols, dst.key_columns()]) if dst.keyed and not src.keyed else np.asarray(cols)
 
 
 def _fit_states(problem: Problem, z: np.ndarray, quiet: bool) -> np.ndarray:
@@ -707,7 +715,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                     p = Problem(model, trials, key, noise)
                     z0 = _embed(current.problem, current.fit.z, p)
                     cols = _cause_columns(p, cause)
-                    J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, cols, p.jacobian(z0, columns=cols))
+                    new = _new_columns(current.problem, p, cols)
+                    J0 = _embed_jacobian(current.problem, current.fit.jacobian, p, new, p.jacobian(z0, columns=new))
                     gains0, trimmed0 = _null_gains(p, J0, cols, _embed_rows(current.problem, e, p))
                     f = fit(p, z0, max_iter=FIT_MAX_ITER, jacobian=J0, refresh=4, tol=FIT_TOL)
                     cv = crossval.cross_validate(p, f)
