@@ -2802,6 +2802,140 @@ and there it is the model, not the recording: a candidate whose law is not the l
 structure that the mimicry guards read as mending the first cause's law.
 ''')
 
+md(r"""
+### What the pair leaves, and a clock the data do not show (noise-free fits, read sessions)
+
+Where do the two-effect misses come from? Two questions can be answered without any noise draw.
+First, how much of the second effect is there to see at all, beyond what the better of the two
+candidates alone takes up? Every two-effect session of the three calibration splits at twice the
+noise or more (30: 18 right, 12 missed) was made again without noise and fitted by the base model,
+by each hidden effect's candidate alone and by the two together, from the better single's fit as
+the second round starts (`tools/pair_residuals.py`, `data/sweep/current/pair_residuals.json`;
+data/README.md names the command, 9 minutes on two cores). What the pair removes beyond the
+better single, `sqrt(single^2 - pair^2)`, is the most any rule could see of the second effect;
+what the pair leaves is what the two candidates' laws miss of the lab's, noise-free.
+""")
+
+code(r"""
+pair_runs = load(Path(current_dir) / "pair_residuals.json")
+verdicts_by_seed = {rec["seed"]: rec for sw in (*current_runs, spread) if sw for rec in sw["cases"]}
+if pair_runs is not None and verdicts_by_seed:
+    pair_tab = pd.DataFrame([
+        {"seed": r["seed"], "hidden": " + ".join(r["hidden"]), "laws": " + ".join(r["laws"][h] for h in r["hidden"]),
+         "right": verdicts_by_seed[r["seed"]]["correct"], "named": ", ".join(verdicts_by_seed[r["seed"]]["causes"]) or "-",
+         "better single": r["better_single"], "single leaves": r["residual_over_noise"][r["better_single"]],
+         "beyond the single": r["beyond_first_over_noise"], "pair leaves": r["residual_over_noise"]["pair"]}
+        for r in pair_runs["sessions"]])
+    print("noise-free, in noise units; by verdict (median, and the range):")
+    display(pair_tab.groupby("right")[["beyond the single", "pair leaves"]].agg(["count", "median", "min", "max"]).round(2))
+    display(pair_tab[~pair_tab["right"]].drop(columns="right").set_index("seed").sort_values("beyond the single").round(2))
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for right_, style in ((True, dict(marker="o", color="C0", label="named right")),
+                          (False, dict(marker="x", s=60, color="C3", label="missed"))):
+        sub = pair_tab[pair_tab["right"] == right_]
+        ax.scatter(sub["beyond the single"], sub["pair leaves"], **style)
+    ax.set_xlabel("what the pair removes beyond the better single (x the noise)")
+    ax.set_ylabel("what the pair leaves (x the noise)")
+    ax.set_title("two-effect calibration sessions at signature >= 2, noise-free")
+    ax.legend(fontsize=8)
+    plt.show()
+else:
+    print("data/sweep/current/pair_residuals.json or a calibration split's records are not there "
+          "(data/README.md names their commands)")
+""")
+
+md(r"""
+The misses are of two kinds. In three the second effect is barely there beyond the first, and
+the pair fits: the better single candidate leaves less than a fifth of the noise for the pair to
+remove (190089, a ramp beside a stiffening, 0.09; 270083, 0.16; 170042, 0.18). No rule names such
+a second at these noise levels. In the other nine the pair itself leaves about a quarter to a half
+of the noise, noise-free (0.23-0.47: 190084, 190088, 190090, 190091, 270080, 270081, 270087,
+270090, 270091): the two candidates cannot reproduce the lab's pair, and that remainder is the
+structure the guards against mimicry read as the first cause's law being mended. The sessions
+named right mostly have a pair that fits (the median it leaves is about half the misses').
+
+Why would a pull and a spine, whose profiles are free sums of pulses, not fit? The lab keys every
+time-profiled effect to the bottom of the trial's *straight-body* swing from its release
+(`bottom_time_s` in its truth file), and the gymnast's joint actions to that time plus the
+trial's own timing (`gymbar.core.technique`). The candidates key theirs to each trial's bottom as
+the data show it (the lowest shoulder relative to the bar), with one profile for every trial. The
+two clocks differ by an amount that changes from trial to trial. For 16 read calibration sessions
+with a spine or a pull (`tools/timing_study.py --keyed`, `data/sweep/current/timing_keyed.json`;
+data/README.md names the command) the same noise-free fits were made three times: keyed as the
+diagnosis keys them; with every trial's key moved to the lab's own clock (plus the session's mean
+difference), an oracle no analysis of measured data has; and with a key of each trial's own,
+fitted from the data with everything else (`fitting.with_keys`: one more number per trial, with a
+normal prior of 30 ms at the data's bottom):
+""")
+
+code(r"""
+timing_runs = load(Path(current_dir) / "timing_keyed.json")
+if timing_runs is not None:
+    def timed_label(r):
+        return "pair" if "pair" in r["residual_over_noise"]["data"] else next(
+            h for h in r["hidden"] if fitting.CANDIDATES[h].basis)
+    timing_tab = pd.DataFrame([
+        {"seed": r["seed"], "hidden": " + ".join(r["hidden"]), "laws": " + ".join(r["laws"][h] for h in r["hidden"]),
+         "clocks' spread over the trials (ms)": 1e3 * r["key_spread_s"], "fitted": timed_label(r),
+         "leaves, keyed to the data's bottom": r["residual_over_noise"]["data"][timed_label(r)],
+         "leaves, keyed to the lab's clock": r["residual_over_noise"]["lab"][timed_label(r)],
+         "leaves, with a key per trial fitted": r["keyed"][timed_label(r)]}
+        for r in timing_runs["sessions"]]).set_index("seed")
+    timing_tab["share of its power the clock explains"] = 1 - (timing_tab["leaves, keyed to the lab's clock"]
+                                                               / timing_tab["leaves, keyed to the data's bottom"]) ** 2
+    display(timing_tab.round(3))
+    share = timing_tab["share of its power the clock explains"]
+    print(f"the clock explains a median {share.median():.2f} of what the candidates leave "
+          f"({share.min():.2f}-{share.max():.2f}, {len(share)} sessions)")
+    ratio = timing_tab["leaves, with a key per trial fitted"] / timing_tab["leaves, keyed to the lab's clock"]
+    print(f"with a key per trial fitted, the candidates leave {ratio.min():.2f}-{ratio.max():.2f} times "
+          f"(median {ratio.median():.2f}) what they leave keyed to the lab's clock")
+    done = pd.Series({r["seed"]: (r["converged"]["data"][timed_label(r)], r["keyed_converged"][timed_label(r)])
+                      for r in timing_runs["sessions"]})
+    print(f"fits converged: keyed to the data's bottom {sum(a for a, _ in done)} of {len(done)}, with fitted keys "
+          f"{sum(b for _, b in done)} of {len(done)} (the others stopped at {dg.FIT_MAX_ITER} iterations; a "
+          "descent that stops leaves at most what it shows)")
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    x = timing_tab["leaves, keyed to the data's bottom"]
+    ax.scatter(x, timing_tab["leaves, keyed to the lab's clock"], marker="o", color="C0", label="keyed to the lab's clock (an oracle)")
+    ax.scatter(x, timing_tab["leaves, with a key per trial fitted"], marker="x", s=50, color="C3",
+               label="a key per trial, fitted from the data")
+    top = 1.05 * float(x.max())
+    ax.plot([0, top], [0, top], color="0.5", lw=0.8, ls="--", label="no change")
+    ax.set_xlabel("what the candidates leave keyed to the data's bottom (x the noise)")
+    ax.set_ylabel("what they leave keyed otherwise (x the noise)")
+    ax.set_title("pulls and spines, noise-free (read calibration sessions)")
+    ax.legend(fontsize=8)
+    plt.show()
+else:
+    print("data/sweep/current/timing_keyed.json is not there (data/README.md names its command)")
+""")
+
+md(r"""
+The clocks differ by 9 to 54 ms over a session's five trials, and that alone accounts for most
+of what the pull and the spine leave: a median of about three quarters of its power. Keyed to the
+lab's clock, a single spine fitted to 0.60 of the noise falls to 0.09 (270076), a single pull from
+0.27 to 0.04 (270062), and the five pairs with a spine missed on the calibration splits (190084,
+190090, 190091, 270090, 270091) leave 0.04-0.29 instead of 0.30-0.47. (The misses whose pair holds
+a dry friction in the bar's fittings have no clock to blame: that law is not the candidate's, the
+section on the dry friction above.) A real gymnast's actions are no better timed: the same arch or
+pull comes a few tens of milliseconds earlier or later from one swing to the next, against any
+event the markers show. So this is what the candidates lack: **a clock of each trial's own.**
+
+And the data carry it. With a key per trial fitted beside everything else (`fitting.with_keys`),
+the candidates leave about what they leave keyed to the lab's clock (0.54-1.5 times it, median
+0.95; the fitted keys can also take up a little of a law's misfit, and most of the spine's keyed
+fits stopped at the iteration limit, so their figures are upper bounds), and the keys it finds are
+the lab's own differences
+(within 4 ms on a session the tests make, `tests/test_lab.py`). It is not the diagnosis's candidate
+yet, and none of this chapter's rates is of it. Its keys are invisible at zero amplitude, where the
+null is linearised, so the null would not see the freedom they give a candidate fitted to noise
+alone: its false alarms have to be measured on sessions with nothing hidden, its thresholds chosen
+on the calibration splits and frozen, and a new blind split run, before it may name anything.
+""")
+
 md(r'''
 ## Truth appendix (the analysis above never read this)
 
@@ -2853,8 +2987,15 @@ md(r'''
   starts just before the handstand) it is too narrow; `NULL_SCALE` widens it by a factor chosen on
   the calibration sweep, which is an empirical patch, not a derivation.
 - The candidates' laws are simple and their time profiles fixed (pulses at set times from the
-  bottom). When the true law differs, the extended model leaves a remainder above the noise, and the
-  structure tests may then call the session unexplained even though the cause was named. The
+  bottom, one profile for every trial). When the true law differs, the extended model leaves a
+  remainder above the noise, and the structure tests may then call the session unexplained even
+  though the cause was named. The largest such remainder is the clock: the lab times a pull or a
+  spine's bend by the bottom of a straight-body swing, which moves by 9-54 ms against the data's
+  bottom from trial to trial, and keyed to the lab's clock the candidates leave a median of about a
+  quarter of the power they leave now (the section "What the pair leaves"); in two-effect sessions
+  that remainder is as large as the second effect's own trace, and the second is turned away. A
+  candidate with a key of each trial's own (`fitting.with_keys`) finds that clock from the data,
+  noise-free; it is not yet calibrated against the null, so the diagnosis does not use it. The
   damping candidate is viscous with a quadratic drag: a quadratic damping's loss no longer falls to
   the hands' friction, so the friction check could be made stricter (`FRICTION_DEFICIT` 4.5, was
   6), but a damping of another law, the lab's dry friction in the bar's fittings, is named on most
