@@ -2931,9 +2931,14 @@ fits stopped at the iteration limit, so their figures are upper bounds), and the
 the lab's own differences
 (within 4 ms on a session the tests make, `tests/test_lab.py`). It is not the diagnosis's candidate
 yet, and none of this chapter's rates is of it. Its keys are invisible at zero amplitude, where the
-null is linearised, so the null would not see the freedom they give a candidate fitted to noise
-alone: its false alarms have to be measured on sessions with nothing hidden, its thresholds chosen
-on the calibration splits and frozen, and a new blind split run, before it may name anything.
+null is linearised, so the null does not see the freedom they give a candidate fitted to noise
+alone. Measured: the 20 `none` sessions of seeds 270000 and up, diagnosed with the pull and the
+spine keyed and every rule as it is (`data/sweep/current/keyed_none5.json`, data/README.md names
+the command), kept every candidate's threshold to the digit while the keyed gains rose, and two
+of them were false alarms (270001, a pull and a spine; 270013, a spine), against none unkeyed and
+a goal of at most one. So its null has to be drawn where the keys act (at the candidate's own fit,
+or by refitting noise draws), its thresholds chosen on the calibration splits and frozen, and a new
+blind split run, before it may name anything.
 """)
 
 md(r'''
