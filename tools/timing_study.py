@@ -19,7 +19,8 @@ where it was; an oracle no analysis of measured data has).  What the ``lab`` fit
 (``fitted``: :func:`search_keys`, each trial's key moved on a grid of +-60 ms with everything else
 held, the candidates fitted again, N rounds, default 2), shows whether a candidate with a key of its own per
 trial could find what the oracle is given; with ``--keyed`` a fourth (``keyed``): the time-profiled
-candidates with a key per trial fitted with everything else (``gymbar.analysis.fitting.with_keys``).
+candidates with a key per trial fitted with everything else (``gymbar.analysis.fitting.with_keys``;
+a keyed pair from the base fit, not from a single's).
 Read sessions; the diagnosis is not changed.  Usage
 (three to six minutes per session on one core, twice that with ``--fitted``):
 

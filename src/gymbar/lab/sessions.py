@@ -330,8 +330,9 @@ def candidate_residuals(spec: SessionSpec, causes, problems: dict | None = None)
     ``causes``: candidates' names, or ``{label: name or CandidateSpec or tuple of them}``
     (candidates of other forms, :func:`gymbar.analysis.fitting.with_pulses`, under labels of their
     own; a tuple: those candidates fitted together, from the fit of whichever of them, fitted alone
-    under its own label, left least, else from the base fit, as the diagnosis's second round starts
-    from its first cause).
+    by its name (a label whose value is that name), left least, else from the base fit, as the
+    diagnosis's second round starts from its first cause; a tuple of CandidateSpecs starts from the
+    base fit).
     ``problems``: a dict that receives ``{"base" or label: (Problem, Fit)}`` (for a study that goes
     on from a fit).  Returns ``{"base" or cause or label: {"rms_m", "converged", "iterations", "shifts_se"}}``,
     ``shifts_se`` the fitted base values' shifts from their reported ones in standard errors
