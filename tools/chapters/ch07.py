@@ -2875,13 +2875,17 @@ if timing_runs is not None:
     def timed_label(r):
         return "pair" if "pair" in r["residual_over_noise"]["data"] else next(
             h for h in r["hidden"] if fitting.CANDIDATES[h].basis)
-    timing_tab = pd.DataFrame([
-        {"seed": r["seed"], "hidden": " + ".join(r["hidden"]), "laws": " + ".join(r["laws"][h] for h in r["hidden"]),
-         "clocks' spread over the trials (ms)": 1e3 * r["key_spread_s"], "fitted": timed_label(r),
-         "leaves, keyed to the data's bottom": r["residual_over_noise"]["data"][timed_label(r)],
-         "leaves, keyed to the lab's clock": r["residual_over_noise"]["lab"][timed_label(r)],
-         "leaves, with a key per trial fitted": r["keyed"][timed_label(r)]}
-        for r in timing_runs["sessions"]]).set_index("seed")
+    timing_rows, done = [], {}        # done: seed -> (converged keyed to the data's bottom, with fitted keys)
+    for r in timing_runs["sessions"]:
+        k = timed_label(r)
+        timing_rows.append({
+            "seed": r["seed"], "hidden": " + ".join(r["hidden"]), "laws": " + ".join(r["laws"][h] for h in r["hidden"]),
+            "clocks' spread over the trials (ms)": 1e3 * r["key_spread_s"], "fitted": k,
+            "leaves, keyed to the data's bottom": r["residual_over_noise"]["data"][k],
+            "leaves, keyed to the lab's clock": r["residual_over_noise"]["lab"][k],
+            "leaves, with a key per trial fitted": r["keyed"][k]})
+        done[r["seed"]] = (r["converged"]["data"][k], r["keyed_converged"][k])
+    timing_tab = pd.DataFrame(timing_rows).set_index("seed")
     timing_tab["share of its power the clock explains"] = 1 - (timing_tab["leaves, keyed to the lab's clock"]
                                                                / timing_tab["leaves, keyed to the data's bottom"]) ** 2
     display(timing_tab.round(3))
@@ -2891,10 +2895,8 @@ if timing_runs is not None:
     ratio = timing_tab["leaves, with a key per trial fitted"] / timing_tab["leaves, keyed to the lab's clock"]
     print(f"with a key per trial fitted, the candidates leave {ratio.min():.2f}-{ratio.max():.2f} times "
           f"(median {ratio.median():.2f}) what they leave keyed to the lab's clock")
-    done = pd.Series({r["seed"]: (r["converged"]["data"][timed_label(r)], r["keyed_converged"][timed_label(r)])
-                      for r in timing_runs["sessions"]})
-    print(f"fits converged: keyed to the data's bottom {sum(a for a, _ in done)} of {len(done)}, with fitted keys "
-          f"{sum(b for _, b in done)} of {len(done)} (the others stopped at {dg.FIT_MAX_ITER} iterations; a "
+    print(f"fits converged: keyed to the data's bottom {sum(a for a, _ in done.values())} of {len(done)}, with fitted keys "
+          f"{sum(b for _, b in done.values())} of {len(done)} (the others stopped at {dg.FIT_MAX_ITER} iterations; a "
           "descent that stops leaves at most what it shows)")
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
