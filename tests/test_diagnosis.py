@@ -599,3 +599,31 @@ def test_a_diagnosis_whose_time_profiled_candidates_are_keyed_runs_through_and_n
     r = dg.diagnose(read_session(session), quiet=True, draws=100).result
     check_contract(r)
     assert r["causes"][:1] == ["active_shoulder"]
+
+
+@pytest.mark.slow
+def test_a_named_pull_keyed_per_trial_finds_the_clock_the_lab_timed_it_by(tmp_path, monkeypatch):
+    """A named time-profiled first cause is fitted again with a key per trial before its second
+    round (``KEY_FIRST``).  On a session with a clear pull hidden (``test_a_clear_effect_is_named``'s
+    seed, six times the noise), which the lab times by the bottom of each trial's straight-body
+    swing, the keys pass their own null (linearised at the pull's fit, where their columns are
+    live), the keyed fit lowers the RMS, and the keys it finds are the lab's clock against the
+    data's bottom (up to the common shift the pulses take up), each within 5 ms at this noise; the
+    pull stays named first.  (At four times the noise the same clock, 18 ms from end to end, gains
+    about what the keys' null allows: how much a clock costs grows with the pull's size.)"""
+    monkeypatch.setenv("GYMBAR_WORKERS", "1")
+    monkeypatch.setattr(dg, "KEY_FIRST", True)
+    session, truth = blind(tmp_path, 112, [effect("active_shoulder", 112)], [6.0], noise=0.002, uncertainty="none")
+    r = dg.diagnose(read_session(session), quiet=True, draws=100).result
+    check_contract(r)
+    assert r["causes"][:1] == ["active_shoulder"]
+    keyed = r["second_round"]["first_keyed"]
+    assert keyed["cause"] == "active_shoulder" and keyed["converged"]
+    assert keyed["keyed"] and keyed["heldout_gain"] > keyed["threshold"]
+    assert keyed["rms"] < keyed["rms_before"]
+    lab = {d["trial"]: d["bottom_time_s"] - d["measurement"]["start"] for d in truth["trials"]}
+    trials = prepare_trials(read_session(session))
+    true = np.array([lab[tr.name] - tr.t_ref for tr in trials])
+    found = np.array([keyed["keys_ms"][tr.name] for tr in trials]) * 1e-3
+    assert np.ptp(true) > 0.015                             # the clocks differ, by three times the tolerance
+    np.testing.assert_allclose(found - found.mean(), true - true.mean(), atol=0.005)

@@ -36,7 +36,11 @@ The method (the book's diagnosis chapter explains each step and measures it):
    significant on its own, on the base model, by the pooled gain, keep on top of the first at
    least :data:`SECOND_RETAIN` of the gain it had alone, and leave at most
    :data:`SECOND_STRUCTURE` of the structure the first cause left; one held back by the retain
-   test alone is named all the same if it leaves at most :data:`SECOND_HELD` of it).  The same rules re-applied to
+   test alone is named all the same if it leaves at most :data:`SECOND_HELD` of it).  Before the
+   second round, a first cause with a time profile (a pull, a spine's bend) may be fitted again with
+   a key of each trial's own, by which its profile moves in that trial, if the keys' held-out gain
+   passes their own null, linearised at the named cause's fit (:data:`KEY_FIRST`, :func:`_key_first`).
+   The same rules re-applied to
    a recorded result, with other thresholds: :func:`replay`.  A candidate whose fitted
    parameters are unphysical (a bar damping whose work along the fitted motion feeds energy in,
    along either of the bar's axes, by more than two standard errors, or takes out none beyond two)
@@ -64,7 +68,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gymbar.analysis import crossval, null
-from gymbar.analysis.fitting import CANDIDATES, NUISANCE, SKIN, Problem, damping_work, fit, prepare_trials, spine_offset
+from gymbar.analysis.fitting import (CANDIDATES, NUISANCE, SKIN, Problem, damping_work, fit, prepare_trials, spine_offset,
+                                     with_keys)
 from gymbar.analysis.noise import estimate_noise
 from gymbar.precision import pm1, sig, whole
 
@@ -186,6 +191,18 @@ SECOND_UNSEEN = 0.54
 #: their gains.  (No threshold is chosen here: the share only keeps a rounding-sized change from
 #: deciding; chapter 7)
 REFIT_MARGIN = 1e-3
+#: a first cause with a time profile (a pull, a spine's bend) is, before its second round, fitted
+#: again with a key of each trial's own (:func:`gymbar.analysis.fitting.with_keys`: the profile
+#: moves by it in that trial), and the keyed model replaces it if the keys' held-out gain on it lies
+#: beyond their own null's threshold (:data:`NULL_QUANTILE`, :data:`NULL_SCALE`).  That null is
+#: linearised at the named cause's fit, where its profile is not zero and a key's column is live;
+#: the keys never name a cause (a candidate keyed from the start was tested against a null taken
+#: where its keys' columns are zero, which cannot see them: 2 false alarms in 20 ``none``
+#: sessions, ``data/sweep/current/keyed_none5.json``).  The lab times an action by a clock that
+#: moves against the data's bottom by tens of ms from trial to trial; a first cause fitted on the
+#: data's clock leaves a misfit that a second candidate then reads as the first's law mended
+#: (chapter 7)
+KEY_FIRST = False
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: Hz: the residuals' "slow" part, which the structure tests weigh, lies below this frequency
@@ -424,6 +441,47 @@ def _refit_first(current: Model, extended: list, quiet: bool):
     _say(f"    the first cause's model fitted again from the {cause} model's point: RMS "
          f"{current.fit.rms:.3f} -> {f.rms:.3f} noise units; the second round is run again on top of it", quiet)
     return refit_, record
+
+
+def _key_first(current: Model, trials, cause: str, e: np.ndarray, noise_around, gen, rate: float, quiet: bool):
+    """The first cause's model ``current`` (its cause ``cause`` time-profiled) fitted again with a
+    key per trial (:data:`KEY_FIRST`), from its fit, the keys at zero.  The keys' held-out gain on
+    ``current`` is tested against their linearised null at ``current``'s fit, for the null draws
+    ``e`` around it.  Returns ``(model, draws, record)``: the keyed model and the null draws around
+    it (of ``gen``) if the keys pass, else ``(None, None, record)``; ``record`` holds the gain, the
+    null's median, quantile and threshold, the fit's convergence and each trial's key (ms)."""
+    spec = with_keys(CANDIDATES[cause])
+    src = current.problem
+    p = Problem(src.model, trials, tuple(spec if c == cause else c for c in src.causes), src.noise)
+    z0 = _embed(src, current.fit.z, p)
+    keys = p.key_columns()
+    J0 = _embed_jacobian(src, current.fit.jacobian, p, keys, p.jacobian(z0, columns=keys))
+    blocks = p.row_blocks()
+    n_tr = len(p.trials)
+    with_key = [p.trial_columns(k) for k in range(n_tr)]
+    without = [cols[:8] for cols in with_key]
+    e_p = _embed_rows(src, e, p)
+    shared = np.arange(p.n_shared)
+    gains0 = crossval.gain_ss(crossval.heldout_ss(J0, blocks, shared, with_key, e_p),
+                              crossval.heldout_ss(J0, blocks, shared, without, e_p))
+    f = fit(p, z0, max_iter=FIT_MAX_ITER, jacobian=J0, refresh=4, tol=FIT_TOL)
+    m = Model(p, f, crossval.cross_validate(p, f))
+    g = crossval.gain(m.cv, current.cv)
+    q = _threshold(gains0, NULL_QUANTILE, NULL_SCALE)
+    passed = bool(g > q)
+    record = {"cause": cause, "heldout_gain": float(g), "threshold": float(q),
+              "null_median": float(np.median(gains0)),
+              "null_quantiles": {str(NULL_QUANTILE): float(np.quantile(gains0, NULL_QUANTILE))},
+              "rms_before": float(current.fit.rms), "rms": float(f.rms), "converged": bool(f.converged),
+              "iterations": int(f.iterations),
+              "keys_ms": {tr.name: 1e3 * p.key_of(f.z, k) for k, tr in enumerate(p.trials)}, "keyed": passed}
+    _say(f"    the first cause keyed per trial: held-out gain {g:.3f} against its null's {q:.3f} -> "
+         + ("kept; the second round is run on top of it" if passed else "not kept"), quiet)
+    if not passed:
+        return None, None, record
+    draws: list = []
+    record.update(_structure_entry(m, noise_around, gen, rate, draws), shifts_se=p.shifts_se(f.z))
+    return m, draws[0], record
 
 
 def fit_base(problem: Problem, quiet: bool = True):
@@ -670,6 +728,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     rng_trimmed = np.random.default_rng([seed, 2])    # ... and of those significant by the trimmed gain only
     rng_retain = np.random.default_rng([seed, 3])     # ... and of the seconds held back by SECOND_RETAIN alone
     rng_refit = np.random.default_rng([seed, 4])      # ... and of the first cause's model fitted again (REFIT_MARGIN)
+    rng_keys = np.random.default_rng([seed, 5])       # ... and of the first cause's model keyed (KEY_FIRST)
     decided_by = {"statistic": FIRST_STATISTIC, "scale": _first_scale(FIRST_STATISTIC)}   # the first round's rule
     model = session.model
     trials = prepare_trials(session)
@@ -701,6 +760,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
     first_gain = 0.0        # the first cause's held-out gain on the base model
     first_left = 0.0        # ... and the structure its extended model leaves (_left_excess)
     first_refit = None      # the first cause's model fitted again before its second round (_refit_first)
+    first_keyed = None      # the first cause's model keyed per trial before its second round (_key_first)
+    spec_of: dict = {}      # cause -> the form its model takes from the second round on (a keyed first cause)
     if not failed:
         for round_ in range(max_causes):
             todo = [c for c in CANDIDATES if c not in causes]
@@ -712,7 +773,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
                 rounds[round_] = []
                 for cause in todo:
                     key = causes + (cause,)
-                    p = Problem(model, trials, key, noise)
+                    p = Problem(model, trials, tuple(spec_of.get(c, c) for c in key), noise)
                     z0 = _embed(current.problem, current.fit.z, p)
                     cols = _cause_columns(p, cause)
                     new = _new_columns(current.problem, p, cols)
@@ -834,6 +895,12 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
             current = models[causes]
             # the null of the next round lives around the extended fit
             e = left[best][1]
+            if round_ == 0 and max_causes > 1 and KEY_FIRST and CANDIDATES[best].basis:
+                keyed, draws_k, first_keyed = _key_first(current, trials, best, e, noise_around, rng_keys, rate, quiet)
+                if keyed is not None:
+                    spec_of[best] = keyed.problem.cand[0]
+                    current = models[causes] = keyed
+                    e, first_left = draws_k, first_keyed["structure_left"]
 
     # -- a fit that needs another body is no fit of this subject ------------------------------------
     shifts = {k: v["shift_se"] for k, v in _parameters(current).items()}
@@ -863,7 +930,8 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
         "heldout_gain": crossval.gain(final.cv, base_cv) if causes else 0.0,
         "candidates": rounds[0],
         "first_round": decided_by,
-        "second_round": ({"given": list(causes[:1]), "candidates": rounds[1], "first_refit": first_refit}
+        "second_round": ({"given": list(causes[:1]), "candidates": rounds[1], "first_refit": first_refit,
+                          "first_keyed": first_keyed}
                          if len(rounds) > 1 and rounds[1] else None),
         "unexplained": unexplained,
         "fit_failed": bool(failed),
