@@ -608,7 +608,9 @@ The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE
 also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
 the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 250000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 290000 and up, 104 sessions;
+not yet run: until it is, `data/sweep/sweep.json` holds the records of seeds 250000 and up, the
+test split before `KEY_FIRST`, below).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
 test split's from `1b87c4d` (the rules frozen in `e2d370c`, the lab mended as told next, the three
@@ -706,8 +708,18 @@ The first cause's model is now fitted again from each second-round model's point
 round is judged (`REFIT_MARGIN`, told near the end: no threshold was chosen for it). The split of
 seeds 230000 and up became `development8` (`gymbar sweep --split development8`), and the test split
 moved to seeds 250000 and up, drawn by the same plan. It was run once, on the code of `1618047`,
-before any of its records was read: its figures are the blind measurement of the diagnosis as it
-is now (the last section). For every other split the chapter also shows what the
+before any of its records was read: its figures are the blind measurement of the diagnosis
+before `KEY_FIRST` (its section, near the end).
+
+**And a ninth time.** Its four misses at twice the noise were read, with the calibration splits'
+two-effect misses, and most of what a pull's or a spine's model leaves there is a clock of each
+trial's own that the lab times them by (the section "What the pair leaves"). A named pull or
+spine is now fitted again with a key per trial before its second round (`KEY_FIRST`, the section
+after it: no threshold was chosen for it). The test split moved to seeds 290000 and up, drawn by
+the same plan, and **has not been run yet**; until it is, the split of seeds 250000 and up
+(`development9`, `gymbar sweep --split development9`; its records are still
+`data/sweep/sweep.json`) is shown as the last blind measurement, of the code before `KEY_FIRST`.
+For every other split the chapter also shows what the
 rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
 on the former test splits that replay is **not** a blind measurement.
 ''')
@@ -2237,7 +2249,7 @@ second that gains on top of a first fit that *is* at its best (230063, a pull gi
 or a second effect whose gain the first cause's model takes (a damping under a spine, a stiffening
 under a pull).
 
-### Blind, on seeds 250000 and up: the diagnosis as it is now
+### Blind, on seeds 250000 and up: the diagnosis before `KEY_FIRST`
 
 The test split of seeds 250000 and up is drawn by the same plan, on seeds no rule was chosen on. It
 ran once on the code of `1618047` (every rule as on seeds 230000 and up, and the first cause's
@@ -2938,9 +2950,109 @@ alone. Measured: the 20 `none` sessions of seeds 270000 and up, diagnosed with t
 spine keyed and every rule as it is (`data/sweep/current/keyed_none5.json`, data/README.md names
 the command), kept every candidate's threshold to the digit while the keyed gains rose, and two
 of them were false alarms (270001, a pull and a spine; 270013, a spine), against none unkeyed and
-a goal of at most one. So its null has to be drawn where the keys act (at the candidate's own fit,
-or by refitting noise draws), its thresholds chosen on the calibration splits and frozen, and a new
-blind split run, before it may name anything.
+a goal of at most one. So a keyed candidate may not name anything against that null. The keys
+can enter elsewhere, where their null is live: after a cause is named (the next section).
+""")
+
+md(r"""
+### A named first cause keyed per trial (`KEY_FIRST`)
+
+The keys' null is blind only where the profile is zero. Once a pull or a spine has been **named**
+by the unkeyed test (whose null holds: no false alarm in the 50 `none` sessions of the three
+calibration splits), its model has a profile, and each trial's key then has a column of its own:
+moving the profile moves the markers. So the keys can be tested where they act. Before its second
+round, a named first cause with a time profile is fitted again with a key per trial (from its fit,
+the keys at zero; `dg._key_first`), and the keyed model replaces it if the keys' held-out gain over
+it lies beyond their own null's threshold, linearised at the named cause's fit (the first round's
+quantile and scale, `NULL_QUANTILE`, `NULL_SCALE`: no new threshold). The keys never name a cause,
+and a session with nothing named never reaches them, so no `none` verdict can change. The second
+round, its null and the structure the first cause leaves are then those of the keyed model. Each
+result records the test (`second_round.first_keyed`: gain, threshold, the keys in ms).
+
+Only the sessions whose first cause is a pull or a spine can change. Those of the three
+calibration splits (100; `data/sweep/current/key_first_45.json` for seeds 190000+ and 270000+,
+`key_first_3.json` for seeds 170000+ with two of 270000+ again; data/README.md names the command,
+about an hour on two cores) were diagnosed again with the rule on, every other rule as it is:
+""")
+
+code(r"""
+key_first_runs = [load(Path(current_dir) / f) for f in ("key_first_45.json", "key_first_3.json")]
+if all(r is not None for r in key_first_runs):
+    kf_by_seed = {row["seed"]: row for run in key_first_runs for row in run["sessions"]}
+    kf_rows = []
+    for seed, row in sorted(kf_by_seed.items()):
+        b, a = row["before"], row["after"]
+        test_ = (a.get("second_round") or {}).get("first_keyed") or {}
+        kf_rows.append({"seed": seed, "effects": " + ".join(row["hidden"] + row["outside"]) or row["kind"],
+                        "signature": row["signature_over_noise"], "first cause": test_.get("cause"),
+                        "keys' gain": test_.get("heldout_gain"), "their threshold": test_.get("threshold"),
+                        "keyed": test_.get("keyed"), "keys' spread (ms)": (np.ptp(list(test_["keys_ms"].values()))
+                                                                          if test_ else None),
+                        "before": lab_sweep.verdict_text(b), "right before": b["correct"],
+                        "after": lab_sweep.verdict_text(a), "right after": a["correct"]})
+    kf_tab = pd.DataFrame(kf_rows).set_index("seed")
+    print(f"{len(kf_tab)} sessions whose first cause has a time profile; the keys tested on "
+          f"{kf_tab['keyed'].notna().sum()}, kept on {int(kf_tab['keyed'].fillna(False).sum())}")
+    moved = kf_tab[(kf_tab["before"] != kf_tab["after"]) | (kf_tab["right before"] != kf_tab["right after"])]
+    print(f"verdicts changed: {len(moved)}; wrong -> right {int((~moved['right before'] & moved['right after']).sum())}, "
+          f"right -> wrong {int((moved['right before'] & ~moved['right after']).sum())}")
+    display(moved.round(3))
+
+    # each calibration split's rates with the re-run verdicts (a session not re-run keeps its
+    # verdict: its first cause has no time profile, or it named none, and the rule cannot act)
+    def with_key_first(sw):
+        return [{**rec, **{k: kf_by_seed[rec["seed"]]["after"][k] for k in ("causes", "unexplained", "correct")}}
+                if rec["seed"] in kf_by_seed else rec for rec in sw["cases"]]
+
+    def at_two(recs):
+        hi = [r for r in recs if r["hidden"] and not r["outside"] and r["signature_over_noise"] >= 2]
+        return sum(r["correct"] for r in hi), len(hi)
+
+    kf_split_rows = {}
+    for name, sw in (("calibration3", current_now["calibration3"]), ("calibration4", current_now["calibration4"]),
+                     ("calibration5", spread)):
+        if sw is None:
+            continue
+        k0, n0 = at_two(sw["cases"])
+        k1, n1 = at_two(with_key_first(sw))
+        kf_split_rows[name] = {"right at signature >= 2, as run": f"{k0}/{n0}",
+                               "with KEY_FIRST": f"{k1}/{n1}",
+                               "false alarms (none sessions)": sum(r["false_alarm"] for r in sw["cases"] if not r["hidden"] and not r["outside"])}
+    display(pd.DataFrame(kf_split_rows).T)
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    tested = kf_tab[kf_tab["keyed"].notna()]
+    for kept_, style in ((True, dict(marker="o", color="C0", label="kept")),
+                         (False, dict(marker="x", s=50, color="C3", label="not kept"))):
+        sub = tested[tested["keyed"] == kept_]
+        ax.scatter(sub["their threshold"], sub["keys' gain"], **style)
+    top = float(max(tested["their threshold"].max(), tested["keys' gain"].max()))
+    ax.plot([0, top], [0, top], color="0.5", lw=0.8, ls="--", label="gain = threshold")
+    ax.set_xlabel("the keys' null threshold (held-out gain, fraction)")
+    ax.set_ylabel("the keys' held-out gain over the unkeyed model (fraction)")
+    ax.set_title("a named pull or spine keyed per trial (calibration sessions)")
+    ax.legend(fontsize=8)
+    plt.show()
+else:
+    print("data/sweep/current/key_first_45.json or key_first_3.json is not there (data/README.md names their commands)")
+""")
+
+md(r"""
+The keys were kept in 40 of the 100 sessions, and four verdicts changed. Three were two-effect
+sessions with a spine named first, whose second effect the unkeyed spine's misfit had hidden:
+190084 and 190090 (a stiffening beside it) and 270091 (a pull) are now named whole. That is the
+clock's remainder measured noise-free above, removed where the data can show it. The fourth went
+the other way: on 170045 a pull was named first and a stiffening second; keyed, the pull takes up
+more of the stiffening (its keys moved every trial's profile 30-53 ms later, more than their 30 ms
+prior, so part of what they do is the common shift of the profile, not a trial's own clock), and
+the stiffening on top kept too little of its gain and of the pull's structure to be named. So the
+keys deepen the mimicry of a stiffening by a pull that the section on amplitudes measured, in one
+session of three such pairs here. At twice the noise 134 of the 151 calibration sessions are right
+with the keys, against 132 without; the other misses there are untouched: the dry friction in the
+bar's fittings, the ramps the base model absorbs, and two spine pairs (190091, 270090) whose keys
+did not pass. No threshold was chosen for `KEY_FIRST`, and a session with nothing named never
+reaches it, so the false alarms cannot change. It was adopted for the test split of seeds 290000
+and up, which has not been run yet.
 """)
 
 md(r'''
@@ -3001,8 +3113,11 @@ md(r'''
   bottom from trial to trial, and keyed to the lab's clock the candidates leave a median of about a
   quarter of the power they leave now (the section "What the pair leaves"); in two-effect sessions
   that remainder is as large as the second effect's own trace, and the second is turned away. A
-  candidate with a key of each trial's own (`fitting.with_keys`) finds that clock from the data,
-  noise-free; it is not yet calibrated against the null, so the diagnosis does not use it. The
+  key of each trial's own finds that clock from the data, but it cannot name a cause: its null is
+  blind where the profile is zero. It enters only once a pull or a spine is named (`KEY_FIRST`),
+  where it mended three two-effect sessions of the calibration splits and broke one of 100 (a
+  keyed pull that takes up a stiffening beside it); it does nothing for a pull or a spine named second, nor for a
+  first cause the unkeyed test missed, and whether it holds on new seeds is not yet measured. The
   damping candidate is viscous with a quadratic drag: a quadratic damping's loss no longer falls to
   the hands' friction, so the friction check could be made stricter (`FRICTION_DEFICIT` 4.5, was
   6), but a damping of another law, the lab's dry friction in the bar's fittings, is named on most

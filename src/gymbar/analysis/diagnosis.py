@@ -201,8 +201,15 @@ REFIT_MARGIN = 1e-3
 #: sessions, ``data/sweep/current/keyed_none5.json``).  The lab times an action by a clock that
 #: moves against the data's bottom by tens of ms from trial to trial; a first cause fitted on the
 #: data's clock leaves a misfit that a second candidate then reads as the first's law mended
-#: (chapter 7)
-KEY_FIRST = False
+#: (chapter 7).  On the 100 calibration sessions whose first cause was a pull or a spine
+#: (``data/sweep/current/key_first_45.json``, ``key_first_3.json``) the keys were kept in 40, and
+#: four verdicts changed: three two-effect sessions with a spine named first became right (190084,
+#: 190090, 270091: the second named), one with a pull named first became wrong (170045: a
+#: stiffening beside it, which the keyed pull takes up more of, no longer named second); right at a
+#: signature of twice the noise 134 of 151 against 132.  No threshold was chosen; a session with
+#: nothing named never reaches the keys, so no ``none`` verdict can change.  On since the test split
+#: of seeds 290000+
+KEY_FIRST = True
 #: draws of the linearised null
 NULL_DRAWS = 300
 #: Hz: the residuals' "slow" part, which the structure tests weigh, lies below this frequency
@@ -895,7 +902,7 @@ def diagnose(session, quiet: bool = False, max_causes: int = 2, draws: int = NUL
             current = models[causes]
             # the null of the next round lives around the extended fit
             e = left[best][1]
-            if round_ == 0 and max_causes > 1 and KEY_FIRST and CANDIDATES[best].basis:
+            if round_ == 0 and max_causes > 1 and KEY_FIRST and CANDIDATES[best].basis and not current.problem.keyed:
                 keyed, draws_k, first_keyed = _key_first(current, trials, best, e, noise_around, rng_keys, rate, quiet)
                 if keyed is not None:
                     spec_of[best] = keyed.problem.cand[0]
