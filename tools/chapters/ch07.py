@@ -2972,7 +2972,7 @@ result records the test (`second_round.first_keyed`: gain, threshold, the keys i
 Only the sessions whose first cause is a pull or a spine can change. Those of the three
 calibration splits (100; `data/sweep/current/key_first_45.json` for seeds 190000+ and 270000+,
 `key_first_3.json` for seeds 170000+ with two of 270000+ again; data/README.md names the command,
-about an hour on two cores) were diagnosed again with the rule on, every other rule as it is:
+80 minutes on two cores) were diagnosed again with the rule on, every other rule as it is:
 """)
 
 code(r"""
@@ -3116,8 +3116,9 @@ md(r'''
   key of each trial's own finds that clock from the data, but it cannot name a cause: its null is
   blind where the profile is zero. It enters only once a pull or a spine is named (`KEY_FIRST`),
   where it mended three two-effect sessions of the calibration splits and broke one of 100 (a
-  keyed pull that takes up a stiffening beside it); it does nothing for a pull or a spine named second, nor for a
-  first cause the unkeyed test missed, and whether it holds on new seeds is not yet measured. The
+  keyed pull that takes up a stiffening beside it); it does nothing for a pull or a spine named
+  second, nor for a first cause the unkeyed test missed, and whether it holds on new seeds is not
+  yet measured. The
   damping candidate is viscous with a quadratic drag: a quadratic damping's loss no longer falls to
   the hands' friction, so the friction check could be made stricter (`FRICTION_DEFICIT` 4.5, was
   6), but a damping of another law, the lab's dry friction in the bar's fittings, is named on most
