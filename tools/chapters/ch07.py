@@ -2999,25 +2999,21 @@ if all(r is not None for r in key_first_runs):
     display(moved.round(3))
 
     # each calibration split's rates with the re-run verdicts (a session not re-run keeps its
-    # verdict: its first cause has no time profile, or it named none, and the rule cannot act)
+    # verdict: its first cause has no time profile, or it named none, and the rule cannot act);
+    # lab_sweep.summarize judges every verdict again
     def with_key_first(sw):
-        return [{**rec, **{k: kf_by_seed[rec["seed"]]["after"][k] for k in ("causes", "unexplained", "correct")}}
+        return [{**rec, **{k: kf_by_seed[rec["seed"]]["after"][k] for k in ("causes", "unexplained")}}
                 if rec["seed"] in kf_by_seed else rec for rec in sw["cases"]]
-
-    def at_two(recs):
-        hi = [r for r in recs if r["hidden"] and not r["outside"] and r["signature_over_noise"] >= 2]
-        return sum(r["correct"] for r in hi), len(hi)
 
     kf_split_rows = {}
     for name, sw in (("calibration3", current_now["calibration3"]), ("calibration4", current_now["calibration4"]),
                      ("calibration5", spread)):
         if sw is None:
             continue
-        k0, n0 = at_two(sw["cases"])
-        k1, n1 = at_two(with_key_first(sw))
-        kf_split_rows[name] = {"right at signature >= 2, as run": f"{k0}/{n0}",
-                               "with KEY_FIRST": f"{k1}/{n1}",
-                               "false alarms (none sessions)": sum(r["false_alarm"] for r in sw["cases"] if not r["hidden"] and not r["outside"])}
+        s0, s1 = lab_sweep.summarize(sw["cases"]), lab_sweep.summarize(with_key_first(sw))
+        at_two = lambda s_: f"{s_['accuracy_signature_ge_2']['k']}/{s_['accuracy_signature_ge_2']['n']}"
+        kf_split_rows[name] = {"right at signature >= 2, as run": at_two(s0), "with KEY_FIRST": at_two(s1),
+                               "false alarms (none sessions)": s1["false_alarm_rate"]["k"]}
     display(pd.DataFrame(kf_split_rows).T)
 
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
