@@ -627,3 +627,5 @@ def test_a_named_pull_keyed_per_trial_finds_the_clock_the_lab_timed_it_by(tmp_pa
     found = np.array([keyed["keys_ms"][tr.name] for tr in trials]) * 1e-3
     assert np.ptp(true) > 0.015                             # the clocks differ, by three times the tolerance
     np.testing.assert_allclose(found - found.mean(), true - true.mean(), atol=0.005)
+    # the rules replayed on the record read the keyed model's structure, as the run judged by it
+    assert dg.replay(r) == {k: r[k] for k in ("causes", "unexplained", "fit_failed")}

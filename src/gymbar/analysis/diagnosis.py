@@ -990,7 +990,9 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
     recorded with its candidate (its own null draws, not the final ones: a test at the edge of its
     threshold can come out otherwise in a full run).  Where the first cause's model was fitted again
     before its second round (``second_round.first_refit``, :data:`REFIT_MARGIN`), the second round's
-    structure tests and a first-only verdict's final tests are that fit's."""
+    structure tests and a first-only verdict's final tests are that fit's; where it was keyed per
+    trial and the keys were kept (``second_round.first_keyed``, :data:`KEY_FIRST`) and not fitted
+    again after, the keyed model's."""
     import copy
 
     statistic = FIRST_STATISTIC if first_statistic is None else first_statistic
@@ -1012,9 +1014,14 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         _, src, rec = found[first]
         causes = [first]
         final = {"structure": src["structure"], "shifts_se": rec.get("shifts_se")}
+        keyed = (result.get("second_round") or {}).get("first_keyed") or {}
+        if keyed.get("keyed"):
+            # the first cause's model keyed per trial before its second round (KEY_FIRST): its tests
+            src = final = keyed
         refit = (result.get("second_round") or {}).get("first_refit") or {}
         if refit.get("refitted"):
-            # the first cause's model fitted again before its second round (REFIT_MARGIN): its tests
+            # the first cause's model fitted again before its second round (REFIT_MARGIN, after the
+            # keys: of the keyed model if they were kept): its tests
             src = final = refit
         alone = _alone(result["candidates"], statistic, scale, pooled_scale)
         seconds = (result.get("second_round") or {}).get("candidates") or []
