@@ -608,15 +608,15 @@ The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE
 also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
 the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 290000 and up, 104 sessions;
-not yet run: until it is, `data/sweep/sweep.json` holds the records of seeds 250000 and up, the
-test split before `KEY_FIRST`, below).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 290000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
-test split's from `1b87c4d` (the rules frozen in `e2d370c`, the lab mended as told next, the three
+test split's from `cae4a95` (the rules frozen in `e2d370c`, the lab mended as told next, the three
 changes told further below, the two thresholds chosen after them, the pull's nine pulses with
 `NULL_SCALE` chosen again for them, the damping candidate's quadratic drag with
-`FRICTION_DEFICIT` chosen again for it, and `SECOND_HELD`, in the last sections). Every
+`FRICTION_DEFICIT` chosen again for it, `SECOND_HELD`, the first cause's model fitted again
+before its second round and, once a pull or a spine is named, keyed per trial: the last
+sections). Every
 fit there runs on frozen integrator steps, to convergence or to its limit of `dg.FIT_MAX_ITER`
 iterations (each candidate's record says which: `converged`, `iterations`), so that no verdict
 depends on the CPU.
@@ -715,10 +715,11 @@ before `KEY_FIRST` (its section, near the end).
 two-effect misses, and most of what a pull's or a spine's model leaves there is a clock of each
 trial's own that the lab times them by (the section "What the pair leaves"). A named pull or
 spine is now fitted again with a key per trial before its second round (`KEY_FIRST`, the section
-after it: no threshold was chosen for it). The test split moved to seeds 290000 and up, drawn by
-the same plan, and **has not been run yet**; until it is, the split of seeds 250000 and up
-(`development9`, `gymbar sweep --split development9`; its records are still
-`data/sweep/sweep.json`) is shown as the last blind measurement, of the code before `KEY_FIRST`.
+after it: no threshold was chosen for it). The split of seeds 250000 and up became `development9`
+(`gymbar sweep --split development9`), and the test split moved to seeds 290000 and up, drawn by
+the same plan. It was run once, on the code of `cae4a95`, before any of its records was read: its
+figures are the blind measurement of the diagnosis as it is (the last section before the truth
+appendix).
 For every other split the chapter also shows what the
 rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
 on the former test splits that replay is **not** a blind measurement.
@@ -732,13 +733,14 @@ former4 = load(Path(sweep_file).with_name("development4.json"))  # a former test
 former5 = load(Path(sweep_file).with_name("development5.json"))  # a former test split (seeds 130000+)
 former6 = load(Path(sweep_file).with_name("development6.json"))  # a former test split (seeds 150000+)
 former7 = load(Path(sweep_file).with_name("development7.json"))  # a former test split (seeds 210000+)
-former8 = load(Path(sweep_file).with_name("development8.json"))  # the last former test split (seeds 230000+)
+former8 = load(Path(sweep_file).with_name("development8.json"))  # a former test split (seeds 230000+)
+former9 = load(Path(sweep_file).with_name("development9.json"))  # the last former test split (seeds 250000+)
 
 
 def fitted_mixed(sw):
     """whether a split's records were made with the mixed damping candidate and nine pulses: the test
-    split (250000+) and the two former test splits before it (210000+, 230000+)"""
-    return any(sw is split for split in (test, former7, former8) if split is not None)
+    split (290000+) and the three former test splits before it (210000+, 230000+, 250000+)"""
+    return any(sw is split for split in (test, former7, former8, former9) if split is not None)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -749,7 +751,7 @@ splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), 
           ("former test (90000+), read", former3), ("former test (110000+), read", former4),
           ("former test (130000+), read", former5), ("former test (150000+), read", former6),
           ("former test (210000+), read", former7), ("former test (230000+), read", former8),
-          ("test (250000+), blind", test)]
+          ("former test (250000+), read", former9), ("test (290000+), blind", test)]
 for name, sw in splits:
     if sw is None:
         print(f"{name}: not run (make sweep)")
@@ -1165,12 +1167,14 @@ code(r"""
 from gymbar.lab import sweep as lab_sweep
 
 #: the rules each split's code judged by, as `dg.replay` takes them, by the split's name in `splits`:
-#: the test split (250000+) was fitted with nine pulses and the mixed damping candidate, and judged
-#: with SECOND_HELD, as the diagnosis is now (its first causes' models fitted again, REFIT_MARGIN: a
-#: fit, recorded, which the replay reads); development8 (230000+) the same, before REFIT_MARGIN;
+#: the test split (290000+) was fitted with nine pulses and the mixed damping candidate, and judged
+#: with SECOND_HELD, as the diagnosis is now (a named pull or spine keyed per trial, KEY_FIRST, and
+#: the first causes' models fitted again, REFIT_MARGIN: fits, recorded, which the replay reads);
+#: development9 (250000+) the same, before KEY_FIRST; development8 (230000+) before REFIT_MARGIN;
 #: development7 (210000+) the same, without SECOND_HELD; development6 (150000+) with nine pulses and
 #: the linear candidate; every other split with five pulses
-RULES_OF_SPLIT = {"test (250000+), blind": {}, "former test (230000+), read": {},
+RULES_OF_SPLIT = {"test (290000+), blind": {}, "former test (250000+), read": {},
+                  "former test (230000+), read": {},
                   "former test (210000+), read": NO_HELD,
                   "former test (150000+), read": {**LINEAR_DAMPING, **NO_HELD}}
 OLDEST_RULES = {**FIVE_PULSES, **LINEAR_DAMPING, **NO_HELD}
@@ -1756,7 +1760,7 @@ def friction_by_damping_law(sw):
                             ("other vocabulary sessions", voc.loc[~quad, "friction shift (SE)"]))}
 
 nine = {name: load(Path(current_dir) / f"{name}_nine.json") for name in ("calibration", "calibration2")}
-# the splits diagnosed with the linear candidate (those of seeds 210000+, 230000+ and 250000+ were not)
+# the splits diagnosed with the linear candidate (those of seeds 210000+ and up were not)
 laws_tab = {name: friction_by_damping_law(sw) for name, sw in
             [(f"{k} (nine pulses)", v) for k, v in nine.items()] + splits[2:]
             if sw is not None and not fitted_mixed(sw)}
@@ -2251,8 +2255,8 @@ under a pull).
 
 ### Blind, on seeds 250000 and up: the diagnosis before `KEY_FIRST`
 
-The test split of seeds 250000 and up is drawn by the same plan, on seeds no rule was chosen on. It
-ran once on the code of `1618047` (every rule as on seeds 230000 and up, and the first cause's
+The test split of seeds 250000 and up (now `development9`) was drawn by the same plan, on seeds no
+rule had been chosen on. It ran once on the code of `1618047` (every rule as on seeds 230000 and up, and the first cause's
 model fitted again before its second round), and its figures were printed before any of its
 records was read. Beside it, the split of seeds 230000 and up, blind for the code before
 `REFIT_MARGIN` (now `development8`). The calibration splits cannot be replayed with the new rule:
@@ -2271,21 +2275,21 @@ def refitted(sw):
     return pd.DataFrame(rows).set_index("seed") if rows else None
 
 
-if test is not None:
+if former9 is not None:
     blind_report((("seeds 230000+, before REFIT_MARGIN (blind then)", former8["cases"] if former8 else None),
-                  ("seeds 250000+, test (blind)", test["cases"])), test, "seeds 250000+")
-    print_held_named(test)
-    tab = refitted(test)
+                  ("seeds 250000+, test then (blind)", former9["cases"])), former9, "seeds 250000+")
+    print_held_named(former9)
+    tab = refitted(former9)
     print(f"first causes' models fitted again before the second round: {0 if tab is None else len(tab)}")
     if tab is not None:
         display(tab.round(3))
-    wrong_at_2(test)
+    wrong_at_2(former9)
 else:
-    print("the test split is not there (make sweep)")
+    print("data/sweep/development9.json is not there (gymbar sweep --split development9)")
 ''')
 
 md(r'''
-What the rules as they are did on seeds no rule was chosen on:
+What the rules of `1618047` did on seeds no rule was chosen on:
 
 * **no false alarm in 20 `none` sessions**, for the sixth blind split running;
 * **right at a signature of twice the noise or more: 56 of 60** (0.93 [0.84, 0.97]), against the
@@ -2343,7 +2347,8 @@ def damping_beyond(sw):
 
 
 dry_friction = [("calibration3", mixed_splits.get("calibration3")), ("calibration4", mixed_splits.get("calibration4")),
-                ("development7", former7), ("development8", former8), ("test (250000+)", test)]
+                ("development7", former7), ("development8", former8), ("development9", former9),
+                ("test (290000+)", test)]
 beyond = pd.concat([damping_beyond(sw).assign(split=name) for name, sw in dry_friction if sw is not None])
 display(pd.crosstab(beyond["a damping hidden"], beyond["physical"], margins=True))
 print("where no damping was hidden, the candidate beyond its null came with:")
@@ -2596,16 +2601,17 @@ releases 0.08-1.8 rad below the handstand (their effects' magnitudes as drawn fo
 every other draw the same) and diagnosed as a user would, by the rules as they are
 (`tools/rerun_cases.py --start-below 0.08 1.8`, `data/sweep/current/amplitude_diagnosis.json`;
 data/README.md names the command), beside their verdicts with the lab's trials on the same code
-(the calibration splits run on today's code, the test split, and the four sessions of older splits
+(the calibration splits run on the code of that time, the former test split of seeds 250000 and up, and the four sessions of older splits
 diagnosed again: `amplitude_diagnosis_lab.json`):
 ''')
 
 code(r'''
 amp_diag, amp_lab = (load(Path(current_dir) / f"{name}.json") for name in ("amplitude_diagnosis", "amplitude_diagnosis_lab"))
 if amp_diag is not None and amp_lab is not None and all(sw is not None for sw in current_runs):
-    # each session with the lab's trials under today's code: the calibration splits run on it, the
-    # test split (its code decides as today's), and the sessions of older splits diagnosed again
-    lab_records = {rec["seed"]: rec for sw in (*current_runs, test) for rec in sw["cases"]}
+    # each session with the lab's trials under the code of that time: the calibration splits run on
+    # it, the former test split of seeds 250000+ (its code decided as that time's), and the sessions
+    # of older splits diagnosed again
+    lab_records = {rec["seed"]: rec for sw in (*current_runs, former9) for rec in sw["cases"]}
     lab_records.update({run["seed"]: {**run["after"], "signature_over_noise": run["signature_over_noise"]}
                         for run in amp_lab["sessions"]})
     rows = []
@@ -3048,8 +3054,101 @@ with the keys, against 132 without; the other misses there are untouched: the dr
 bar's fittings, the ramps the base model absorbs, and two spine pairs (190091, 270090) whose keys
 did not pass. No threshold was chosen for `KEY_FIRST`, and a session with nothing named never
 reaches it, so the false alarms cannot change. It was adopted for the test split of seeds 290000
-and up, which has not been run yet.
+and up (the next section).
 """)
+
+md(r'''
+### Blind, on seeds 290000 and up: the diagnosis with `KEY_FIRST`
+
+The test split of seeds 290000 and up is drawn by the same plan as the three before it, on seeds no
+rule was chosen on. It ran once, on the code of `cae4a95` (every rule as on seeds 250000 and up,
+and a named pull or spine keyed per trial before its second round), and its figures were printed
+before any of its records was read. Beside it, the split of seeds 250000 and up, blind for the code
+before `KEY_FIRST` (now `development9`):
+''')
+
+code(r'''
+def keyed_first(sw):
+    """The sessions of a split whose named first cause was keyed per trial before its second round
+    (`KEY_FIRST`): what was hidden, the keys' held-out gain and threshold, whether they were kept,
+    the keys' range (ms) and the verdict."""
+    rows = [{"seed": rec["seed"], "hidden": rec["effect"], "signature": rec["signature_over_noise"],
+             "first cause": kf["cause"], "keys' gain": kf["heldout_gain"], "their threshold": kf["threshold"],
+             "kept": kf["keyed"], "keys (ms)": f"{min(kf['keys_ms'].values()):.0f} to {max(kf['keys_ms'].values()):.0f}",
+             "named": lab_sweep.verdict_text(rec), "right": rec["correct"]}
+            for rec in sw["cases"] if "error" not in rec
+            for kf in [((rec.get("second_round") or {}).get("first_keyed") or {})] if kf]
+    return pd.DataFrame(rows).set_index("seed") if rows else None
+
+
+if test is not None:
+    blind_report((("seeds 250000+, before KEY_FIRST (blind then)", former9["cases"] if former9 else None),
+                  ("seeds 290000+, test (blind)", test["cases"])), test, "seeds 290000+")
+    print_held_named(test)
+    tab = refitted(test)
+    print(f"first causes' models fitted again before the second round: {0 if tab is None else len(tab)}")
+    kf_test = keyed_first(test)
+    if kf_test is None:
+        print("named pulls or spines keyed per trial: none")
+    else:
+        print(f"named pulls or spines keyed per trial: tested {len(kf_test)}, kept {int(kf_test['kept'].sum())}; "
+              f"the kept ones:")
+        display(kf_test[kf_test["kept"]].drop(columns="kept").round(3))
+    keys_off = load(Path(current_dir) / "key_first_test_off.json")
+    if keys_off is not None and kf_test is not None:
+        # the sessions whose keys were kept, diagnosed again with KEY_FIRST off (read, after the run)
+        off = {run["seed"]: run["after"] for run in keys_off["sessions"]}
+        moved = [seed for seed in kf_test.index[kf_test["kept"]]
+                 if seed in off and lab_sweep.verdict_text(off[seed]) != kf_test.loc[seed, "named"]]
+        print(f"kept keys' sessions diagnosed again without KEY_FIRST: {sum(s_ in off for s_ in kf_test.index[kf_test['kept']])}"
+              f" of {int(kf_test['kept'].sum())}; verdicts that differ: {moved or 'none'}")
+    wrong_at_2(test)
+    s_test = test["summary"]
+    print(f"sweep_accuracy: {fmt(s_test['accuracy'])}")
+    print(f"sweep_false_alarm_rate: {fmt(s_test['false_alarm_rate'])}")
+    print(f"sweep_accuracy_signature_ge_2: {fmt(s_test['accuracy_signature_ge_2'])}")
+else:
+    print("the test split is not there (make sweep)")
+''')
+
+md(r'''
+What the rules as they are did on seeds no rule was chosen on:
+
+* **no false alarm in 20 `none` sessions** (0.00 [0.00, 0.16]), for the seventh blind split
+  running: the goal of at most one in 20 is met again;
+* **right at a signature of twice the noise or more: 52 of 59** (0.88 [0.77, 0.94]), against the
+  goal of 95 %, which is **not met**, and against 56 of 60 on the split before (0.93 [0.84,
+  0.97]). The two intervals overlap widely, and the calibration splits with the keys were right on
+  134 of 151 (0.89): this split is where the calibration said the rules are, and the split before
+  lay at the upper end of its interval. The single effects were right on 44 of 48 at that
+  signature (48 of 48 before), the two-effect sessions on 8 of 11 (8 of 12). Five of the seven
+  misses confuse a stiffening shoulder with a spine or a pull: three single spines given a
+  stiffening beside them (290071 with the stiffening named first, 290077 flagged `unexplained`,
+  290079; on the last two the stiffening's extended model keeps only 0.34 and 0.14 of the
+  structure the spine's leaves): the lab's wider spine laws leave what the candidate's law cannot
+  take, and a stiffening takes it; a single stiffening whose first name was a pull, the true stiffening
+  named beside it by `SECOND_HELD` (290046); and a stiffening under a spine named a pull and the
+  spine (290084). The other two are the pair the trials cannot resolve (290089, a stiffening and
+  a pull named as the pull alone) and a stiffening under a spine turned away (290090: it kept 0.65
+  of the spine's structure; flagged `unexplained`);
+* **`KEY_FIRST`**: the keys were tested on the 37 sessions whose first name was a pull or a spine
+  and kept on 13. All 13 were diagnosed again with the rule off (`tools/rerun_cases.py` on a copy
+  of the code with `KEY_FIRST = False`, `data/sweep/current/key_first_test_off.json`; data/README.md
+  names the command) and gave the same verdicts: on this split the keys changed none. Its one
+  wrong verdict among them (290079) was wrong without them too;
+* **outside the vocabulary, flagged at a signature of twice the noise or more: 6 of 9** (0.67
+  [0.35, 0.88]), as on the split before: the knees all flagged, two elbows named a stiffening or a
+  pull unflagged, one slip passing the friction check;
+* **flagged `unexplained` inside the vocabulary: 3 of 92** (0.03 [0.01, 0.09]), one of them on a
+  verdict that was right.
+
+So the goal of 95 % right at twice the noise is not reached by these rules: the four blind splits
+of this lab (seeds 210000 and up to 290000 and up: 55 of 60, 50 of 59, 56 of 60, 52 of 59, each on
+the code of its time) and every calibration split put them near 0.9. What is missed there is what
+the sections above measured, in other proportions on each draw of a hundred sessions: a
+stiffening that a pull or a spine's model partly mimics, effects of a law wider than the
+candidate's, and pairs that five trials alike cannot part.
+''')
 
 md(r'''
 ## Truth appendix (the analysis above never read this)
@@ -3113,8 +3212,8 @@ md(r'''
   blind where the profile is zero. It enters only once a pull or a spine is named (`KEY_FIRST`),
   where it mended three two-effect sessions of the calibration splits and broke one of 100 (a
   keyed pull that takes up a stiffening beside it); it does nothing for a pull or a spine named
-  second, nor for a first cause the unkeyed test missed, and whether it holds on new seeds is not
-  yet measured. The
+  second, nor for a first cause the unkeyed test missed, and on the blind split of seeds 290000
+  and up it changed no verdict (kept in 13 of 37 sessions, each diagnosed again without it). The
   damping candidate is viscous with a quadratic drag: a quadratic damping's loss no longer falls to
   the hands' friction, so the friction check could be made stricter (`FRICTION_DEFICIT` 4.5, was
   6), but a damping of another law, the lab's dry friction in the bar's fittings, is named on most
@@ -3137,7 +3236,8 @@ md(r'''
   130000 and up, and again on 150000 and up, it missed the other in seven, on seeds 210000 and
   up in four, four of its five errors at that signature, and on seeds 230000 and up, with
   `SECOND_HELD`, in four again, and on seeds 250000 and up, with the first cause's model fitted
-  again before its second round, in four (all four of its misses at that signature). A stiffening
+  again before its second round, in four (all four of its misses at that signature), and on seeds
+  290000 and up, with the keys, in three of twelve. A stiffening
   together with a pull named as the pull alone (110089, 230083, 230089) is the commonest such miss, on every split: the stiffening on top of the pull
   keeps too little of its gain alone to pass `SECOND_RETAIN`, as false seconds do, and the share of
   the pull's structure it removes is often no larger than theirs (`SECOND_HELD` names it only when
@@ -3153,7 +3253,10 @@ md(r'''
   takes up a pull). The converse was as common: a false second stiffening or pull on
   top of a single spine or pull (four of the nine misses on seeds 230000 and up). Most of those came
   from a first cause's model left in a poorer minimum, which `REFIT_MARGIN` now mends; on seeds
-  250000 and up no single effect at twice the noise was given a false second.
+  250000 and up no single effect at twice the noise was given a false second, but on seeds 290000
+  and up three spines were given a stiffening (once named first), whose extended model took most
+  of the structure the spine's candidate left: a spine law wider than the candidate's, which a
+  stiffening stands in for.
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only
@@ -3199,8 +3302,8 @@ md(r'''
    passed the gain tests have it); where it is, compare the groups. A gap seen on 54 calibration
    sessions was not a law; a larger calibration set, not a number read off a test split, is where a
    rule is chosen.
-5. None: every record replays, and the split stays at 56 of 60 right at twice the noise (no false
-   alarm). A share picked because it looks best on the split that is then reported has been fitted
+5. None: every record replays, and the split stays at 52 of 59 right at twice the noise (no false
+   alarm; the former test split of seeds 250000 and up, `former9`, stays at 56 of 60). A share picked because it looks best on the split that is then reported has been fitted
    to that split: its figure would no longer estimate what the rule does on sessions it was not
    chosen on. That is why every rule here is chosen on the calibration splits and frozen before a
    new test split is run.
