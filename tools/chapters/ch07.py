@@ -2347,8 +2347,7 @@ def damping_beyond(sw):
 
 
 dry_friction = [("calibration3", mixed_splits.get("calibration3")), ("calibration4", mixed_splits.get("calibration4")),
-                ("development7", former7), ("development8", former8), ("development9", former9),
-                ("test (290000+)", test)]
+                ("development7", former7), ("development8", former8), ("development9", former9)]
 beyond = pd.concat([damping_beyond(sw).assign(split=name) for name, sw in dry_friction if sw is not None])
 display(pd.crosstab(beyond["a damping hidden"], beyond["physical"], margins=True))
 print("where no damping was hidden, the candidate beyond its null came with:")
