@@ -1014,17 +1014,18 @@ def replay(result: dict, null_scale: float | None = None, second_retain: float |
         _, src, rec = found[first]
         causes = [first]
         final = {"structure": src["structure"], "shifts_se": rec.get("shifts_se")}
-        keyed = (result.get("second_round") or {}).get("first_keyed") or {}
+        second_round = result.get("second_round") or {}
+        keyed = second_round.get("first_keyed") or {}
         if keyed.get("keyed"):
             # the first cause's model keyed per trial before its second round (KEY_FIRST): its tests
             src = final = keyed
-        refit = (result.get("second_round") or {}).get("first_refit") or {}
+        refit = second_round.get("first_refit") or {}
         if refit.get("refitted"):
             # the first cause's model fitted again before its second round (REFIT_MARGIN, after the
             # keys: of the keyed model if they were kept): its tests
             src = final = refit
         alone = _alone(result["candidates"], statistic, scale, pooled_scale)
-        seconds = (result.get("second_round") or {}).get("candidates") or []
+        seconds = second_round.get("candidates") or []
         passed, unseen = _second_gated(seconds, alone, rec["heldout_gain"], second_retain, second_share)
         if (SECOND_UNSEEN if second_unseen is MODULE_VALUE else second_unseen) is None:
             unseen = set()
