@@ -94,6 +94,43 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
         assert with_pulses(spec, *spec.basis) == spec
 
 
+def test_the_wide_spine_is_the_spine_candidate_at_its_split_and_the_straight_torso_at_zero_bend(tmp_path):
+    """:data:`WIDE_SPINE` (the spine candidate with the torso's split fitted too): at zero changes of
+    the split it is the named spine candidate (the same residual, bit for bit, at the same bend and
+    offset); at zero bend any split is the straight torso, i.e. the base model's markers to
+    rounding (the parts keep the torso's mass, mass centre and inertia); with a bend, another split
+    is another body (the markers move by more than a micrometre)."""
+    from gymbar.analysis.fitting import CANDIDATES, WIDE_SPINE, Problem, prepare_trials, spine_shape
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.lab.sessions import SessionSpec, make_session
+    from gymbar.session import read_session
+
+    make_session(SessionSpec(seed=173, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    named = Problem(s.model, prepare_trials(s), ("two_segment_torso",), nm)
+    wide = Problem(s.model, prepare_trials(s), (WIDE_SPINE,), nm)
+    base = Problem(s.model, prepare_trials(s), (), nm)
+    assert wide.n_cause == named.n_cause + 2
+    b = named.n_nuis + named.n_skin
+    n_bend = len(CANDIDATES["two_segment_torso"].basis[0]) + 1
+    z = named.z0()
+    z[b:b + n_bend] = np.linspace(-2.0, 3.0, n_bend)            # up to 0.15 rad of bend
+    z[b + n_bend] = 0.5                                          # the offset 5 mm further forward
+    zw = np.concatenate([z[:named.n_shared], [0.0, 0.0], z[named.n_shared:]])
+    data = base.row_blocks()[-1].start
+    assert np.array_equal(named.residual(z)[:data], wide.residual(zw)[:data])
+    assert np.array_equal(np.delete(wide.prior_rows(zw), [wide.n_shared - 2, wide.n_shared - 1]), named.prior_rows(z))
+
+    zw[wide.n_shared - 2:wide.n_shared] = [-1.6, 2.0]           # upper part 42 % of the length, +10 % of the mass
+    shape = spine_shape(wide.split(zw)[2], WIDE_SPINE)
+    assert abs(shape["length_fraction"] - 0.42) < 1e-12 and abs(shape["mass_change"] - 0.1) < 1e-12
+    assert np.max(np.abs(named.residual(z)[:data] - wide.residual(zw)[:data])) * 0.002 > 1e-6
+    zw[b:b + n_bend] = 0.0
+    z0 = base.z0()
+    assert np.max(np.abs(base.residual(z0)[:data] - wide.residual(zw)[:data])) * 0.002 < 1e-9
+
+
 def test_a_keyed_candidate_moves_each_trials_profile_by_that_trials_own_key(tmp_path):
     """:func:`with_keys` (the what-if of ``tools/timing_study.py``): one more number per trial, after
     its initial state; with every key at zero the model is the named candidate (the same data rows,

@@ -1341,7 +1341,7 @@ def _cause_values(m: Model) -> dict:
     for c, v in p.per_cause(p.split(m.fit.z)[2]):
         out.update({n: float(x) for n, x in zip(c.names, v)})
         if c.cause == "two_segment_torso":
-            out["spine_offset"] = spine_offset(v)
+            out["spine_offset"] = spine_offset(v, c)
     return out
 
 

@@ -50,7 +50,7 @@ from gymbar.core.parameters import (default_split_offline, model_parameters, par
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "DRY_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_offset", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "DRY_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_shape", "spine_offset", "WIDE_SPINE", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -130,6 +130,9 @@ SPINE_WIDTH = 0.08
 #: one fixed offset cannot be both a spine on the line (the chord shrinks either way) and one behind
 #: it, and a wrong one leaves a chord misfit the torso's rigidity test flags
 SPINE_OFFSET = -0.02
+#: the upper part's share of the torso's length in the spine candidate (the diagnosis's default
+#: split, :func:`gymbar.core.parameters.default_split_offline`); :data:`WIDE_SPINE` fits its change
+SPINE_LENGTH_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -238,6 +241,17 @@ CANDIDATES = {
                                          extra=(("spine_offset_change", 0.01, "m"),)),
 }
 
+#: a what-if: the spine candidate with the torso's split fitted as well, the upper part's share of
+#: the length (``spine_split_change``, scale 0.05, from :data:`SPINE_LENGTH_FRACTION`) and of the
+#: mass (``spine_mass_change``, scale 0.05, from the default split's), besides the offset.  The lab
+#: splits its torsos at 40-60 % of the length with 50-65 % of the mass above
+#: (:mod:`gymbar.lab.effects`); a large bend of a torso split otherwise than the candidate's leaves
+#: a misfit that grows with the bend (chapter 7), passed to :class:`Problem` in place of the
+#: cause's name
+WIDE_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
+                             extra=(("spine_offset_change", 0.01, "m"), ("spine_split_change", 0.05, "-"),
+                                    ("spine_mass_change", 0.05, "-")))
+
 
 def bar_work_basis(law: str, vx, vy, ts) -> np.ndarray:
     """The energy (J) one unit of each parameter of a bar-damping law takes out of the swing along
@@ -283,13 +297,31 @@ def _spec(cause) -> CandidateSpec:
     return cause if isinstance(cause, CandidateSpec) else CANDIDATES[cause]
 
 
-def spine_offset(values) -> float:
+def spine_shape(values, spec: CandidateSpec | None = None) -> dict:
+    """The spine candidate's geometry from its parameter values (physical units, in the order of
+    ``spec``, by default :data:`CANDIDATES`'s): ``bend`` (the profile's amplitudes, rad),
+    ``offset`` (the joint's offset, m, along the upper torso's lateral vector; negative: behind the
+    shoulder-hip line: :data:`SPINE_OFFSET` plus ``spine_offset_change``), ``length_fraction``
+    (the upper part's share of the torso's length: :data:`SPINE_LENGTH_FRACTION` plus
+    ``spine_split_change``, if ``spec`` fits it) and ``mass_change`` (the change of the upper
+    part's share of the torso's mass from the diagnosis's default split, ``spine_mass_change``, if
+    ``spec`` fits it; else 0); the two shares' changes are held within 0.25-0.75 and +-0.2, so that
+    a far step of a fit stays a body.  At zero bend any split and offset is the straight torso
+    (:func:`gymbar.core.parameters.split_torso_offline`), so the candidate at zero is the base model
+    whatever they are."""
+    spec = spec if spec is not None else CANDIDATES["two_segment_torso"]
+    n = len(spec.basis[0]) + 1
+    named = dict(zip(spec.names[n:], (float(x) for x in values[n:])))
+    return {"bend": np.asarray(values[:n], float),
+            "offset": SPINE_OFFSET + named.get("spine_offset_change", 0.0),
+            "length_fraction": float(np.clip(SPINE_LENGTH_FRACTION + named.get("spine_split_change", 0.0), 0.25, 0.75)),
+            "mass_change": float(np.clip(named.get("spine_mass_change", 0.0), -0.2, 0.2))}
+
+
+def spine_offset(values, spec: CandidateSpec | None = None) -> float:
     """The spine candidate's joint offset (m, along the upper torso's lateral vector; negative:
-    behind the shoulder-hip line) from its parameter values (physical units, :data:`CANDIDATES`
-    order): :data:`SPINE_OFFSET` plus the fitted change.  At zero bend any offset is the straight
-    torso (:func:`gymbar.core.parameters.split_torso_offline`), so the candidate at zero is the base
-    model whatever it is."""
-    return SPINE_OFFSET + float(values[-1])
+    behind the shoulder-hip line) from its parameter values (:func:`spine_shape`)."""
+    return spine_shape(values, spec)["offset"]
 
 
 def facing(M) -> int:
@@ -665,7 +697,10 @@ class Problem:
             if c.cause == "two_segment_torso":
                 # the torso's fitted values, split the way the reported ones were, at the fitted offset
                 torso = {"length": values["L_t"], "mass": values["m_t"], "com": values["c_t"], "inertia": values["I_t"]}
-                split = split_torso_offline(torso, spine_offset(v), mass_fraction=self.torso_mass_fraction, strict=False)
+                shape = spine_shape(v, c)
+                split = split_torso_offline(torso, shape["offset"], length_fraction=shape["length_fraction"],
+                                            mass_fraction=self.torso_mass_fraction + shape["mass_change"],
+                                            strict=False)
                 split.pop("rest")
                 values.update(split)
             elif c.cause == "bar_damping":
@@ -705,11 +740,12 @@ class Problem:
                     # the spine bends from its rest angle (the straight torso's, at the fitted offset);
                     # the measured (chord) joint angles become the model's relative angles through the
                     # chord's angle beta to the upper torso's axis
-                    off = spine_offset(v)
-                    L_u = self.reported["L_u"]
+                    shape = spine_shape(v, c)
+                    off = shape["offset"]
+                    L_u = shape["length_fraction"] * self.reported["L_t"]
                     L_lower = self.reported["L_t"] - L_u            # along the chord, joint to hip
                     L_w, rest = spine_joint(L_lower, off)
-                    phi_p = rest + self._basis(trial, *c.basis, shift) @ v[:-1]
+                    phi_p = rest + self._basis(trial, *c.basis, shift) @ shape["bend"]
                     beta = np.arctan2(off + L_w * np.sin(phi_p), L_u + L_w * np.cos(phi_p))
                     add["phi_s"] = -beta
                     add["phi_p"] = phi_p
