@@ -94,13 +94,14 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
         assert with_pulses(spec, *spec.basis) == spec
 
 
-def test_the_wide_spine_is_the_spine_candidate_at_its_split_and_the_straight_torso_at_zero_bend(tmp_path):
-    """:data:`WIDE_SPINE` (the spine candidate with the torso's split fitted too): at zero changes of
-    the split it is the named spine candidate (the same residual, bit for bit, at the same bend and
-    offset); at zero bend any split is the straight torso, i.e. the base model's markers to
-    rounding (the parts keep the torso's mass, mass centre and inertia); with a bend, another split
-    is another body (the markers move by more than a micrometre)."""
-    from gymbar.analysis.fitting import CANDIDATES, WIDE_SPINE, Problem, prepare_trials, spine_shape
+def test_the_wide_spine_at_the_candidates_split_is_the_candidate_and_at_zero_bend_the_straight_torso(tmp_path):
+    """:data:`WIDE_SPINE` (the what-if of the spine candidate with the torso's split fitted too): at
+    zero changes of the split it is the spine candidate, :data:`FIXED_SPLIT_SPINE` (split at half
+    the length: the same residual, bit for bit, at the same bend and offset); at zero bend any split is the straight
+    torso, i.e. the base model's markers to rounding (the parts keep the torso's mass, mass centre
+    and inertia); with a bend, another split is another body (the markers move by more than a
+    micrometre)."""
+    from gymbar.analysis.fitting import CANDIDATES, FIXED_SPLIT_SPINE, WIDE_SPINE, Problem, prepare_trials, spine_shape
     from gymbar.analysis.noise import NoiseModel
     from gymbar.lab.sessions import SessionSpec, make_session
     from gymbar.session import read_session
@@ -108,12 +109,13 @@ def test_the_wide_spine_is_the_spine_candidate_at_its_split_and_the_straight_tor
     make_session(SessionSpec(seed=173, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
     s = read_session(tmp_path / "S")
     nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    assert CANDIDATES["two_segment_torso"] is FIXED_SPLIT_SPINE
     named = Problem(s.model, prepare_trials(s), ("two_segment_torso",), nm)
     wide = Problem(s.model, prepare_trials(s), (WIDE_SPINE,), nm)
     base = Problem(s.model, prepare_trials(s), (), nm)
     assert wide.n_cause == named.n_cause + 2
     b = named.n_nuis + named.n_skin
-    n_bend = len(CANDIDATES["two_segment_torso"].basis[0]) + 1
+    n_bend = len(FIXED_SPLIT_SPINE.basis[0]) + 1
     z = named.z0()
     z[b:b + n_bend] = np.linspace(-2.0, 3.0, n_bend)            # up to 0.15 rad of bend
     z[b + n_bend] = 0.5                                          # the offset 5 mm further forward

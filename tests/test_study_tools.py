@@ -173,3 +173,26 @@ def test_the_timing_study_takes_rounds_only_with_the_key_search(monkeypatch, tmp
         assert timing.main(argv) == 2
         assert "--rounds" in capsys.readouterr().err
     assert not (tmp_path / "t.json").exists()
+
+
+def test_the_spine_split_study_tells_a_body_from_a_split_no_gymnast_has(monkeypatch, tmp_path):
+    """``tools/spine_split.py``: a split is a body when the lower part's mass centre lies inside it
+    and both parts' inertias are positive. The book's torso (mass centre high, 0.17 of 0.48 m from
+    the shoulder) split at half its length is a body with 60 % of the mass above (the default
+    split's share) and not with 50 % (the lower part's centre would lie in the upper part); an
+    upper part of 75 % of the length with 30 % of the mass is not either. The lab's split of a torso
+    whose drawn shares make a body is those shares; otherwise the nearest mass share that does. It
+    refuses to run without the run's file."""
+    monkeypatch.syspath_prepend(str(STUDY.parent))
+    tool = importlib.import_module("spine_split")
+    torso = {"length": 0.479, "mass": 29.33, "com": 0.171, "inertia": 1.31}
+    assert all(tool.is_body(torso, 0.5, 0.6).values())
+    assert tool.is_body(torso, 0.5, 0.5) == {"lower_centre_inside": False, "inertias_positive": True}
+    assert not tool.is_body(torso, 0.75, 0.3)["lower_centre_inside"]
+    assert tool.lab_split(torso, {"length_fraction": 0.5, "mass_fraction": 0.6}) == (0.5, 0.6)
+    lf, mf = tool.lab_split(torso, {"length_fraction": 0.5, "mass_fraction": 0.5})
+    assert lf == 0.5 and mf != 0.5 and all(tool.is_body(torso, lf, mf).values())
+    for d in np.arange(0.025, abs(mf - 0.5) - 1e-9, 0.025):      # no nearer share makes a body
+        assert not any(all(tool.is_body(torso, 0.5, 0.5 + sign * d).values()) for sign in (-1.0, 1.0))
+    with pytest.raises(SystemExit, match="--fits"):
+        tool.main(["1", "--out", str(tmp_path / "x.json")])

@@ -68,7 +68,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gymbar.analysis import crossval, null
-from gymbar.analysis.fitting import (CANDIDATES, NUISANCE, SKIN, Problem, damping_work, fit, prepare_trials, spine_offset,
+from gymbar.analysis.fitting import (CANDIDATES, NUISANCE, SKIN, Problem, damping_work, fit, prepare_trials, spine_shape,
                                      with_keys)
 from gymbar.analysis.noise import estimate_noise
 from gymbar.precision import pm1, sig, whole
@@ -1335,13 +1335,20 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, r
 def _cause_values(m: Model) -> dict:
     """The extended model's fitted cause parameters (physical units, :data:`CANDIDATE_UNITS`), by
     name; with the spine, also ``spine_offset``: the joint's offset itself (m, negative behind the
-    shoulder-hip line), which the fit reaches as ``spine_offset_change`` from its start."""
+    shoulder-hip line), which the fit reaches as ``spine_offset_change`` from its start, and, if the
+    candidate fits the torso's split, ``spine_length_fraction`` and ``spine_mass_fraction``: the
+    upper part's shares of the torso's length and mass (:func:`gymbar.analysis.fitting.spine_shape`),
+    reached as ``spine_split_change`` and ``spine_mass_change``."""
     p = m.problem
     out = {}
     for c, v in p.per_cause(p.split(m.fit.z)[2]):
         out.update({n: float(x) for n, x in zip(c.names, v)})
         if c.cause == "two_segment_torso":
-            out["spine_offset"] = spine_offset(v, c)
+            shape = spine_shape(v, c)
+            out["spine_offset"] = shape["offset"]
+            if "spine_split_change" in c.names:
+                out["spine_length_fraction"] = shape["length_fraction"]
+                out["spine_mass_fraction"] = p.torso_mass_fraction + shape["mass_change"]
     return out
 
 
@@ -1374,11 +1381,15 @@ def _cause_errors(m: Model) -> dict:
         out.update({n: float(x) for n, x in zip(c.names, s)})
         if c.cause == "two_segment_torso":
             out["spine_offset"] = out["spine_offset_change"]
+            if "spine_split_change" in out:
+                out["spine_length_fraction"] = out["spine_split_change"]
+                out["spine_mass_fraction"] = out["spine_mass_change"]
     return out
 
 
 #: the unit of every name :func:`_cause_values` reports
-CANDIDATE_UNITS = {**{n: u for c in CANDIDATES.values() for n, u in zip(c.names, c.units)}, "spine_offset": "m"}
+CANDIDATE_UNITS = {**{n: u for c in CANDIDATES.values() for n, u in zip(c.names, c.units)}, "spine_offset": "m",
+                   "spine_length_fraction": "-", "spine_mass_fraction": "-"}
 
 
 def _parameters(m: Model) -> dict:

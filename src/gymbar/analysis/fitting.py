@@ -50,7 +50,7 @@ from gymbar.core.parameters import (default_split_offline, model_parameters, par
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "DRY_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_shape", "spine_offset", "WIDE_SPINE", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "DRY_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_shape", "spine_offset", "WIDE_SPINE", "FIXED_SPLIT_SPINE", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -125,13 +125,14 @@ SPINE_CENTRES = tuple(i / 10 for i in range(-6, 7))
 SPINE_WIDTH = 0.08
 #: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
 #: spine): the chord then changes to first order with the bend, and grows as well as shrinks.  The
-#: offset is fitted (the candidate's last parameter, ``spine_offset_change``, its change from this
+#: offset is fitted (the candidate's parameter ``spine_offset_change``, its change from this
 #: start; the offset itself is :func:`spine_offset`, what the diagnosis reports as ``spine_offset``):
 #: one fixed offset cannot be both a spine on the line (the chord shrinks either way) and one behind
 #: it, and a wrong one leaves a chord misfit the torso's rigidity test flags
 SPINE_OFFSET = -0.02
 #: the upper part's share of the torso's length in the spine candidate (the diagnosis's default
-#: split, :func:`gymbar.core.parameters.default_split_offline`); :data:`WIDE_SPINE` fits its change
+#: split, :func:`gymbar.core.parameters.default_split_offline`), from which the what-if
+#: :data:`WIDE_SPINE` fits its change
 SPINE_LENGTH_FRACTION = 0.5
 
 
@@ -232,25 +233,33 @@ ANISOTROPIC_DAMPING = CandidateSpec("bar_damping", "anisotropic", ("damping_x", 
                                     ("N s/m", "N s/m"), dissipative=True)
 
 
+#: the spine candidate: a bend profile (:data:`SPINE_CENTRES`, amplitudes ``bend_*``, scale
+#: 0.05 rad) and the joint's offset from the shoulder-hip line (``spine_offset_change``, scale 1 cm,
+#: from :data:`SPINE_OFFSET`), the torso split at half its length (:data:`SPINE_LENGTH_FRACTION`)
+#: with the default split's mass shares (:func:`spine_shape`)
+FIXED_SPLIT_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
+                                    extra=(("spine_offset_change", 0.01, "m"),))
+#: a what-if: the spine candidate with the torso's split fitted too, the upper part's share of the
+#: length (``spine_split_change``, scale 0.05, from :data:`SPINE_LENGTH_FRACTION`) and of the mass
+#: (``spine_mass_change``, scale 0.05, from the default split's), passed to :class:`Problem` in
+#: place of the cause's name.  The lab splits its torsos at 40-60 % of the length with 50-65 % of
+#: the mass above (:mod:`gymbar.lab.effects`).  As the spine candidate on 25 read sessions
+#: (``data/sweep/current/wide_spine.json``, chapter 7) it mended six verdicts and broke one; but
+#: 22 of its 25 fits ran to a share's limit (:func:`spine_shape`), not to the lab's split, and five
+#: of the six it mended reached bodies no gymnast has (a lower torso whose mass centre lies
+#: outside it, or a part of negative inertia); given the lab's own split, the candidate mends two
+#: of the six: freedom, not the split found.  Not adopted
+WIDE_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
+                             extra=(("spine_offset_change", 0.01, "m"), ("spine_split_change", 0.05, "-"),
+                                    ("spine_mass_change", 0.05, "-")))
+
 CANDIDATES = {
     "bar_damping": MIXED_DAMPING,
     "nonlinear_shoulder": CandidateSpec("nonlinear_shoulder", "poly", ("stiffening_quadratic", "stiffening_cubic"),
                                         (0.1, 0.1), ("-", "-")),
     "active_shoulder": pulse_candidate("active_shoulder", "shift", "shift", 0.003, "m", SHIFT_CENTRES, SHIFT_WIDTH),
-    "two_segment_torso": pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
-                                         extra=(("spine_offset_change", 0.01, "m"),)),
+    "two_segment_torso": FIXED_SPLIT_SPINE,
 }
-
-#: a what-if: the spine candidate with the torso's split fitted as well, the upper part's share of
-#: the length (``spine_split_change``, scale 0.05, from :data:`SPINE_LENGTH_FRACTION`) and of the
-#: mass (``spine_mass_change``, scale 0.05, from the default split's), besides the offset.  The lab
-#: splits its torsos at 40-60 % of the length with 50-65 % of the mass above
-#: (:mod:`gymbar.lab.effects`); a large bend of a torso split otherwise than the candidate's leaves
-#: a misfit that grows with the bend (chapter 7), passed to :class:`Problem` in place of the
-#: cause's name
-WIDE_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
-                             extra=(("spine_offset_change", 0.01, "m"), ("spine_split_change", 0.05, "-"),
-                                    ("spine_mass_change", 0.05, "-")))
 
 
 def bar_work_basis(law: str, vx, vy, ts) -> np.ndarray:

@@ -1,0 +1,120 @@
+"""Which torsos did the spine candidate with its split fitted reach?  Read sessions.
+
+For each lab session (``gymbar.lab.sweep.case(SEED)``) diagnosed again with the spine candidate's
+torso split fitted (``fitting.WIDE_SPINE``; ``--fits FILE``, the ``tools/rerun_cases.py`` file of
+that run), the session is made again (for its ``model.json`` and the lab's own gymnast) and the
+spine candidate's fit is read: the upper part's shares of the torso's length and mass it reached
+(:func:`gymbar.analysis.fitting.spine_shape`, from the reported torso's default split), whether
+either share sits at its limit, and whether that split of the reported torso is a body (the lower
+part's mass centre inside the lower part, both parts of positive inertia:
+:func:`gymbar.core.parameters.split_torso`).  Beside it, the lab's own split of its true torso (the
+share of the length it drew, and the mass share it used: the one drawn, or the nearest that makes
+a body, as :mod:`gymbar.lab.effects` does), which an oracle run can give the candidate.  These
+are read sessions, not a blind test.  Usage (a few seconds per session):
+
+    .venv/bin/python tools/spine_split.py --fits data/sweep/current/wide_spine.json --out FILE SEED [SEED ...]
+"""
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+import _study
+
+from gymbar.analysis.fitting import SPINE_LENGTH_FRACTION, SPINE_OFFSET, WIDE_SPINE, spine_shape
+from gymbar.core.parameters import default_split_offline, split_torso
+from gymbar.lab import sweep
+from gymbar.lab.sessions import make_session
+
+STAMP = "tools/spine_split.py"
+#: a share this close to its limit in :func:`spine_shape` (0.25-0.75 of the length, +-0.2 of the
+#: mass) is at it
+AT_LIMIT = 1e-3
+
+
+def _fits(argv) -> dict:
+    """Seed -> the run's record (``after``), from ``--fits FILE`` (taken out of ``argv``)."""
+    if "--fits" not in argv:
+        raise SystemExit("spine_split: --fits FILE (the tools/rerun_cases.py file of the run) is required")
+    i = argv.index("--fits")
+    path = Path(argv[i + 1])
+    try:
+        rows = json.loads(path.read_text(encoding="utf-8"))["sessions"]
+    except (OSError, ValueError, KeyError) as err:
+        raise SystemExit(f"spine_split: {path}: expected a tools/rerun_cases.py file with 'sessions' ({err})")
+    del argv[i:i + 2]
+    return {r["seed"]: r for r in rows}
+
+
+FITS: dict = {}
+
+
+def is_body(torso: dict, length_fraction: float, mass_fraction: float) -> dict:
+    """Whether the split of ``torso`` (``length, mass, com, inertia``) at these shares is a body: the
+    lower part's mass centre inside it, and each part's inertia positive."""
+    sp = split_torso(torso, length_fraction, mass_fraction, strict=False)
+    z_w = sp["L_u"] + sp["c_w"]
+    return {"lower_centre_inside": bool(sp["L_u"] <= z_w <= float(torso["length"])),
+            "inertias_positive": bool(sp["I_u"] > 0 and sp["I_w"] > 0)}
+
+
+def lab_split(torso: dict, shape: dict) -> tuple:
+    """The lab's split of its true torso: the drawn length share and the mass share it used (the
+    drawn one, or the nearest in steps of 0.025 within 0.3-0.85 that makes a body)."""
+    lf = float(shape["length_fraction"])
+    steps = [0.0] + [s * d for d in np.arange(0.025, 0.56, 0.025) for s in (-1.0, 1.0)]
+    for mf in (shape["mass_fraction"] + d for d in steps):
+        if 0.3 <= mf <= 0.85 and all(is_body(torso, lf, mf).values()):
+            return lf, float(mf)
+    return lf, None
+
+
+def session(seed: int) -> dict:
+    rec = FITS[seed]
+    c = sweep.case(seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        made = make_session(sweep.session_spec(c), Path(tmp) / "S")
+        reported = json.loads((Path(tmp) / "S" / "model.json").read_text(encoding="utf-8"))["segments"]["torso"]
+    spine = next((x for x in rec["after"]["candidates"] if x["cause"] == "two_segment_torso"), None)
+    row = {"seed": seed, "split": c["split"], "hidden": c["hidden"], "outside": c["outside"],
+           "before_correct": rec["before"]["correct"], "after_correct": rec["after"]["correct"]}
+    shapes = [e["shape"] for e in c["effects"] if e["name"] == "two_segment_torso"]
+    if shapes:
+        lf, mf = lab_split(made["true_model"]["segments"]["torso"], shapes[0])
+        row["lab_length_fraction"], row["lab_mass_fraction"] = lf, mf
+    if spine is not None:
+        shape = spine_shape([spine["parameters"][n] for n in WIDE_SPINE.names], WIDE_SPINE)
+        mf0 = default_split_offline(reported, SPINE_OFFSET)["m_u"] / float(reported["mass"])
+        lf, mf = shape["length_fraction"], mf0 + shape["mass_change"]
+        row.update({"length_fraction": lf, "mass_fraction": mf, "default_mass_fraction": mf0,
+                    "at_limit": bool(abs(lf - SPINE_LENGTH_FRACTION) > 0.25 - AT_LIMIT
+                                     or abs(shape["mass_change"]) > 0.2 - AT_LIMIT),
+                    **is_body(reported, lf, mf)})
+    return row
+
+
+def line(row: dict) -> str:
+    what = " + ".join(row["hidden"] + row["outside"]) or "none"
+    lab = (f"; the lab's {row['lab_length_fraction']:.2f}, {row['lab_mass_fraction']:.2f}"
+           if row.get("lab_mass_fraction") is not None else "")
+    if "length_fraction" not in row:
+        return f"{seed_text(row)} ({what}): no spine candidate{lab}"
+    body = "a body" if row["lower_centre_inside"] and row["inertias_positive"] else "not a body"
+    return (f"{seed_text(row)} ({what}): shares {row['length_fraction']:.2f} of the length, "
+            f"{row['mass_fraction']:.2f} of the mass{' (at a limit)' if row['at_limit'] else ''}, {body}{lab}")
+
+
+def seed_text(row: dict) -> str:
+    return f"{row['seed']} ({'right' if row['before_correct'] else 'wrong'} -> {'right' if row['after_correct'] else 'wrong'})"
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    FITS.update(_fits(argv))
+    return _study.run(__doc__, STAMP, session, line, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
