@@ -3149,6 +3149,95 @@ stiffening that a pull or a spine's model partly mimics, effects of a law wider 
 candidate's, and pairs that five trials alike cannot part.
 ''')
 
+md(r"""
+### A what-if on the spine's torso split: freedom, not the cause
+
+Three of the misses above are single spines given a stiffening beside them (290071, 290077,
+290079), and two of the split of seeds 230000 and up were the same; each bent by 0.6–0.8 rad, most
+of the lab's range. The lab splits its torsos at 40–60 % of their length with 50–65 % of the mass
+above (`gymbar.lab.effects`); the candidate splits at half the length with the default split's
+mass shares. So a large bend of a torso split otherwise could leave a misfit that a stiffening
+takes up. The what-if `fitting.WIDE_SPINE` fits both shares besides the bend and the joint's
+offset; at zero bend any split is the straight torso, so it is the base model there
+(`tests/test_fitting.py`). It was the spine candidate of a copy of the code for 25 read sessions
+(`tools/rerun_cases.py`: 14 spine misses of the splits from seeds 130000 on, five spines named right,
+three stiffenings, two pulls and one `none`; `data/sweep/current/wide_spine.json`). The sessions of
+the splits before seeds 290000 were also diagnosed again on today's code with the split fixed,
+since their records come from older code (`wide_spine_fixed.json`). Then, for each fit, the
+torso it reached (`tools/spine_split.py`, `wide_spine_bodies.json`): the upper part's shares, whether
+a share sits at its limit (0.25–0.75 of the length, ±0.2 of the mass), and whether that split of
+the reported torso is a body (the lower part's mass centre inside it, both inertias positive):
+""")
+
+code(r"""
+wide = load(Path(current_dir) / "wide_spine.json")
+wide_fixed = load(Path(current_dir) / "wide_spine_fixed.json")
+bodies = load(Path(current_dir) / "wide_spine_bodies.json")
+if wide is None or wide_fixed is None or bodies is None:
+    print("the what-if's files are not there (data/README.md names the commands)")
+else:
+    fixed_now = {r["seed"]: r["after"] for r in wide_fixed["sessions"]}
+    body_of = {r["seed"]: r for r in bodies["sessions"]}
+    rows = []
+    for r in wide["sessions"]:
+        # today's code with the split fixed: the re-run for the older splits, the run itself for
+        # seeds 290000+ (made on the code of cae4a95, whose diagnosis decides as today's)
+        now = fixed_now.get(r["seed"], r["before"])
+        b = body_of[r["seed"]]
+        rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"]) or "none",
+                     "signature": r["signature_over_noise"],
+                     "split fixed (today)": lab_sweep.verdict_text(now), "right": now["correct"],
+                     "split fitted": lab_sweep.verdict_text(r["after"]), "right ": r["after"]["correct"],
+                     "length share": b.get("length_fraction"), "mass share": b.get("mass_fraction"),
+                     "at a limit": b.get("at_limit"),
+                     "a body": bool(b.get("lower_centre_inside") and b.get("inertias_positive")),
+                     "lab's length share": b.get("lab_length_fraction"), "lab's mass share": b.get("lab_mass_fraction")})
+    wt = pd.DataFrame(rows).set_index("seed")
+    display(wt.round(2))
+    mended = wt[~wt["right"] & wt["right "]]
+    broken = wt[wt["right"] & ~wt["right "]]
+    print(f"sessions: {len(wt)}; right with the split fixed {int(wt['right'].sum())}, with it fitted {int(wt['right '].sum())}")
+    print(f"mended by fitting the split: {len(mended)} ({', '.join(map(str, mended.index))}); "
+          f"of them fitted to a body: {int(mended['a body'].sum())}")
+    print(f"broken by it: {len(broken)} ({', '.join(map(str, broken.index)) or 'none'})")
+    print(f"fits with a share at its limit: {int(wt['at a limit'].sum())} of {len(wt)}; "
+          f"fits that are not a body: {int((~wt['a body']).sum())} of {len(wt)}")
+""")
+
+md(r"""
+Fitting the split mended six verdicts and broke one. But the fits did not find the lab's split:
+22 of the 25 ran to a share's limit, and five of the six sessions it mended did so with a torso
+no gymnast has, its lower part's mass centre outside it or a part of negative inertia (fitted on
+a stiffening or a pull, too, it reaches such bodies). Only where the data pin the split does the
+fit find it: on 230075 (right either way) it reached 0.46 of the length and 0.57 of the mass, the
+lab's 0.46 and 0.58. So the shares are freedom the fit spends on whatever the spine leaves, not the
+missing physics. The test of that reading is an oracle: give the candidate the lab's own split of
+the six sessions it mended and of the one it broke (the shares `tools/spine_split.py` prints, on a copy of the code whose candidate
+takes them from the environment; `data/sweep/current/spine_oracle.json`):
+""")
+
+code(r"""
+oracle = load(Path(current_dir) / "spine_oracle.json")
+if oracle is None or wide is None:
+    print("the oracle's file is not there (data/README.md names the command)")
+else:
+    rows = [{"seed": r["seed"], "hidden": " + ".join(r["hidden"]),
+             "lab's shares": f"{r['oracle_length_fraction']:.2f}, {r['oracle_mass_fraction']:.2f}",
+             "split fixed (today)": lab_sweep.verdict_text(fixed_now.get(r["seed"], r["before"])),
+             "the lab's split given": lab_sweep.verdict_text(r["after"]), "right": r["after"]["correct"]}
+            for r in oracle["sessions"]]
+    display(pd.DataFrame(rows).set_index("seed"))
+""")
+
+md(r"""
+Given the lab's own split, four of the six stay wrong (290071 and 150078 keep their stiffening,
+290079 trades it for a pull, 290084 keeps its pull), two are mended (290077, 230074), and 210076
+stays right. So the torso's split is at most a small part of what these spines leave for a
+stiffening to take: the free shares mended the others by fitting bodies no gymnast has. `WIDE_SPINE` was not
+adopted, and no blind split was run for it. What a large bend of the lab's spine holds that the
+candidate lacks is still open; on these sessions the torso's split is ruled out as its cause.
+""")
+
 md(r'''
 ## Truth appendix (the analysis above never read this)
 
@@ -3255,7 +3344,9 @@ md(r'''
   250000 and up no single effect at twice the noise was given a false second, but on seeds 290000
   and up three spines were given a stiffening (once named first), whose extended model took most
   of the structure the spine's candidate left: a spine law wider than the candidate's, which a
-  stiffening stands in for.
+  stiffening stands in for. Which part of the law is not known. It is not the torso's split:
+  given the lab's own split, three of four such spines stayed wrong, and a candidate that fits
+  the split mends them only with torsos no gymnast has (the what-if `WIDE_SPINE`, not adopted).
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only
