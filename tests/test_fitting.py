@@ -133,6 +133,31 @@ def test_the_wide_spine_at_the_candidates_split_is_the_candidate_and_at_zero_ben
     assert np.max(np.abs(base.residual(z0)[:data] - wide.residual(zw)[:data])) * 0.002 < 1e-9
 
 
+def test_the_bounded_spine_keeps_its_joint_within_the_bound_of_its_start():
+    """:data:`BOUNDED_SPINE` (a what-if): the joint's offset is :data:`SPINE_OFFSET` plus
+    ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``: the spine candidate's offset to first
+    order near its start (a millimetre's change short of it by the cubic term of the tanh's series
+    alone), never further than the bound however far the parameter goes, and odd in it; the bend
+    is read as the spine candidate's."""
+    from gymbar.analysis.fitting import (BOUNDED_SPINE, FIXED_SPLIT_SPINE, SPINE_OFFSET, SPINE_OFFSET_BOUND,
+                                         spine_shape)
+
+    n = len(FIXED_SPLIT_SPINE.basis[0]) + 1
+    bend = np.linspace(-0.1, 0.2, n)
+    for x in (1e-3, -1e-3):
+        got = spine_shape(np.r_[bend, x], BOUNDED_SPINE)
+        linear = spine_shape(np.r_[bend, x], FIXED_SPLIT_SPINE)["offset"] - SPINE_OFFSET
+        # tanh(u) = u - u^3/3 + 2u^5/15 ...: the change falls short of the linear one by
+        # x^3 / (3 bound^2), to the next term's 2 x^5 / (15 bound^4), 5e-11 m here
+        assert abs((got["offset"] - SPINE_OFFSET) - (linear - x ** 3 / (3 * SPINE_OFFSET_BOUND ** 2))) < 1e-10
+        np.testing.assert_array_equal(got["bend"], bend)
+    for x in (0.1, 1.0, 100.0):
+        far, near = spine_shape(np.r_[bend, x], BOUNDED_SPINE), spine_shape(np.r_[bend, -x], BOUNDED_SPINE)
+        assert 0 < far["offset"] - SPINE_OFFSET <= SPINE_OFFSET_BOUND
+        assert abs((far["offset"] - SPINE_OFFSET) + (near["offset"] - SPINE_OFFSET)) < 1e-15
+    assert spine_shape(np.r_[bend, 0.0], BOUNDED_SPINE)["offset"] == SPINE_OFFSET
+
+
 def test_a_keyed_candidate_moves_each_trials_profile_by_that_trials_own_key(tmp_path):
     """:func:`with_keys` (the what-if of ``tools/timing_study.py``): one more number per trial, after
     its initial state; with every key at zero the model is the named candidate (the same data rows,

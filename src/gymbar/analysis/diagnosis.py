@@ -68,7 +68,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gymbar.analysis import crossval, null
-from gymbar.analysis.fitting import (CANDIDATES, NUISANCE, SKIN, Problem, damping_work, fit, prepare_trials, spine_shape,
+from gymbar.analysis.fitting import (CANDIDATES, NUISANCE, SKIN, Problem, SPINE_OFFSET_BOUND, damping_work, fit, prepare_trials, spine_shape,
                                      with_keys)
 from gymbar.analysis.noise import estimate_noise
 from gymbar.precision import pm1, sig, whole
@@ -1380,7 +1380,12 @@ def _cause_errors(m: Model) -> dict:
     for c, s in p.per_cause(se):
         out.update({n: float(x) for n, x in zip(c.names, s)})
         if c.cause == "two_segment_torso":
-            out["spine_offset"] = out["spine_offset_change"]
+            if "spine_offset_bounded" in out:
+                # the bounded offset's slope at the fit: sech^2 of the parameter over the bound
+                x = dict(zip(c.names, p.per_cause(p.split(m.fit.z)[2])[p.cand.index(c)][1]))["spine_offset_bounded"]
+                out["spine_offset"] = out["spine_offset_bounded"] / np.cosh(x / SPINE_OFFSET_BOUND) ** 2
+            else:
+                out["spine_offset"] = out["spine_offset_change"]
             if "spine_split_change" in out:
                 out["spine_length_fraction"] = out["spine_split_change"]
                 out["spine_mass_fraction"] = out["spine_mass_change"]

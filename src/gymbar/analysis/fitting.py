@@ -50,7 +50,7 @@ from gymbar.core.parameters import (default_split_offline, model_parameters, par
                                     split_torso_offline)
 from gymbar.core.simulate import simulate_arrays
 
-__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "DRY_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_shape", "spine_offset", "WIDE_SPINE", "FIXED_SPLIT_SPINE", "Trial", "prepare_trials",
+__all__ = ["NUISANCE", "DEFAULT_UNCERTAINTY", "SKIN", "CANDIDATES", "CandidateSpec", "pulse_candidate", "with_pulses", "MIXED_DAMPING", "DRY_DAMPING", "ANISOTROPIC_DAMPING", "bar_work_basis", "damping_work", "spine_shape", "spine_offset", "WIDE_SPINE", "FIXED_SPLIT_SPINE", "BOUNDED_SPINE", "Trial", "prepare_trials",
            "facing", "Problem", "Fit", "fit"]
 
 KNOT_SPACING = 0.05       # s, knots of the angle-smoothing splines
@@ -134,6 +134,11 @@ SPINE_OFFSET = -0.02
 #: split, :func:`gymbar.core.parameters.default_split_offline`), from which the what-if
 #: :data:`WIDE_SPINE` fits its change
 SPINE_LENGTH_FRACTION = 0.5
+#: m: how far from its start (:data:`SPINE_OFFSET`) the what-if :data:`BOUNDED_SPINE` lets the
+#: spine joint's offset go, smoothly (``SPINE_OFFSET + SPINE_OFFSET_BOUND * tanh(x /
+#: SPINE_OFFSET_BOUND)`` for its parameter ``x``): a lumbar spine lies a few centimetres behind the
+#: shoulder-hip line, not tens (the lab draws 1-3 cm behind it, or on it)
+SPINE_OFFSET_BOUND = 0.04
 
 
 @dataclass(frozen=True)
@@ -252,6 +257,14 @@ FIXED_SPLIT_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, 
 WIDE_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
                              extra=(("spine_offset_change", 0.01, "m"), ("spine_split_change", 0.05, "-"),
                                     ("spine_mass_change", 0.05, "-")))
+#: a what-if: the spine candidate with the joint's offset held within :data:`SPINE_OFFSET_BOUND`
+#: of its start (``spine_offset_bounded``, scale 1 cm: the offset's change is
+#: ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``, the same as ``spine_offset_change`` to
+#: first order), passed to :class:`Problem` in place of the cause's name.  The spine candidate's
+#: fit of a large bend can leave the bend small and move the joint 9-51 cm off the shoulder-hip
+#: line, a torso no gymnast has, and stop unconverged (chapter 7)
+BOUNDED_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
+                                extra=(("spine_offset_bounded", 0.01, "m"),))
 
 CANDIDATES = {
     "bar_damping": MIXED_DAMPING,
@@ -310,7 +323,9 @@ def spine_shape(values, spec: CandidateSpec | None = None) -> dict:
     """The spine candidate's geometry from its parameter values (physical units, in the order of
     ``spec``, by default :data:`CANDIDATES`'s): ``bend`` (the profile's amplitudes, rad),
     ``offset`` (the joint's offset, m, along the upper torso's lateral vector; negative: behind the
-    shoulder-hip line: :data:`SPINE_OFFSET` plus ``spine_offset_change``), ``length_fraction``
+    shoulder-hip line: :data:`SPINE_OFFSET` plus ``spine_offset_change``, or plus
+    :data:`SPINE_OFFSET_BOUND` times the tanh of ``spine_offset_bounded`` over it, if ``spec``
+    fits that), ``length_fraction``
     (the upper part's share of the torso's length: :data:`SPINE_LENGTH_FRACTION` plus
     ``spine_split_change``, if ``spec`` fits it) and ``mass_change`` (the change of the upper
     part's share of the torso's mass from the diagnosis's default split, ``spine_mass_change``, if
@@ -322,7 +337,8 @@ def spine_shape(values, spec: CandidateSpec | None = None) -> dict:
     n = len(spec.basis[0]) + 1
     named = dict(zip(spec.names[n:], (float(x) for x in values[n:])))
     return {"bend": np.asarray(values[:n], float),
-            "offset": SPINE_OFFSET + named.get("spine_offset_change", 0.0),
+            "offset": SPINE_OFFSET + named.get("spine_offset_change", 0.0)
+            + SPINE_OFFSET_BOUND * float(np.tanh(named.get("spine_offset_bounded", 0.0) / SPINE_OFFSET_BOUND)),
             "length_fraction": float(np.clip(SPINE_LENGTH_FRACTION + named.get("spine_split_change", 0.0), 0.25, 0.75)),
             "mass_change": float(np.clip(named.get("spine_mass_change", 0.0), -0.2, 0.2))}
 
