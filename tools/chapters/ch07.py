@@ -3238,6 +3238,93 @@ adopted, and no blind split was run for it. What a large bend of the lab's spine
 candidate lacks is still open; on these sessions the torso's split is ruled out as its cause.
 """)
 
+md(r"""
+### What the spine's fits did: a joint tens of centimetres off the line
+
+The records say more than the verdicts. On two of the three spines above given a stiffening
+(290071, 290079) the spine candidate's fit left the bend small (its pulses at most 0.08 rad where
+the lab bent by 0.8) and moved the joint 9 and 21 cm off the shoulder–hip line, a torso no gymnast
+has, and stopped at its iteration limit; on the third (290077) its pulses reached 0.2 rad of the
+lab's 0.6, the joint in place, and it stopped at the limit too. The spine candidate's fits on every spine session
+of the last seven splits, by how far the joint moved:
+""")
+
+code(r"""
+def spine_fits(sw, name):
+    rows = []
+    for rec in sw["cases"]:
+        if "error" in rec or "two_segment_torso" not in rec["effects"]:
+            continue
+        c = next(c for c in rec["candidates"] if c["cause"] == "two_segment_torso")
+        rows.append({"split": name, "seed": rec["seed"], "runaway": abs(c["parameters"]["spine_offset_change"]) > 0.05,
+                     "converged": c["converged"], "right": rec["correct"]})
+    return rows
+
+
+fit_rows = []
+for name, sw in (("calibration3", load(Path(current_dir) / "calibration3_current.json")),
+                 ("calibration4", load(Path(current_dir) / "calibration4_current.json")),
+                 ("calibration5", load(Path(sweep_file).with_name("calibration5.json"))),
+                 ("development7", former7), ("development8", former8), ("development9", former9), ("test", test)):
+    if sw is not None:
+        fit_rows += spine_fits(sw, name)
+ft = pd.DataFrame(fit_rows)
+if len(ft):
+    for runaway, g in ft.groupby("runaway"):
+        print(f"joint moved {'more' if runaway else 'less'} than 5 cm from its start: {len(g)} sessions, "
+              f"converged {int(g['converged'].sum())}, right {int(g['right'].sum())} ({g['right'].mean():.2f})")
+""")
+
+md(r"""
+As recorded, a session whose spine fit ran off was wrong in 9 of 16, the others in 16 of 121, and
+the fits that ran off converged in 3 of 16. The what-if `fitting.BOUNDED_SPINE` holds the joint within 4 cm of its start, smoothly
+(`SPINE_OFFSET_BOUND`: the offset's change is 4 cm times the tanh of its parameter over 4 cm, the
+same to first order near the start; a lumbar spine lies a few centimetres behind the line, and the
+lab draws 1–3 cm behind it, or on it). It was the spine candidate of a copy of the code for 19 read
+sessions (`data/sweep/current/bounded_spine.json`): 15 of the 16 whose joint ran off (eight wrong,
+seven right; not 230077, whose 5.01 cm the scan that picked them rounded to 5.00, and which is
+right on today's code) and four other spines, three right and one a miss (290077). The
+sessions of the older splits that it made right were diagnosed again on today's code, whose keys
+(`KEY_FIRST`) came after their records (`bounded_spine_fixed.json`):
+""")
+
+code(r"""
+bounded = load(Path(current_dir) / "bounded_spine.json")
+bounded_fixed = load(Path(current_dir) / "bounded_spine_fixed.json")
+if bounded is None or bounded_fixed is None:
+    print("the what-if's files are not there (data/README.md names the commands)")
+else:
+    today = {r["seed"]: r["after"] for r in bounded_fixed["sessions"]}
+    rows = []
+    for r in bounded["sessions"]:
+        # today's code: the re-run where the record is older code's and the verdict changed, else
+        # the record (seeds 290000+: the code of cae4a95, which decides as today's)
+        now = today.get(r["seed"], r["before"])
+        c = next(c for c in r["after"]["candidates"] if c["cause"] == "two_segment_torso")
+        rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"]), "signature": r["signature_over_noise"],
+                     "today": lab_sweep.verdict_text(now), "right": now["correct"],
+                     "joint bounded": lab_sweep.verdict_text(r["after"]), "right ": r["after"]["correct"],
+                     "spine fit converged": c["converged"]})
+    bt = pd.DataFrame(rows).set_index("seed")
+    display(bt.round(2))
+    print(f"sessions: {len(bt)}; right today {int(bt['right'].sum())}, with the joint bounded {int(bt['right '].sum())}")
+    print("mended: " + (", ".join(map(str, bt.index[~bt["right"] & bt["right "]])) or "none")
+          + "; broken: " + (", ".join(map(str, bt.index[bt["right"] & ~bt["right "]])) or "none"))
+""")
+
+md(r"""
+With the joint held near the line, the three single spines of the blind split given a stiffening
+(290071, 290077, 290079) are named right, and so is one spine with a pull (190091); no verdict of
+the 19 turned wrong. The bounded fits still stop at their iteration limit in 17 of the 19 (they
+are not yet fits to convergence), and the three it leaves wrong are pairs (a stiffening or a damping under a spine). This is a what-if on read
+sessions, not a measurement: the bound is physics, not a number chosen on them (from 6 cm behind the
+line to 2 cm in front of it: wider than the lab's 0–3 cm behind, a fraction of a torso's depth),
+but the sessions were picked because the
+fits ran off. Before it may be the spine candidate it must leave the calibration splits' verdicts
+and false alarms as they are, and then be measured on a split of seeds no rule has seen. That is
+the next change to make.
+""")
+
 md(r'''
 ## Truth appendix (the analysis above never read this)
 
@@ -3347,6 +3434,10 @@ md(r'''
   stiffening stands in for. Which part of the law is not known. It is not the torso's split:
   given the lab's own split, three of four such spines stayed wrong, and a candidate that fits
   the split mends them only with torsos no gymnast has (the what-if `WIDE_SPINE`, not adopted).
+  What the records show instead, on two of the three, is a failed fit: the spine's model kept the
+  bend small and moved its joint 9–21 cm off the shoulder–hip line, unconverged. Held within 4 cm of its start
+  (`BOUNDED_SPINE`, a what-if on 19 read sessions), it names all three right and breaks none;
+  it is not yet the candidate, and no blind split has measured it.
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only

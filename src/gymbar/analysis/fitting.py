@@ -262,7 +262,9 @@ WIDE_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", 
 #: ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``, the same as ``spine_offset_change`` to
 #: first order), passed to :class:`Problem` in place of the cause's name.  The spine candidate's
 #: fit of a large bend can leave the bend small and move the joint 9-51 cm off the shoulder-hip
-#: line, a torso no gymnast has, and stop unconverged (chapter 7)
+#: line, a torso no gymnast has, and stop unconverged (chapter 7).  As the spine candidate on 19
+#: read sessions (``data/sweep/current/bounded_spine.json``) it mended four verdicts against
+#: today's code and broke none; not yet adopted: the calibration splits and a blind split first
 BOUNDED_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
                                 extra=(("spine_offset_bounded", 0.01, "m"),))
 
