@@ -97,10 +97,10 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
 def test_the_wide_spine_at_the_candidates_split_is_the_candidate_and_at_zero_bend_the_straight_torso(tmp_path):
     """:data:`WIDE_SPINE` (the what-if of the spine candidate with the torso's split fitted too): at
     zero changes of the split it is the spine candidate, :data:`FIXED_SPLIT_SPINE` (split at half
-    the length: the same residual, bit for bit, at the same bend and offset); at zero bend any split is the straight
-    torso, i.e. the base model's markers to rounding (the parts keep the torso's mass, mass centre
-    and inertia); with a bend, another split is another body (the markers move by more than a
-    micrometre)."""
+    the length: the same residual, bit for bit, at the same bend and offset); at zero bend any
+    split is the straight torso, i.e. the base model's markers to rounding (the parts keep the
+    torso's mass, mass centre and inertia); with a bend, another split is another body (the
+    markers move by more than a micrometre)."""
     from gymbar.analysis.fitting import CANDIDATES, FIXED_SPLIT_SPINE, WIDE_SPINE, Problem, prepare_trials, spine_shape
     from gymbar.analysis.noise import NoiseModel
     from gymbar.lab.sessions import SessionSpec, make_session

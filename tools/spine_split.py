@@ -19,13 +19,12 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 import _study
 
 from gymbar.analysis.fitting import SPINE_LENGTH_FRACTION, SPINE_OFFSET, WIDE_SPINE, spine_shape
 from gymbar.core.parameters import default_split_offline, split_torso
 from gymbar.lab import sweep
+from gymbar.lab.effects import _consistent
 from gymbar.lab.sessions import make_session
 
 STAMP = "tools/spine_split.py"
@@ -62,13 +61,13 @@ def is_body(torso: dict, length_fraction: float, mass_fraction: float) -> dict:
 
 def lab_split(torso: dict, shape: dict) -> tuple:
     """The lab's split of its true torso: the drawn length share and the mass share it used (the
-    drawn one, or the nearest in steps of 0.025 within 0.3-0.85 that makes a body)."""
+    drawn one, or the nearest that makes a body, by the lab's own search,
+    :func:`gymbar.lab.effects._consistent`; None if none does)."""
     lf = float(shape["length_fraction"])
-    steps = [0.0] + [s * d for d in np.arange(0.025, 0.56, 0.025) for s in (-1.0, 1.0)]
-    for mf in (shape["mass_fraction"] + d for d in steps):
-        if 0.3 <= mf <= 0.85 and all(is_body(torso, lf, mf).values()):
-            return lf, float(mf)
-    return lf, None
+    try:       # split_torso (strict) refuses a split that is not a body
+        return lf, _consistent(lambda mf: (split_torso(torso, lf, mf), float(mf))[1], shape["mass_fraction"])
+    except ValueError:
+        return lf, None
 
 
 def session(seed: int) -> dict:

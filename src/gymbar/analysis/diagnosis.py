@@ -1382,7 +1382,7 @@ def _cause_errors(m: Model) -> dict:
         if c.cause == "two_segment_torso":
             if "spine_offset_bounded" in out:
                 # the bounded offset's slope at the fit: sech^2 of the parameter over the bound
-                x = dict(zip(c.names, p.per_cause(p.split(m.fit.z)[2])[p.cand.index(c)][1]))["spine_offset_bounded"]
+                x = _cause_values(m)["spine_offset_bounded"]
                 out["spine_offset"] = out["spine_offset_bounded"] / np.cosh(x / SPINE_OFFSET_BOUND) ** 2
             else:
                 out["spine_offset"] = out["spine_offset_change"]

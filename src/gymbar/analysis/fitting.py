@@ -327,11 +327,10 @@ def spine_shape(values, spec: CandidateSpec | None = None) -> dict:
     ``offset`` (the joint's offset, m, along the upper torso's lateral vector; negative: behind the
     shoulder-hip line: :data:`SPINE_OFFSET` plus ``spine_offset_change``, or plus
     :data:`SPINE_OFFSET_BOUND` times the tanh of ``spine_offset_bounded`` over it, if ``spec``
-    fits that), ``length_fraction``
-    (the upper part's share of the torso's length: :data:`SPINE_LENGTH_FRACTION` plus
-    ``spine_split_change``, if ``spec`` fits it) and ``mass_change`` (the change of the upper
-    part's share of the torso's mass from the diagnosis's default split, ``spine_mass_change``, if
-    ``spec`` fits it; else 0); the two shares' changes are held within 0.25-0.75 and +-0.2, so that
+    fits that), ``length_fraction`` (the upper part's share of the torso's length:
+    :data:`SPINE_LENGTH_FRACTION` plus ``spine_split_change``, if ``spec`` fits it) and
+    ``mass_change`` (the change of the upper part's share of the torso's mass from the diagnosis's
+    default split, ``spine_mass_change``, if ``spec`` fits it; else 0); the two shares' changes are held within 0.25-0.75 and +-0.2, so that
     a far step of a fit stays a body.  At zero bend any split and offset is the straight torso
     (:func:`gymbar.core.parameters.split_torso_offline`), so the candidate at zero is the base model
     whatever they are."""
