@@ -21,15 +21,16 @@ from pathlib import Path
 
 import _study
 
-from gymbar.analysis.fitting import SPINE_LENGTH_FRACTION, SPINE_OFFSET, WIDE_SPINE, spine_shape
+from gymbar.analysis.fitting import (SPINE_LENGTH_LIMITS, SPINE_MASS_CHANGE_LIMIT, SPINE_OFFSET, WIDE_SPINE,
+                                     spine_shape)
 from gymbar.core.parameters import default_split_offline, split_torso
 from gymbar.lab import sweep
 from gymbar.lab.effects import _consistent
 from gymbar.lab.sessions import make_session
 
 STAMP = "tools/spine_split.py"
-#: a share this close to its limit in :func:`spine_shape` (0.25-0.75 of the length, +-0.2 of the
-#: mass) is at it
+#: a share this close to its limit in :func:`spine_shape` (``SPINE_LENGTH_LIMITS`` of the length,
+#: +-``SPINE_MASS_CHANGE_LIMIT`` of the mass) is at it
 AT_LIMIT = 1e-3
 
 
@@ -64,8 +65,13 @@ def lab_split(torso: dict, shape: dict) -> tuple:
     drawn one, or the nearest that makes a body, by the lab's own search,
     :func:`gymbar.lab.effects._consistent`; None if none does)."""
     lf = float(shape["length_fraction"])
-    try:       # split_torso (strict) refuses a split that is not a body
-        return lf, _consistent(lambda mf: (split_torso(torso, lf, mf), float(mf))[1], shape["mass_fraction"])
+
+    def share_if_body(mf):
+        split_torso(torso, lf, mf)          # strict: refuses a split that is not a body
+        return float(mf)
+
+    try:
+        return lf, _consistent(share_if_body, shape["mass_fraction"])
     except ValueError:
         return lf, None
 
@@ -75,7 +81,7 @@ def session(seed: int) -> dict:
     c = sweep.case(seed)
     with tempfile.TemporaryDirectory() as tmp:
         made = make_session(sweep.session_spec(c), Path(tmp) / "S")
-        reported = json.loads((Path(tmp) / "S" / "model.json").read_text(encoding="utf-8"))["segments"]["torso"]
+    reported = made["reported_model"]["segments"]["torso"]         # as its model.json states it
     spine = next((x for x in rec["after"]["candidates"] if x["cause"] == "two_segment_torso"), None)
     row = {"seed": seed, "split": c["split"], "hidden": c["hidden"], "outside": c["outside"],
            "before_correct": rec["before"]["correct"], "after_correct": rec["after"]["correct"]}
@@ -88,8 +94,8 @@ def session(seed: int) -> dict:
         mf0 = default_split_offline(reported, SPINE_OFFSET)["m_u"] / float(reported["mass"])
         lf, mf = shape["length_fraction"], mf0 + shape["mass_change"]
         row.update({"length_fraction": lf, "mass_fraction": mf, "default_mass_fraction": mf0,
-                    "at_limit": bool(abs(lf - SPINE_LENGTH_FRACTION) > 0.25 - AT_LIMIT
-                                     or abs(shape["mass_change"]) > 0.2 - AT_LIMIT),
+                    "at_limit": bool(min(lf - SPINE_LENGTH_LIMITS[0], SPINE_LENGTH_LIMITS[1] - lf) < AT_LIMIT
+                                     or abs(shape["mass_change"]) > SPINE_MASS_CHANGE_LIMIT - AT_LIMIT),
                     **is_body(reported, lf, mf)})
     return row
 

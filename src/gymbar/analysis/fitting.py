@@ -134,6 +134,10 @@ SPINE_OFFSET = -0.02
 #: split, :func:`gymbar.core.parameters.default_split_offline`), from which the what-if
 #: :data:`WIDE_SPINE` fits its change
 SPINE_LENGTH_FRACTION = 0.5
+#: the limits :func:`spine_shape` holds a fitted split within: the upper part's share of the
+#: length, and the change of its share of the mass
+SPINE_LENGTH_LIMITS = (0.25, 0.75)
+SPINE_MASS_CHANGE_LIMIT = 0.2
 #: m: how far from its start (:data:`SPINE_OFFSET`) the what-if :data:`BOUNDED_SPINE` lets the
 #: spine joint's offset go, smoothly (``SPINE_OFFSET + SPINE_OFFSET_BOUND * tanh(x /
 #: SPINE_OFFSET_BOUND)`` for its parameter ``x``): a lumbar spine lies a few centimetres behind the
@@ -330,8 +334,9 @@ def spine_shape(values, spec: CandidateSpec | None = None) -> dict:
     fits that), ``length_fraction`` (the upper part's share of the torso's length:
     :data:`SPINE_LENGTH_FRACTION` plus ``spine_split_change``, if ``spec`` fits it) and
     ``mass_change`` (the change of the upper part's share of the torso's mass from the diagnosis's
-    default split, ``spine_mass_change``, if ``spec`` fits it; else 0); the two shares' changes are held within 0.25-0.75 and +-0.2, so that
-    a far step of a fit stays a body.  At zero bend any split and offset is the straight torso
+    default split, ``spine_mass_change``, if ``spec`` fits it; else 0); the two are held within
+    :data:`SPINE_LENGTH_LIMITS` and +-:data:`SPINE_MASS_CHANGE_LIMIT`, so that a far step of a fit
+    stays a body.  At zero bend any split and offset is the straight torso
     (:func:`gymbar.core.parameters.split_torso_offline`), so the candidate at zero is the base model
     whatever they are."""
     spec = spec if spec is not None else CANDIDATES["two_segment_torso"]
@@ -340,8 +345,10 @@ def spine_shape(values, spec: CandidateSpec | None = None) -> dict:
     return {"bend": np.asarray(values[:n], float),
             "offset": SPINE_OFFSET + named.get("spine_offset_change", 0.0)
             + SPINE_OFFSET_BOUND * float(np.tanh(named.get("spine_offset_bounded", 0.0) / SPINE_OFFSET_BOUND)),
-            "length_fraction": float(np.clip(SPINE_LENGTH_FRACTION + named.get("spine_split_change", 0.0), 0.25, 0.75)),
-            "mass_change": float(np.clip(named.get("spine_mass_change", 0.0), -0.2, 0.2))}
+            "length_fraction": float(np.clip(SPINE_LENGTH_FRACTION + named.get("spine_split_change", 0.0),
+                                             *SPINE_LENGTH_LIMITS)),
+            "mass_change": float(np.clip(named.get("spine_mass_change", 0.0),
+                                         -SPINE_MASS_CHANGE_LIMIT, SPINE_MASS_CHANGE_LIMIT))}
 
 
 def spine_offset(values, spec: CandidateSpec | None = None) -> float:
