@@ -3262,9 +3262,8 @@ def spine_fits(sw, name):
 
 
 fit_rows = []
-for name, sw in (("calibration3", load(Path(current_dir) / "calibration3_current.json")),
-                 ("calibration4", load(Path(current_dir) / "calibration4_current.json")),
-                 ("calibration5", load(Path(sweep_file).with_name("calibration5.json"))),
+for name, sw in (("calibration3", current_now["calibration3"]), ("calibration4", current_now["calibration4"]),
+                 ("calibration5", spread),
                  ("development7", former7), ("development8", former8), ("development9", former9), ("test", test)):
     if sw is not None:
         fit_rows += spine_fits(sw, name)
