@@ -95,13 +95,13 @@ def test_a_candidate_given_with_another_basis_is_that_candidate_with_those_pulse
 
 
 def test_the_wide_spine_at_the_candidates_split_is_the_candidate_and_at_zero_bend_the_straight_torso(tmp_path):
-    """:data:`WIDE_SPINE` (the what-if of the spine candidate with the torso's split fitted too): at
-    zero changes of the split it is the spine candidate, :data:`FIXED_SPLIT_SPINE` (split at half
+    """:data:`WIDE_SPINE` (the what-if of the former spine candidate with the torso's split fitted
+    too): at zero changes of the split it is that candidate, :data:`FIXED_SPLIT_SPINE` (split at half
     the length: the same residual, bit for bit, at the same bend and offset); at zero bend any
     split is the straight torso, i.e. the base model's markers to rounding (the parts keep the
     torso's mass, mass centre and inertia); with a bend, another split is another body (the
     markers move by more than a micrometre)."""
-    from gymbar.analysis.fitting import CANDIDATES, FIXED_SPLIT_SPINE, WIDE_SPINE, Problem, prepare_trials, spine_shape
+    from gymbar.analysis.fitting import FIXED_SPLIT_SPINE, WIDE_SPINE, Problem, prepare_trials, spine_shape
     from gymbar.analysis.noise import NoiseModel
     from gymbar.lab.sessions import SessionSpec, make_session
     from gymbar.session import read_session
@@ -109,8 +109,7 @@ def test_the_wide_spine_at_the_candidates_split_is_the_candidate_and_at_zero_ben
     make_session(SessionSpec(seed=173, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
     s = read_session(tmp_path / "S")
     nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
-    assert CANDIDATES["two_segment_torso"] is FIXED_SPLIT_SPINE
-    named = Problem(s.model, prepare_trials(s), ("two_segment_torso",), nm)
+    named = Problem(s.model, prepare_trials(s), (FIXED_SPLIT_SPINE,), nm)
     wide = Problem(s.model, prepare_trials(s), (WIDE_SPINE,), nm)
     base = Problem(s.model, prepare_trials(s), (), nm)
     assert wide.n_cause == named.n_cause + 2
@@ -133,14 +132,19 @@ def test_the_wide_spine_at_the_candidates_split_is_the_candidate_and_at_zero_ben
     assert np.max(np.abs(base.residual(z0)[:data] - wide.residual(zw)[:data])) * 0.002 < 1e-9
 
 
-def test_the_bounded_spine_keeps_its_joint_within_the_bound_of_its_start():
-    """:data:`BOUNDED_SPINE` (a what-if): the joint's offset is :data:`SPINE_OFFSET` plus
-    ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``: the spine candidate's offset to first
-    order near its start (a millimetre's change short of it by the cubic term of the tanh's series
-    alone), never further than the bound however far the parameter goes, and odd in it; the bend
-    is read as the spine candidate's."""
-    from gymbar.analysis.fitting import (BOUNDED_SPINE, FIXED_SPLIT_SPINE, SPINE_OFFSET, SPINE_OFFSET_BOUND,
-                                         spine_shape)
+def test_the_bounded_spine_keeps_its_joint_within_the_bound_of_its_start(tmp_path):
+    """:data:`BOUNDED_SPINE` (the spine candidate): the joint's offset is :data:`SPINE_OFFSET` plus
+    ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``: the unbounded candidate's
+    (:data:`FIXED_SPLIT_SPINE`) offset to first order near its start (a millimetre's change short of
+    it by the cubic term of the tanh's series alone), never further than the bound however far the
+    parameter goes, and odd in it; the bend is read as the unbounded candidate's.  As a model, the
+    bounded candidate at a parameter ``x`` is the unbounded one at the offset change
+    ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``: the same markers, to rounding."""
+    from gymbar.analysis.fitting import (BOUNDED_SPINE, CANDIDATES, FIXED_SPLIT_SPINE, SPINE_OFFSET,
+                                         SPINE_OFFSET_BOUND, Problem, prepare_trials, spine_shape)
+    from gymbar.analysis.noise import NoiseModel
+    from gymbar.lab.sessions import SessionSpec, make_session
+    from gymbar.session import read_session
 
     n = len(FIXED_SPLIT_SPINE.basis[0]) + 1
     bend = np.linspace(-0.1, 0.2, n)
@@ -156,6 +160,24 @@ def test_the_bounded_spine_keeps_its_joint_within_the_bound_of_its_start():
         assert 0 < far["offset"] - SPINE_OFFSET <= SPINE_OFFSET_BOUND
         assert abs((far["offset"] - SPINE_OFFSET) + (near["offset"] - SPINE_OFFSET)) < 1e-15
     assert spine_shape(np.r_[bend, 0.0], BOUNDED_SPINE)["offset"] == SPINE_OFFSET
+
+    assert CANDIDATES["two_segment_torso"] is BOUNDED_SPINE
+    make_session(SessionSpec(seed=173, n_trials=2, duration=0.8, uncertainty="none"), tmp_path / "S")
+    s = read_session(tmp_path / "S")
+    nm = NoiseModel(2 * 0.002 ** 2 / 200.0, 200.0)
+    bounded = Problem(s.model, prepare_trials(s), ("two_segment_torso",), nm)
+    free = Problem(s.model, prepare_trials(s), (FIXED_SPLIT_SPINE,), nm)
+    data = Problem(s.model, prepare_trials(s), (), nm).row_blocks()[-1].start
+    b = bounded.n_nuis + bounded.n_skin
+    zb = bounded.z0()
+    zb[b:b + n] = np.linspace(-2.0, 3.0, n)                     # up to 0.15 rad of bend
+    zb[b + n] = 6.0                                              # x = 6 cm: past the bound
+    zf = zb.copy()
+    zf[b + n] = SPINE_OFFSET_BOUND * np.tanh(0.06 / SPINE_OFFSET_BOUND) / 0.01
+    assert 0.03 < zf[b + n] * 0.01 < SPINE_OFFSET_BOUND
+    assert np.max(np.abs(bounded.residual(zb)[:data] - free.residual(zf)[:data])) * 0.002 < 1e-12
+    zf[b + n] = 6.0                                              # the unbounded joint 6 cm off: another body
+    assert np.max(np.abs(bounded.residual(zb)[:data] - free.residual(zf)[:data])) * 0.002 > 1e-4
 
 
 def test_a_keyed_candidate_moves_each_trials_profile_by_that_trials_own_key(tmp_path):

@@ -50,7 +50,7 @@ def test_the_test_split_has_the_stated_composition():
     calib = sweep.plan("calibration")
     assert Counter(c["kind"] for c in calib) == {"none": 10, "single": 32, "two": 6, "outside": 6}
     for split in ("development", "development2", "development3", "development4", "development5", "development6",
-                  "development7", "development8", "development9", "calibration2", "calibration4"):
+                  "development7", "development8", "development9", "development10", "calibration2", "calibration4"):
         assert Counter(c["kind"] for c in sweep.plan(split)) == Counter(c["kind"] for c in p)
     assert Counter(c["kind"] for c in sweep.plan("calibration3")) == Counter(c["kind"] for c in calib)
     # every effect drawn can be built for the true gymnast (no torso split without inertia left)
@@ -70,7 +70,7 @@ def test_the_bars_dry_friction_is_drawn_only_in_the_splits_made_after_it():
         if first < sweep.FITTINGS_FROM:
             assert "fittings" not in laws[split], split
     new = laws["calibration3"] + laws["calibration4"] + laws["development7"] + laws["development8"]
-    new = new + laws["development9"] + laws["test"]
+    new = new + laws["development9"] + laws["development10"] + laws["test"]
     assert set(new) == set(EFFECTS["bar_damping"]) and "fittings" in EFFECTS["bar_damping"]
 
 
@@ -96,12 +96,13 @@ def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone()
     calib2, dev2, dev3 = sweep.plan("calibration2"), sweep.plan("development2"), sweep.plan("development3")
     dev4, dev5, dev6 = sweep.plan("development4"), sweep.plan("development5"), sweep.plan("development6")
     cal3, cal4, dev7 = sweep.plan("calibration3"), sweep.plan("calibration4"), sweep.plan("development7")
-    dev8, dev9 = sweep.plan("development8"), sweep.plan("development9")
+    dev8, dev9, dev10 = sweep.plan("development8"), sweep.plan("development9"), sweep.plan("development10")
     seeds = {s: [c["seed"] for c in sweep.plan(s)] for s in sweep.SEEDS}
     assert all(len(set(v)) == len(v) for v in seeds.values())
     for a, b in itertools.combinations(seeds, 2):
         assert not set(seeds[a]) & set(seeds[b]), (a, b)
-    assert min(seeds["test"]) > max(seeds["calibration5"]) > min(seeds["calibration5"]) > max(seeds["development9"])
+    assert min(seeds["test"]) > max(seeds["development10"]) > min(seeds["development10"]) > max(seeds["calibration5"])
+    assert max(seeds["calibration5"]) > min(seeds["calibration5"]) > max(seeds["development9"])
     assert max(seeds["development9"]) > min(seeds["development9"]) > max(seeds["development8"])
     assert max(seeds["development8"]) > min(seeds["development8"]) > max(seeds["development7"])
     assert max(seeds["development7"]) > min(seeds["development7"]) > max(seeds["calibration4"])
@@ -113,7 +114,7 @@ def test_the_splits_seeds_are_disjoint_and_each_case_comes_from_its_seed_alone()
     assert min(seeds["calibration2"]) > max(seeds["calibration"])
     assert min(seeds["calibration4"]) > max(seeds["calibration3"]) > min(seeds["calibration3"]) > max(seeds["development6"])
     every = test + calib + dev + calib2 + dev2 + dev3 + dev4 + dev5 + dev6 + cal3 + cal4 + dev7 + dev8 + dev9
-    every += sweep.plan("calibration5")
+    every += sweep.plan("calibration5") + dev10
     for c in reversed(every):     # drawn in another order, one by one: the same cases
         assert sweep.case(c["seed"]) == c
     keys = [sweep.case_key(c) for c in every]

@@ -1335,7 +1335,9 @@ def _candidate_record(cause, m: Model, g, q, gains0, noise, physical: bool, *, r
 def _cause_values(m: Model) -> dict:
     """The extended model's fitted cause parameters (physical units, :data:`CANDIDATE_UNITS`), by
     name; with the spine, also ``spine_offset``: the joint's offset itself (m, negative behind the
-    shoulder-hip line), which the fit reaches as ``spine_offset_change`` from its start, and, if the
+    shoulder-hip line), which the fit reaches from its start as ``spine_offset_bounded`` (held
+    within :data:`gymbar.analysis.fitting.SPINE_OFFSET_BOUND`, the spine candidate's) or as
+    ``spine_offset_change`` (unbounded, :data:`gymbar.analysis.fitting.FIXED_SPLIT_SPINE`), and, if the
     candidate fits the torso's split, ``spine_length_fraction`` and ``spine_mass_fraction``: the
     upper part's shares of the torso's length and mass (:func:`gymbar.analysis.fitting.spine_shape`),
     reached as ``spine_split_change`` and ``spine_mass_change``."""

@@ -125,8 +125,9 @@ SPINE_CENTRES = tuple(i / 10 for i in range(-6, 7))
 SPINE_WIDTH = 0.08
 #: the spine candidate's joint starts this far (m) off the shoulder-hip line, behind it (the lumbar
 #: spine): the chord then changes to first order with the bend, and grows as well as shrinks.  The
-#: offset is fitted (the candidate's parameter ``spine_offset_change``, its change from this
-#: start; the offset itself is :func:`spine_offset`, what the diagnosis reports as ``spine_offset``):
+#: offset is fitted (the candidate's parameter ``spine_offset_bounded``, its change from this
+#: start held within :data:`SPINE_OFFSET_BOUND`; the offset itself is :func:`spine_offset`, what
+#: the diagnosis reports as ``spine_offset``):
 #: one fixed offset cannot be both a spine on the line (the chord shrinks either way) and one behind
 #: it, and a wrong one leaves a chord misfit the torso's rigidity test flags
 SPINE_OFFSET = -0.02
@@ -138,7 +139,7 @@ SPINE_LENGTH_FRACTION = 0.5
 #: length, and the change of its share of the mass
 SPINE_LENGTH_LIMITS = (0.25, 0.75)
 SPINE_MASS_CHANGE_LIMIT = 0.2
-#: m: how far from its start (:data:`SPINE_OFFSET`) the what-if :data:`BOUNDED_SPINE` lets the
+#: m: how far from its start (:data:`SPINE_OFFSET`) the spine candidate (:data:`BOUNDED_SPINE`) lets the
 #: spine joint's offset go, smoothly (``SPINE_OFFSET + SPINE_OFFSET_BOUND * tanh(x /
 #: SPINE_OFFSET_BOUND)`` for its parameter ``x``): a lumbar spine lies a few centimetres behind the
 #: shoulder-hip line, not tens (the lab draws 1-3 cm behind it, or on it)
@@ -242,10 +243,11 @@ ANISOTROPIC_DAMPING = CandidateSpec("bar_damping", "anisotropic", ("damping_x", 
                                     ("N s/m", "N s/m"), dissipative=True)
 
 
-#: the spine candidate: a bend profile (:data:`SPINE_CENTRES`, amplitudes ``bend_*``, scale
-#: 0.05 rad) and the joint's offset from the shoulder-hip line (``spine_offset_change``, scale 1 cm,
-#: from :data:`SPINE_OFFSET`), the torso split at half its length (:data:`SPINE_LENGTH_FRACTION`)
-#: with the default split's mass shares (:func:`spine_shape`)
+#: the spine candidate until the twenty-seventh session: a bend profile (:data:`SPINE_CENTRES`,
+#: amplitudes ``bend_*``, scale 0.05 rad) and the joint's offset from the shoulder-hip line
+#: (``spine_offset_change``, scale 1 cm, from :data:`SPINE_OFFSET`, unbounded), the torso split at
+#: half its length (:data:`SPINE_LENGTH_FRACTION`) with the default split's mass shares
+#: (:func:`spine_shape`); its sweep records are those of the splits up to seeds 290000+
 FIXED_SPLIT_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
                                     extra=(("spine_offset_change", 0.01, "m"),))
 #: a what-if: the spine candidate with the torso's split fitted too, the upper part's share of the
@@ -261,14 +263,16 @@ FIXED_SPLIT_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, 
 WIDE_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
                              extra=(("spine_offset_change", 0.01, "m"), ("spine_split_change", 0.05, "-"),
                                     ("spine_mass_change", 0.05, "-")))
-#: a what-if: the spine candidate with the joint's offset held within :data:`SPINE_OFFSET_BOUND`
-#: of its start (``spine_offset_bounded``, scale 1 cm: the offset's change is
-#: ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``, the same as ``spine_offset_change`` to
-#: first order), passed to :class:`Problem` in place of the cause's name.  The spine candidate's
-#: fit of a large bend can leave the bend small and move the joint 9-51 cm off the shoulder-hip
-#: line, a torso no gymnast has, and stop unconverged (chapter 7).  As the spine candidate on 19
-#: read sessions (``data/sweep/current/bounded_spine.json``) it mended four verdicts against
-#: today's code and broke none; not yet adopted: the calibration splits and a blind split first
+#: the spine candidate (:data:`CANDIDATES`): :data:`FIXED_SPLIT_SPINE` with the joint's offset
+#: held within :data:`SPINE_OFFSET_BOUND` of its start (``spine_offset_bounded``, scale 1 cm: the
+#: offset's change is ``SPINE_OFFSET_BOUND * tanh(x / SPINE_OFFSET_BOUND)``, the same as
+#: ``spine_offset_change`` to first order).  The unbounded fit of a large bend could leave the bend
+#: small and move the joint 9-51 cm off the shoulder-hip line, a torso no gymnast has, and stop
+#: unconverged (chapter 7: 16 of 137 spine fits moved it over 5 cm, and 9 of those 16 were wrong).
+#: On 19 read sessions (``data/sweep/current/bounded_spine.json``) it mended four verdicts against
+#: the unbounded candidate and broke none; checked on the calibration split's spine and ``none``
+#: sessions (``data/sweep/current/bounded_calibration5.json``) before the blind split (seeds
+#: 310000+) was run
 BOUNDED_SPINE = pulse_candidate("two_segment_torso", "spine", "bend", 0.05, "rad", SPINE_CENTRES, SPINE_WIDTH,
                                 extra=(("spine_offset_bounded", 0.01, "m"),))
 
@@ -277,7 +281,7 @@ CANDIDATES = {
     "nonlinear_shoulder": CandidateSpec("nonlinear_shoulder", "poly", ("stiffening_quadratic", "stiffening_cubic"),
                                         (0.1, 0.1), ("-", "-")),
     "active_shoulder": pulse_candidate("active_shoulder", "shift", "shift", 0.003, "m", SHIFT_CENTRES, SHIFT_WIDTH),
-    "two_segment_torso": FIXED_SPLIT_SPINE,
+    "two_segment_torso": BOUNDED_SPINE,
 }
 
 

@@ -1,11 +1,12 @@
 """The blind sweep: the diagnosis on virtual-lab sessions it has never seen (``gymbar sweep``).
 
-**The plan** (:func:`plan`).  Fifteen splits with disjoint seeds: ``calibration`` and ``calibration2``
+**The plan** (:func:`plan`).  Sixteen splits with disjoint seeds: ``calibration`` and ``calibration2``
 (seeds from :data:`SEEDS` ``["calibration"]`` and ``["calibration2"]``, to tune the diagnosis's
 thresholds on; the second, added on 2026-12-20 because a gap seen on the first's 54 sessions did not
 hold on new seeds, has the test split's composition), ``test`` (seeds from ``SEEDS["test"]``, to
 measure it once they are fixed), ``development``, ``development2``, ``development3``,
-``development4``, ``development5``, ``development6``, ``development7``, ``development8`` and ``development9``.  These nine are former test splits: ``development`` (seeds from 50000) was the test
+``development4``, ``development5``, ``development6``, ``development7``, ``development8``, ``development9`` and
+``development10``.  These ten are former test splits: ``development`` (seeds from 50000) was the test
 split of the sweeps before 2026-12-20, ``development2`` (seeds from 70000) the one of the rules frozen
 on 2026-12-20 before the second calibration split, ``development3`` (seeds from 90000) the one of the
 code of 2026-12-20 (``ec3377d``), ``development4`` (seeds from 110000) the one of the code of
@@ -16,8 +17,10 @@ one of the code of 2026-12-24 (``84109f5``, the mixed damping candidate, before 
 ``development8`` (seeds from 230000) the one of the code of 2026-12-24 (``1b87c4d``, ``SECOND_HELD``,
 before the first cause's model was fitted again before its second round, ``REFIT_MARGIN``),
 ``development9`` (seeds from 250000) the one of the code of 2026-12-24 (``1618047``,
-``REFIT_MARGIN``, before a named first cause was keyed per trial, ``KEY_FIRST``); the misses of each
-were then read.  Their records were read while the diagnosis was being
+``REFIT_MARGIN``, before a named first cause was keyed per trial, ``KEY_FIRST``),
+``development10`` (seeds from 290000) the one of the code of 2026-12-25 (``cae4a95``, ``KEY_FIRST``,
+before the spine candidate's joint was held near the shoulder-hip line,
+:data:`gymbar.analysis.fitting.BOUNDED_SPINE`); the misses of each were then read.  Their records were read while the diagnosis was being
 changed, so they can no longer measure it blind; each was replaced by fresh seeds, and is kept so
 that its cases can be run again.  ``calibration3`` (seeds from 170000, the calibration split's
 composition) and ``calibration4`` (from 190000, the test split's) were added on 2026-12-24 with the
@@ -28,7 +31,7 @@ not released near the handstand as the lab's are: each trial's release is drawn 
 it (:data:`RELEASES`), so that a session holds swings of different amplitude, the recording that
 chapter 7 found parts a stiffening shoulder from a pull; it measures the rules on such sessions
 and is where any rule for them would be chosen.  The test split
-(seeds from 290000, drawn like ``calibration4``, with the bar's dry friction) holds
+(seeds from 310000, drawn like ``calibration4``, with the bar's dry friction) holds
 
 * 20 sessions with nothing hidden (``none``; 10 of them low-pass filtered),
 * 15 for each of the four vocabulary effects (``single``), their signature/noise ratios stratified
@@ -104,7 +107,7 @@ __all__ = ["SEEDS", "COMPOSITION", "SIG_BINS", "plan", "case", "case_key", "labe
 SEEDS = {"calibration": 10000, "calibration2": 30000, "development": 50000, "development2": 70000,
          "development3": 90000, "development4": 110000, "development5": 130000, "development6": 150000,
          "calibration3": 170000, "calibration4": 190000, "development7": 210000, "development8": 230000,
-         "development9": 250000, "calibration5": 270000, "test": 290000}
+         "development9": 250000, "calibration5": 270000, "development10": 290000, "test": 310000}
 #: a split whose first seed is at least this draws the bar damping's laws with the bar's dry
 #: friction (:data:`gymbar.lab.effects.EFFECTS`); one below, from the families it was first drawn
 #: from (:data:`gymbar.lab.effects.FIRST_EFFECTS`), so that its cases stay those its records hold
@@ -121,6 +124,7 @@ COMPOSITION["development6"] = dict(COMPOSITION["test"])
 COMPOSITION["development7"] = dict(COMPOSITION["test"])
 COMPOSITION["development8"] = dict(COMPOSITION["test"])
 COMPOSITION["development9"] = dict(COMPOSITION["test"])
+COMPOSITION["development10"] = dict(COMPOSITION["test"])
 COMPOSITION["calibration2"] = dict(COMPOSITION["test"])        # the second calibration split
 COMPOSITION["calibration3"] = dict(COMPOSITION["calibration"])  # the two calibration splits of the lab with
 COMPOSITION["calibration4"] = dict(COMPOSITION["test"])         # the bar's dry friction (FITTINGS_FROM)
@@ -524,7 +528,7 @@ def main(argv=None, prog: str = "gymbar sweep") -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--split", choices=list(SEEDS), default="test",
                     help="which cases: 'test' (104 sessions), 'calibration' (54), 'calibration2' and 'calibration4' (104 "
-                         "each: more sessions to tune on), 'calibration3' (54), 'development' to 'development9' "
+                         "each: more sessions to tune on), 'calibration3' (54), 'development' to 'development10' "
                          "(104 each: former test splits, read, no longer blind); disjoint seeds")
     ap.add_argument("--out", type=Path, default=None,
                     help="summary + records (default data/sweep/sweep.json; data/sweep/SPLIT.json for the "
