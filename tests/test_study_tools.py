@@ -65,18 +65,29 @@ def test_it_refuses_a_bad_job_count_and_another_programs_file(study, tmp_path, c
     assert json.loads(out.read_text())["sessions"][0]["seed"] == 2
 
 
-def test_rerun_cases_takes_releases_as_two_ordered_angles(monkeypatch):
-    """``tools/rerun_cases.py --start-below LO HI``: taken out of the arguments as a pair of angles,
-    the rest left for the study's own parser; anything but 0 <= LO < HI is refused, naming the option."""
+def test_rerun_cases_refuses_bad_options_naming_them_before_any_session(monkeypatch, tmp_path, capsys):
+    """``tools/rerun_cases.py``: ``--start-below LO HI`` is a pair of angles with 0 <= LO < HI, and
+    ``--records`` must be sweep files holding every seed asked for; anything else ends the run with
+    exit code 2 and a message naming the option (or the file), before any session is made or any
+    file written."""
     monkeypatch.syspath_prepend(str(STUDY.parent))
     rerun = importlib.import_module("rerun_cases")
-    argv = ["12", "--start-below", "0.08", "1.8", "--out", "x.json"]
-    assert rerun._start_below(argv) == (0.08, 1.8) and argv == ["12", "--out", "x.json"]
-    assert rerun._start_below(["12"]) is None
-    for bad in (["--start-below", "0.5"], ["--start-below", "1.8", "0.08"], ["--start-below", "a", "b"],
-                ["--start-below", "-0.1", "1.0"]):
-        with pytest.raises(SystemExit, match="--start-below"):
-            rerun._start_below(list(bad))
+    assert rerun.start_below([0.08, 1.8]) == (0.08, 1.8) and rerun.start_below(None) is None
+    records, bad, out = tmp_path / "sweep.json", tmp_path / "bad.json", tmp_path / "out.json"
+    records.write_text(json.dumps({"cases": [{"seed": 12}]}))
+    bad.write_text(json.dumps({"sessions": []}))
+    given = ["--records", str(records)]
+    cases = [([*given, "--start-below", "0.5"], "--start-below"),
+             ([*given, "--start-below", "1.8", "0.08"], "--start-below"),
+             ([*given, "--start-below", "a", "b"], "--start-below"),
+             ([*given, "--start-below", "-0.1", "1.0"], "--start-below"),
+             (["--records", str(bad)], str(bad)), (["--records", str(tmp_path / "none.json")], "none.json"),
+             ([*given, "13"], "[13]"), ([], "--records")]
+    for extra, named in cases:
+        argv = ["12", *extra, "--out", str(out)]
+        assert rerun.main(argv) == 2, argv
+        assert named in capsys.readouterr().err, argv
+    assert not out.exists()
 
 
 def test_the_order_study_forces_the_first_naming_alone_and_puts_the_rule_back(monkeypatch):
@@ -175,14 +186,14 @@ def test_the_timing_study_takes_rounds_only_with_the_key_search(monkeypatch, tmp
     assert not (tmp_path / "t.json").exists()
 
 
-def test_the_spine_split_study_tells_a_body_from_a_split_no_gymnast_has(monkeypatch, tmp_path):
+def test_the_spine_split_study_tells_a_body_from_a_split_no_gymnast_has(monkeypatch, tmp_path, capsys):
     """``tools/spine_split.py``: a split is a body when the lower part's mass centre lies inside it
     and both parts' inertias are positive. The book's torso (mass centre high, 0.17 of 0.48 m from
     the shoulder) split at half its length is a body with 60 % of the mass above (the default
     split's share) and not with 50 % (the lower part's centre would lie in the upper part); an
     upper part of 75 % of the length with 30 % of the mass is not either. The lab's split of a torso
     whose drawn shares make a body is those shares; otherwise the nearest mass share that does. It
-    refuses to run without the run's file."""
+    refuses to run without the run's file, or with one that lacks a seed asked for."""
     monkeypatch.syspath_prepend(str(STUDY.parent))
     tool = importlib.import_module("spine_split")
     torso = {"length": 0.479, "mass": 29.33, "com": 0.171, "inertia": 1.31}
@@ -194,5 +205,9 @@ def test_the_spine_split_study_tells_a_body_from_a_split_no_gymnast_has(monkeypa
     assert lf == 0.5 and mf != 0.5 and all(tool.is_body(torso, lf, mf).values())
     for d in np.arange(0.025, abs(mf - 0.5) - 1e-9, 0.025):      # no nearer share makes a body
         assert not any(all(tool.is_body(torso, 0.5, 0.5 + sign * d).values()) for sign in (-1.0, 1.0))
-    with pytest.raises(SystemExit, match="--fits"):
-        tool.main(["1", "--out", str(tmp_path / "x.json")])
+    assert tool.main(["1", "--out", str(tmp_path / "x.json")]) == 2          # no --fits FILE
+    assert "--fits" in capsys.readouterr().err
+    other = tmp_path / "fits.json"
+    other.write_text(json.dumps({"sessions": [{"seed": 2}]}))
+    assert tool.main(["1", "--fits", str(other), "--out", str(tmp_path / "x.json")]) == 2
+    assert "[1]" in capsys.readouterr().err and not (tmp_path / "x.json").exists()

@@ -14,13 +14,11 @@ session on one core):
 
     .venv/bin/python tools/order_study.py --records data/sweep/calibration5.json --jobs 2 --out FILE SEED [SEED ...]
 """
-import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 import _study
-from rerun_cases import _records
 
 from gymbar.analysis import diagnosis as dg
 from gymbar.lab import sweep
@@ -60,12 +58,12 @@ def first_named(cause: str):
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    before = _records(argv)
+    before = {}
+
+    def configure(a) -> None:
+        before.update(_study.records_of(a))
 
     def session(seed: int) -> dict:
-        if seed not in before:
-            raise SystemExit(f"order_study: seed {seed} is in no --records file")
         old, c = before[seed], sweep.case(seed)
         other = runner_up(old)
         row = {"seed": seed, "split": c["split"], "kind": c["kind"], "hidden": c["hidden"], "outside": c["outside"],
@@ -88,7 +86,7 @@ def main(argv=None) -> int:
         return (f"{row['seed']} ({what}, {row['signature_over_noise']:.1f}): {sweep.verdict_text(a)} "
                 f"({'right' if a['correct'] else 'wrong'}) -> {after}")
 
-    return _study.run(__doc__, STAMP, session, line, argv)
+    return _study.run(__doc__, STAMP, session, line, argv, options=_study.add_records, configure=configure)
 
 
 if __name__ == "__main__":

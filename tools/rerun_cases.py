@@ -11,11 +11,8 @@ verdict is then that of the lab's releases).  Usage (one to three minutes per se
 
     .venv/bin/python tools/rerun_cases.py --records data/sweep/sweep.json --out FILE SEED [SEED ...]
 """
-import json
-import sys
 import tempfile
 from dataclasses import replace
-from pathlib import Path
 
 import _study
 
@@ -25,46 +22,33 @@ STAMP = "tools/rerun_cases.py"
 KEEP = ("causes", "unexplained", "correct", "candidates", "second_round", "structure", "seconds_diagnosis")
 
 
-def _records(argv) -> dict:
-    """Seed -> committed record, from every ``--records FILE`` (taken out of ``argv``)."""
-    out, i = {}, 0
-    while i < len(argv):
-        if argv[i] == "--records":
-            path = Path(argv[i + 1])
-            try:
-                cases = json.loads(path.read_text(encoding="utf-8"))["cases"]
-            except (OSError, ValueError, KeyError) as err:
-                raise SystemExit(f"rerun_cases: {path}: expected a sweep file with 'cases' ({err})")
-            out.update({r["seed"]: r for r in cases})
-            del argv[i:i + 2]
-        else:
-            i += 1
-    return out
+def options(ap) -> None:
+    """The tool's own options: ``--records FILE`` (one or more, required) and ``--start-below LO HI``."""
+    _study.add_records(ap)
+    ap.add_argument("--start-below", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                    help="draw each trial's release LO-HI rad below the handstand (a what-if)")
 
 
-def _start_below(argv) -> tuple | None:
-    """``--start-below LO HI`` (rad), taken out of ``argv``; None if not given."""
-    if "--start-below" not in argv:
+def start_below(pair) -> tuple | None:
+    """``--start-below LO HI`` (rad below the handstand) as a pair, checked: 0 <= LO < HI (else
+    :class:`_study.UsageError` naming the option); None if not given."""
+    if pair is None:
         return None
-    i = argv.index("--start-below")
-    try:
-        lo, hi = float(argv[i + 1]), float(argv[i + 2])
-    except (IndexError, ValueError):
-        raise SystemExit("rerun_cases: --start-below: expected two angles LO HI (rad below the handstand)")
+    lo, hi = map(float, pair)
     if not 0.0 <= lo < hi:
-        raise SystemExit(f"rerun_cases: --start-below: expected 0 <= LO < HI, got {lo} {hi}")
-    del argv[i:i + 3]
+        raise _study.UsageError(f"--start-below: expected 0 <= LO < HI (rad below the handstand), got {lo} {hi}")
     return (lo, hi)
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    before = _records(argv)
-    below = _start_below(argv)
+    before, given = {}, {}
+
+    def configure(a) -> None:
+        before.update(_study.records_of(a))
+        given["below"] = start_below(a.start_below)
 
     def session(seed: int) -> dict:
-        if seed not in before:
-            raise SystemExit(f"rerun_cases: seed {seed} is in no --records file")
+        below = given["below"]
         old = before[seed]
         c = sweep.case(seed)
         spec = None if below is None else replace(sweep.session_spec(c), start_below=below)
@@ -85,7 +69,7 @@ def main(argv=None) -> int:
                 f"({'right' if b['correct'] else 'wrong'}) -> {sweep.verdict_text(a)} "
                 f"({'right' if a['correct'] else 'wrong'}){refit}")
 
-    return _study.run(__doc__, STAMP, session, line, argv)
+    return _study.run(__doc__, STAMP, session, line, argv, options=options, configure=configure)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ are read sessions, not a blind test.  Usage (a few seconds per session):
     .venv/bin/python tools/spine_split.py --fits data/sweep/current/wide_spine.json --out FILE SEED [SEED ...]
 """
 import json
-import sys
 import tempfile
 from pathlib import Path
 
@@ -34,18 +33,24 @@ STAMP = "tools/spine_split.py"
 AT_LIMIT = 1e-3
 
 
-def _fits(argv) -> dict:
-    """Seed -> the run's record (``after``), from ``--fits FILE`` (taken out of ``argv``)."""
-    if "--fits" not in argv:
-        raise SystemExit("spine_split: --fits FILE (the tools/rerun_cases.py file of the run) is required")
-    i = argv.index("--fits")
-    path = Path(argv[i + 1])
+def options(ap) -> None:
+    """The tool's own option: ``--fits FILE`` (required), the ``tools/rerun_cases.py`` file of the run."""
+    ap.add_argument("--fits", type=Path, required=True, metavar="FILE",
+                    help="the tools/rerun_cases.py file of the run whose spine fits are read")
+
+
+def configure(a) -> None:
+    """Seed -> the run's record into :data:`FITS`, from ``--fits FILE``, checked to hold every seed
+    (else :class:`_study.UsageError` naming the file)."""
     try:
-        rows = json.loads(path.read_text(encoding="utf-8"))["sessions"]
-    except (OSError, ValueError, KeyError) as err:
-        raise SystemExit(f"spine_split: {path}: expected a tools/rerun_cases.py file with 'sessions' ({err})")
-    del argv[i:i + 2]
-    return {r["seed"]: r for r in rows}
+        rows = json.loads(a.fits.read_text(encoding="utf-8"))["sessions"]
+        fits = {r["seed"]: r for r in rows}
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise _study.UsageError(f"--fits {a.fits}: expected a tools/rerun_cases.py file with 'sessions' ({err})") from None
+    missing = [seed for seed in a.seeds if seed not in fits]
+    if missing:
+        raise _study.UsageError(f"--fits {a.fits}: holds no session of seeds {missing}")
+    FITS.update(fits)
 
 
 FITS: dict = {}
@@ -116,9 +121,7 @@ def seed_text(row: dict) -> str:
 
 
 def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    FITS.update(_fits(argv))
-    return _study.run(__doc__, STAMP, session, line, argv)
+    return _study.run(__doc__, STAMP, session, line, argv, options=options, configure=configure)
 
 
 if __name__ == "__main__":

@@ -167,25 +167,27 @@ def line(row: dict) -> str:
                         + (f" (keyed {keyed[k]:.3f})" if k in keyed else "") for k in d))
 
 
-def main(argv=None) -> int:
-    import sys
+def options(ap) -> None:
+    """The tool's own options: ``--fitted [--rounds N]`` and ``--keyed``."""
+    ap.add_argument("--fitted", action="store_true", help="also fit each trial's key from the data (search_keys)")
+    ap.add_argument("--rounds", type=int, default=None, metavar="N",
+                    help="rounds of the key search with --fitted (default 2)")
+    ap.add_argument("--keyed", action="store_true", help="also fit the keyed candidates (fitting.with_keys)")
 
+
+def configure(a) -> None:
+    """:data:`FITTED`, :data:`ROUNDS` and :data:`KEYED` from the options; ``--rounds`` must be a count
+    of at least 1, given with ``--fitted`` (else :class:`_study.UsageError`)."""
     global FITTED, ROUNDS, KEYED
-    argv = list(sys.argv[1:] if argv is None else argv)
-    KEYED = "--keyed" in argv
-    argv = [a for a in argv if a != "--keyed"]
-    FITTED = "--fitted" in argv
-    argv = [a for a in argv if a != "--fitted"]
-    if "--rounds" in argv:
-        i = argv.index("--rounds")
-        value = argv[i + 1] if i + 1 < len(argv) else ""
-        if not (FITTED and value.isdigit() and int(value) >= 1):
-            print(f"timing_study: --rounds {value}: expected a count of at least 1, with --fitted", file=sys.stderr)
-            return 2
-        ROUNDS = int(value)
-        del argv[i:i + 2]
-    return _study.run(__doc__, STAMP, session, line, argv, extra=lambda: {"fitted_rounds": ROUNDS if FITTED else None, "keyed": KEYED})
+    if a.rounds is not None and not (a.fitted and a.rounds >= 1):
+        raise _study.UsageError(f"--rounds {a.rounds}: expected a count of at least 1, with --fitted")
+    FITTED, KEYED = a.fitted, a.keyed
+    ROUNDS = 2 if a.rounds is None else a.rounds
 
+
+def main(argv=None) -> int:
+    return _study.run(__doc__, STAMP, session, line, argv, options=options, configure=configure,
+                      extra=lambda: {"fitted_rounds": ROUNDS if FITTED else None, "keyed": KEYED})
 
 if __name__ == "__main__":
     raise SystemExit(main())
