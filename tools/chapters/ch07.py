@@ -608,15 +608,15 @@ The thresholds (`NULL_SCALE`, `REMAIN_SHARE`, `SECOND_RETAIN`, `SECOND_STRUCTURE
 also on a former test split, told below), then frozen; a **test** sweep, with seeds no version of
 the rules was chosen on, measures them. `make sweep` makes all three (about
 three hours on two cores): `calibration` (seeds 10000 and up, 54 sessions), `calibration2` (seeds
-30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 290000 and up, 104 sessions).
+30000 and up, 104 sessions, added on 2026-12-20) and `test` (seeds 310000 and up, 104 sessions).
 This chapter reads their committed results. The first calibration's records come from the code of
 commit `d6fa24d`, the second's from `dd4b3c6` (the same rules, with more numbers recorded); the
-test split's from `cae4a95` (the rules frozen in `e2d370c`, the lab mended as told next, the three
+test split's, once it has run, from `881ba15` (the rules frozen in `e2d370c`, the lab mended as told next, the three
 changes told further below, the two thresholds chosen after them, the pull's nine pulses with
 `NULL_SCALE` chosen again for them, the damping candidate's quadratic drag with
 `FRICTION_DEFICIT` chosen again for it, `SECOND_HELD`, the first cause's model fitted again
-before its second round and, once a pull or a spine is named, keyed per trial: the last
-sections). Every
+before its second round and, once a pull or a spine is named, keyed per trial, and the spine's
+joint held within 4 cm of its start: the last sections). Every
 fit there runs on frozen integrator steps, to convergence or to its limit of `dg.FIT_MAX_ITER`
 iterations (each candidate's record says which: `converged`, `iterations`), so that no verdict
 depends on the CPU.
@@ -718,8 +718,22 @@ spine is now fitted again with a key per trial before its second round (`KEY_FIR
 after it: no threshold was chosen for it). The split of seeds 250000 and up became `development9`
 (`gymbar sweep --split development9`), and the test split moved to seeds 290000 and up, drawn by
 the same plan. It was run once, on the code of `cae4a95`, before any of its records was read: its
-figures are the blind measurement of the diagnosis as it is (the last section before the truth
-appendix).
+figures are the blind measurement of the diagnosis before the spine's joint was bounded (its
+section, near the end).
+
+**And a tenth time.** Its seven misses at twice the noise were read: three were single spines
+given a stiffening beside them, and on two of those the spine's fit had kept the bend small and
+moved the joint 9 and 21 cm off the shoulder–hip line. Over seven splits, a fit whose joint ran
+off that far was wrong far more often than the others (the section "What the spine's fits did").
+The spine candidate now holds its joint within 4 cm of its start (`BOUNDED_SPINE`, a bound from
+the body, not a number chosen on data), checked on the `none` and spine sessions of a calibration
+split before it was adopted (no threshold was chosen). The split of seeds 290000 and up became
+`development10` (`gymbar sweep --split development10`), and the test split moved to seeds 310000
+and up, drawn by the same plan. It is to be run once, on the code of `881ba15`, before any of its
+records is read; its first run was stopped unfinished (it resumes from its finished cases,
+`gymbar sweep --split test --cases-dir DIR`), so the blind measurement of the diagnosis as it
+is has not been made yet (the last section before the truth appendix says so; the figures above
+and below are those of the splits before it).
 For every other split the chapter also shows what the
 rules of its fits give when they are replayed on its records (`gymbar.analysis.diagnosis.replay`);
 on the former test splits that replay is **not** a blind measurement.
@@ -734,13 +748,14 @@ former5 = load(Path(sweep_file).with_name("development5.json"))  # a former test
 former6 = load(Path(sweep_file).with_name("development6.json"))  # a former test split (seeds 150000+)
 former7 = load(Path(sweep_file).with_name("development7.json"))  # a former test split (seeds 210000+)
 former8 = load(Path(sweep_file).with_name("development8.json"))  # a former test split (seeds 230000+)
-former9 = load(Path(sweep_file).with_name("development9.json"))  # the last former test split (seeds 250000+)
+former9 = load(Path(sweep_file).with_name("development9.json"))  # a former test split (seeds 250000+)
+former10 = load(Path(sweep_file).with_name("development10.json"))  # the last former test split (seeds 290000+)
 
 
 def fitted_mixed(sw):
     """whether a split's records were made with the mixed damping candidate and nine pulses: the test
-    split (290000+) and the three former test splits before it (210000+, 230000+, 250000+)"""
-    return any(sw is split for split in (test, former7, former8, former9) if split is not None)
+    split (310000+) and the four former test splits before it (210000+, 230000+, 250000+, 290000+)"""
+    return any(sw is split for split in (test, former7, former8, former9, former10) if split is not None)
 pooled = {"cases": [rec for c in (cal, cal2) if c is not None for rec in c["cases"]]}
 # the plots below show the test sweep once it has been run on the frozen rules, else the former one
 view, view_name = ((test, "test sweep") if test is not None else
@@ -751,7 +766,8 @@ splits = [("calibration", cal), ("calibration2", cal2), ("former test (70000+), 
           ("former test (90000+), read", former3), ("former test (110000+), read", former4),
           ("former test (130000+), read", former5), ("former test (150000+), read", former6),
           ("former test (210000+), read", former7), ("former test (230000+), read", former8),
-          ("former test (250000+), read", former9), ("test (290000+), blind", test)]
+          ("former test (250000+), read", former9), ("former test (290000+), read", former10),
+          ("test (310000+), blind", test)]
 for name, sw in splits:
     if sw is None:
         print(f"{name}: not run (make sweep)")
@@ -882,8 +898,8 @@ and 110099 (named `active_shoulder`), and a hand slip, 110102.
 md(r'''
 The fitted offset serves the spine's law; it is not a measurement of where the joint is. On
 `swing_mystery`, diagnosed at the top of this chapter, the fit puts the joint about half a centimetre
-*in front of* the shoulder–hip line (printed below: the report's `spine_offset`, reached as
-`spine_offset_change` from the start 2 cm behind), where the lab's joint lies on the line (the
+*in front of* the shoulder–hip line (printed below: the report's `spine_offset`, reached from
+the start 2 cm behind through `spine_offset_bounded`, which holds the change within 4 cm), where the lab's joint lies on the line (the
 appendix opens the truth). The candidate's other choices (the joint halfway down the torso, the
 mass split) differ from the truth's, and the offset takes up some of that.
 ''')
@@ -892,7 +908,7 @@ code(r'''
 ext = r["extension_parameters"]
 if "spine_offset" in ext:
     print(f"the fitted spine joint: {100 * ext['spine_offset']:+.1f} cm from the shoulder-hip line (negative: behind it), "
-          f"a change of {100 * ext['spine_offset_change']:+.1f} cm from its start")
+          f"a change of {100 * (ext['spine_offset'] - fitting.SPINE_OFFSET):+.1f} cm from its start")
 else:
     print("the spine is not named in this session: no fitted joint offset")
 ''')
@@ -1167,13 +1183,14 @@ code(r"""
 from gymbar.lab import sweep as lab_sweep
 
 #: the rules each split's code judged by, as `dg.replay` takes them, by the split's name in `splits`:
-#: the test split (290000+) was fitted with nine pulses and the mixed damping candidate, and judged
-#: with SECOND_HELD, as the diagnosis is now (a named pull or spine keyed per trial, KEY_FIRST, and
-#: the first causes' models fitted again, REFIT_MARGIN: fits, recorded, which the replay reads);
-#: development9 (250000+) the same, before KEY_FIRST; development8 (230000+) before REFIT_MARGIN;
+#: the test split (310000+) was fitted with nine pulses and the mixed damping candidate, and judged
+#: with SECOND_HELD, as the diagnosis is now (a named pull or spine keyed per trial, KEY_FIRST, the
+#: first causes' models fitted again, REFIT_MARGIN, and the spine's joint bounded, BOUNDED_SPINE:
+#: fits, recorded, which the replay reads); development10 (290000+) the same, before BOUNDED_SPINE;
+#: development9 (250000+) before KEY_FIRST; development8 (230000+) before REFIT_MARGIN;
 #: development7 (210000+) the same, without SECOND_HELD; development6 (150000+) with nine pulses and
 #: the linear candidate; every other split with five pulses
-RULES_OF_SPLIT = {"test (290000+), blind": {}, "former test (250000+), read": {},
+RULES_OF_SPLIT = {"test (310000+), blind": {}, "former test (290000+), read": {}, "former test (250000+), read": {},
                   "former test (230000+), read": {},
                   "former test (210000+), read": NO_HELD,
                   "former test (150000+), read": {**LINEAR_DAMPING, **NO_HELD}}
@@ -3059,11 +3076,11 @@ and up (the next section).
 md(r'''
 ### Blind, on seeds 290000 and up: the diagnosis with `KEY_FIRST`
 
-The test split of seeds 290000 and up is drawn by the same plan as the three before it, on seeds no
-rule was chosen on. It ran once, on the code of `cae4a95` (every rule as on seeds 250000 and up,
-and a named pull or spine keyed per trial before its second round), and its figures were printed
-before any of its records was read. Beside it, the split of seeds 250000 and up, blind for the code
-before `KEY_FIRST` (now `development9`):
+The test split of seeds 290000 and up (now `development10`) was drawn by the same plan as the three
+before it, on seeds no rule was chosen on. It ran once, on the code of `cae4a95` (every rule as on
+seeds 250000 and up, and a named pull or spine keyed per trial before its second round), and its
+figures were printed before any of its records was read. Beside it, the split of seeds 250000 and
+up, blind for the code before `KEY_FIRST` (now `development9`):
 ''')
 
 code(r'''
@@ -3080,18 +3097,26 @@ def keyed_first(sw):
     return pd.DataFrame(rows).set_index("seed") if rows else None
 
 
-if test is not None:
-    blind_report((("seeds 250000+, before KEY_FIRST (blind then)", former9["cases"] if former9 else None),
-                  ("seeds 290000+, test (blind)", test["cases"])), test, "seeds 290000+")
-    print_held_named(test)
-    tab = refitted(test)
+def blind_split(before, title, sw, name):
+    """What every blind split's section opens with: ``blind_report`` of the split before it
+    (``(title, its cases)``) and this one (under ``title``), the seconds named by ``SECOND_HELD``, the first causes'
+    models fitted again and the named pulls or spines keyed per trial (their table returned, None
+    if there is none)."""
+    blind_report((before, (title, sw["cases"])), sw, name)
+    print_held_named(sw)
+    tab = refitted(sw)
     print(f"first causes' models fitted again before the second round: {0 if tab is None else len(tab)}")
-    kf_test = keyed_first(test)
-    if kf_test is None:
-        print("named pulls or spines keyed per trial: none")
-    else:
-        print(f"named pulls or spines keyed per trial: tested {len(kf_test)}, kept {int(kf_test['kept'].sum())}; "
-              f"the kept ones:")
+    kf = keyed_first(sw)
+    print("named pulls or spines keyed per trial: " + ("none" if kf is None else
+          f"tested {len(kf)}, kept {int(kf['kept'].sum())}"))
+    return kf
+
+
+if former10 is not None:
+    kf_test = blind_split(("seeds 250000+, before KEY_FIRST (blind then)", former9["cases"] if former9 else None),
+                          "seeds 290000+, test then (blind)", former10, "seeds 290000+")
+    if kf_test is not None:
+        print("the kept ones:")
         display(kf_test[kf_test["kept"]].drop(columns="kept").round(3))
     keys_off = load(Path(current_dir) / "key_first_test_off.json")
     if keys_off is not None and kf_test is not None:
@@ -3101,17 +3126,13 @@ if test is not None:
                  if seed in off and lab_sweep.verdict_text(off[seed]) != kf_test.loc[seed, "named"]]
         print(f"kept keys' sessions diagnosed again without KEY_FIRST: {sum(s_ in off for s_ in kf_test.index[kf_test['kept']])}"
               f" of {int(kf_test['kept'].sum())}; verdicts that differ: {moved or 'none'}")
-    wrong_at_2(test)
-    s_test = test["summary"]
-    print(f"sweep_accuracy: {fmt(s_test['accuracy'])}")
-    print(f"sweep_false_alarm_rate: {fmt(s_test['false_alarm_rate'])}")
-    print(f"sweep_accuracy_signature_ge_2: {fmt(s_test['accuracy_signature_ge_2'])}")
+    wrong_at_2(former10)
 else:
-    print("the test split is not there (make sweep)")
+    print("data/sweep/development10.json is not there (gymbar sweep --split development10)")
 ''')
 
 md(r'''
-What the rules as they are did on seeds no rule was chosen on:
+What the rules of `cae4a95` did on seeds no rule was chosen on:
 
 * **no false alarm in 20 `none` sessions** (0.00 [0.00, 0.16]), for the seventh blind split
   running: the goal of at most one in 20 is met again;
@@ -3141,7 +3162,7 @@ What the rules as they are did on seeds no rule was chosen on:
 * **flagged `unexplained` inside the vocabulary: 3 of 92** (0.03 [0.01, 0.09]), one of them on a
   verdict that was right.
 
-So the goal of 95 % right at twice the noise is not reached by these rules: the four blind splits
+So the goal of 95 % right at twice the noise was not reached by those rules: the four blind splits
 of this lab (seeds 210000 and up to 290000 and up: 55 of 60, 50 of 59, 56 of 60, 52 of 59, each on
 the code of its time) and every calibration split put them near 0.9. What is missed there is what
 the sections above measured, in other proportions on each draw of a hundred sessions: a
@@ -3162,7 +3183,7 @@ offset; at zero bend any split is the straight torso, so it is the base model th
 (`tests/test_fitting.py`). It was the spine candidate of a copy of the code for 25 read sessions
 (`tools/rerun_cases.py`: 14 spine misses of the splits from seeds 130000 on, five spines named right,
 three stiffenings, two pulls and one `none`; `data/sweep/current/wide_spine.json`). The sessions of
-the splits before seeds 290000 were also diagnosed again on today's code with the split fixed,
+the splits before seeds 290000 were also diagnosed again on the code of that day with the split fixed,
 since their records come from older code (`wide_spine_fixed.json`). Then, for each fit, the
 torso it reached (`tools/spine_split.py`, `wide_spine_bodies.json`): the upper part's shares, whether
 a share sits at its limit (0.25–0.75 of the length, ±0.2 of the mass), and whether that split of
@@ -3180,13 +3201,13 @@ else:
     body_of = {r["seed"]: r for r in bodies["sessions"]}
     rows = []
     for r in wide["sessions"]:
-        # today's code with the split fixed: the re-run for the older splits, the run itself for
-        # seeds 290000+ (made on the code of cae4a95, whose diagnosis decides as today's)
+        # the code of that day (62db483) with the split fixed: the re-run for the older splits, the
+        # run itself for seeds 290000+ (made on the code of cae4a95, whose diagnosis decided as 62db483's)
         now = fixed_now.get(r["seed"], r["before"])
         b = body_of[r["seed"]]
         rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"]) or "none",
                      "signature": r["signature_over_noise"],
-                     "split fixed (today)": lab_sweep.verdict_text(now), "right": now["correct"],
+                     "split fixed": lab_sweep.verdict_text(now), "right": now["correct"],
                      "split fitted": lab_sweep.verdict_text(r["after"]), "right ": r["after"]["correct"],
                      "length share": b.get("length_fraction"), "mass share": b.get("mass_fraction"),
                      "at a limit": b.get("at_limit"),
@@ -3223,7 +3244,7 @@ if oracle is None or wide is None:
 else:
     rows = [{"seed": r["seed"], "hidden": " + ".join(r["hidden"]),
              "lab's shares": f"{r['oracle_length_fraction']:.2f}, {r['oracle_mass_fraction']:.2f}",
-             "split fixed (today)": lab_sweep.verdict_text(fixed_now.get(r["seed"], r["before"])),
+             "split fixed": lab_sweep.verdict_text(fixed_now.get(r["seed"], r["before"])),
              "the lab's split given": lab_sweep.verdict_text(r["after"]), "right": r["after"]["correct"]}
             for r in oracle["sessions"]]
     display(pd.DataFrame(rows).set_index("seed"))
@@ -3256,7 +3277,8 @@ def spine_fits(sw, name):
         if "error" in rec or "two_segment_torso" not in rec["effects"]:
             continue
         c = next(c for c in rec["candidates"] if c["cause"] == "two_segment_torso")
-        rows.append({"split": name, "seed": rec["seed"], "runaway": abs(c["parameters"]["spine_offset_change"]) > 0.05,
+        moved = c["parameters"]["spine_offset"] - fitting.SPINE_OFFSET    # from its start, bounded or not
+        rows.append({"split": name, "seed": rec["seed"], "runaway": abs(moved) > 0.05,
                      "converged": c["converged"], "right": rec["correct"]})
     return rows
 
@@ -3264,7 +3286,8 @@ def spine_fits(sw, name):
 fit_rows = []
 for name, sw in (("calibration3", current_now["calibration3"]), ("calibration4", current_now["calibration4"]),
                  ("calibration5", spread),
-                 ("development7", former7), ("development8", former8), ("development9", former9), ("test", test)):
+                 ("development7", former7), ("development8", former8), ("development9", former9),
+                 ("development10", former10)):
     if sw is not None:
         fit_rows += spine_fits(sw, name)
 ft = pd.DataFrame(fit_rows)
@@ -3282,8 +3305,9 @@ same to first order near the start; a lumbar spine lies a few centimetres behind
 lab draws 1–3 cm behind it, or on it). It was the spine candidate of a copy of the code for 19 read
 sessions (`data/sweep/current/bounded_spine.json`): 15 of the 16 whose joint ran off (eight wrong,
 seven right; not 230077, whose 5.01 cm the scan that picked them rounded to 5.00, and which is
-right on today's code) and four other spines, three right and one a miss (290077). The
-sessions of the older splits that it made right were diagnosed again on today's code, whose keys
+right on the code of that day) and four other spines, three right and one a miss (290077). The
+sessions of the older splits that it made right were diagnosed again on the code of that day
+(`d3c8014`, the joint unbounded), whose keys
 (`KEY_FIRST`) came after their records (`bounded_spine_fixed.json`):
 """)
 
@@ -3296,17 +3320,17 @@ else:
     today = {r["seed"]: r["after"] for r in bounded_fixed["sessions"]}
     rows = []
     for r in bounded["sessions"]:
-        # today's code: the re-run where the record is older code's and the verdict changed, else
-        # the record (seeds 290000+: the code of cae4a95, which decides as today's)
+        # the code before the bound (d3c8014): the re-run where the record is older code's and the
+        # verdict changed, else the record (seeds 290000+: the code of cae4a95, which decided as d3c8014's)
         now = today.get(r["seed"], r["before"])
         c = next(c for c in r["after"]["candidates"] if c["cause"] == "two_segment_torso")
         rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"]), "signature": r["signature_over_noise"],
-                     "today": lab_sweep.verdict_text(now), "right": now["correct"],
+                     "joint unbounded": lab_sweep.verdict_text(now), "right": now["correct"],
                      "joint bounded": lab_sweep.verdict_text(r["after"]), "right ": r["after"]["correct"],
                      "spine fit converged": c["converged"]})
     bt = pd.DataFrame(rows).set_index("seed")
     display(bt.round(2))
-    print(f"sessions: {len(bt)}; right today {int(bt['right'].sum())}, with the joint bounded {int(bt['right '].sum())}")
+    print(f"sessions: {len(bt)}; right with the joint unbounded {int(bt['right'].sum())}, bounded {int(bt['right '].sum())}")
     print("mended: " + (", ".join(map(str, bt.index[~bt["right"] & bt["right "]])) or "none")
           + "; broken: " + (", ".join(map(str, bt.index[bt["right"] & ~bt["right "]])) or "none"))
 """)
@@ -3319,10 +3343,90 @@ are not yet fits to convergence), and the three it leaves wrong are pairs (a sti
 sessions, not a measurement: the bound is physics, not a number chosen on them (from 6 cm behind the
 line to 2 cm in front of it: wider than the lab's 0–3 cm behind, a fraction of a torso's depth),
 but the sessions were picked because the
-fits ran off. Before it may be the spine candidate it must leave the calibration splits' verdicts
-and false alarms as they are, and then be measured on a split of seeds no rule has seen. That is
-the next change to make.
+fits ran off. Before it could be the spine candidate it had to leave a calibration split's
+verdicts and false alarms as they were. The split of seeds 270000 and up (`calibration5`) was
+diagnosed again with it, every session with nothing hidden and every session with a spine hidden
+or named (`data/sweep/current/bounded_calibration5.json`), against that split's verdicts on the
+code before it (its records, or their re-runs with `KEY_FIRST` where the keys came after them):
 """)
+
+code(r"""
+check5 = load(Path(current_dir) / "bounded_calibration5.json")
+keyed_runs = [load(Path(current_dir) / f) for f in ("key_first_45.json", "key_first_3.json")]
+if check5 is None or any(k is None for k in keyed_runs):
+    print("the check's files are not there (data/README.md names the commands)")
+else:
+    # the code before the bound: the keyed re-run where there is one, else the split's record
+    before_bound = {r["seed"]: r["after"] for k in keyed_runs for r in k["sessions"]}
+    rows = []
+    for r in check5["sessions"]:
+        now = before_bound.get(r["seed"], r["before"])
+        c = next(c for c in r["after"]["candidates"] if c["cause"] == "two_segment_torso")
+        rows.append({"seed": r["seed"], "hidden": " + ".join(r["hidden"] + r["outside"]) or "none",
+                     "signature": r["signature_over_noise"],
+                     "joint unbounded": lab_sweep.verdict_text(now), "right": now["correct"],
+                     "joint bounded": lab_sweep.verdict_text(r["after"]), "right ": r["after"]["correct"],
+                     "spine fit converged": c["converged"]})
+    ct = pd.DataFrame(rows).set_index("seed")
+    moved = ct[ct["joint unbounded"] != ct["joint bounded"]]
+    print(f"sessions: {len(ct)}; verdicts that moved: {len(moved)}")
+    display(moved.round(2))
+    nones = ct[ct["hidden"] == "none"]
+    print(f"none sessions: {len(nones)}; a cause named with the joint unbounded {int((nones['joint unbounded'] != 'nothing').sum())}, "
+          f"bounded {int((nones['joint bounded'] != 'nothing').sum())}")
+    spines = ct[[("two_segment_torso" in h) for h in ct["hidden"]]]
+    print(f"spine sessions: {len(spines)}; right with the joint unbounded {int(spines['right'].sum())}, bounded {int(spines['right '].sum())}")
+    print(f"spine fits converged, bounded: {int(ct['spine fit converged'].sum())} of {len(ct)}")
+""")
+
+md(r"""
+One verdict of the 45 moved, and from wrong to wrong (270090, a stiffening under a spine, now named
+the stiffening instead of the spine); no `none` session was given a cause, and the spine sessions
+were right as often. So the bound was adopted as the spine candidate (`fitting.CANDIDATES`), and
+the book's five sessions diagnosed again (`make diagnoses`): their verdicts are the same. The
+spine's fits still stop at their iteration limit often, as in the read sessions above: that the
+joint can no longer run off makes them plausible bodies, not converged fits.
+""")
+
+md(r"""
+### Blind, on seeds 310000 and up: the spine's joint bounded
+
+The test split of seeds 310000 and up is drawn by the same plan as the four before it, on seeds no
+rule was chosen on. It is to run once, on the code of `881ba15` (every rule as on seeds 290000 and
+up, and the spine candidate's joint held within 4 cm of its start), its figures printed before
+any of its records is read, beside the split of seeds 290000 and up, blind for the code before
+the bound (now `development10`). It has not been run to its end yet:
+""")
+
+code(r'''
+def spine_offsets(sw):
+    """The spine candidate's fits on a split's spine sessions: the joint's offset (m, negative
+    behind the shoulder-hip line), whether the fit converged, and whether the verdict was right."""
+    rows = []
+    for rec in sw["cases"]:
+        if "error" in rec or "two_segment_torso" not in rec["effects"]:
+            continue
+        c = next(c for c in rec["candidates"] if c["cause"] == "two_segment_torso")
+        rows.append({"seed": rec["seed"], "offset (m)": c["parameters"]["spine_offset"],
+                     "converged": c["converged"], "right": rec["correct"]})
+    return pd.DataFrame(rows).set_index("seed")
+
+
+if test is not None:
+    blind_split(("seeds 290000+, before the bound (blind then)", former10["cases"] if former10 else None),
+                "seeds 310000+, test (blind)", test, "seeds 310000+")
+    so = spine_offsets(test)
+    if len(so):
+        print(f"spine sessions: {len(so)}; the fitted joint {so['offset (m)'].min():+.3f} to {so['offset (m)'].max():+.3f} m "
+              f"from the line; fits converged {int(so['converged'].sum())}; right {int(so['right'].sum())}")
+    wrong_at_2(test)
+    s_test = test["summary"]
+    print(f"sweep_accuracy: {fmt(s_test['accuracy'])}")
+    print(f"sweep_false_alarm_rate: {fmt(s_test['false_alarm_rate'])}")
+    print(f"sweep_accuracy_signature_ge_2: {fmt(s_test['accuracy_signature_ge_2'])}")
+else:
+    print("the test split is not there (make sweep)")
+''')
 
 md(r'''
 ## Truth appendix (the analysis above never read this)
@@ -3435,8 +3539,11 @@ md(r'''
   the split mends them only with torsos no gymnast has (the what-if `WIDE_SPINE`, not adopted).
   What the records show instead, on two of the three, is a failed fit: the spine's model kept the
   bend small and moved its joint 9–21 cm off the shoulder–hip line, unconverged. Held within 4 cm of its start
-  (`BOUNDED_SPINE`, a what-if on 19 read sessions), it names all three right and breaks none;
-  it is not yet the candidate, and no blind split has measured it.
+  (`BOUNDED_SPINE`, a what-if on 19 read sessions), it names all three right and breaks none.
+  It is now the spine candidate (on the 45 `none` and spine sessions of `calibration5` it moved one
+  verdict, wrong to wrong, and gave no false alarm), but no blind split has measured it yet, and
+  its fits still stop at their iteration limit often: a joint that cannot run off makes them
+  plausible bodies, not converged fits.
 - The lab can be wrong too. Its pairs of an active shoulder with a bending spine were absurd until
   the fault above was found (the diagnosis answered "the fit failed", which was honest), and its
   pairs of an active and a stiffening shoulder held one effect. A sweep measures the diagnosis only
