@@ -243,7 +243,7 @@ ANISOTROPIC_DAMPING = CandidateSpec("bar_damping", "anisotropic", ("damping_x", 
                                     ("N s/m", "N s/m"), dissipative=True)
 
 
-#: the spine candidate until the twenty-seventh session: a bend profile (:data:`SPINE_CENTRES`,
+#: the spine candidate before the joint was bounded (:data:`BOUNDED_SPINE`): a bend profile (:data:`SPINE_CENTRES`,
 #: amplitudes ``bend_*``, scale 0.05 rad) and the joint's offset from the shoulder-hip line
 #: (``spine_offset_change``, scale 1 cm, from :data:`SPINE_OFFSET`, unbounded), the torso split at
 #: half its length (:data:`SPINE_LENGTH_FRACTION`) with the default split's mass shares
