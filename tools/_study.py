@@ -34,21 +34,28 @@ def add_records(ap: argparse.ArgumentParser) -> None:
                     help="a sweep file holding the seeds' committed records (repeat for several)")
 
 
-def records_of(a: argparse.Namespace) -> dict:
-    """Seed -> committed record, from the ``cases`` of every ``--records`` file (a later file's
-    record of a seed replaces an earlier one's), checked to hold every seed asked for; a file that
-    is not a sweep file, or a seed in none of them, raises :class:`UsageError` naming it."""
+def rows_by_seed(paths, field: str, option: str, seeds) -> dict:
+    """Seed -> row, from the ``field`` list (``"cases"`` of a sweep file, ``"sessions"`` of a study
+    file) of every file in ``paths`` (a later file's row of a seed replaces an earlier one's),
+    checked to hold every seed of ``seeds``; a file without that list, or a seed in none of them,
+    raises :class:`UsageError` naming ``option`` and the file."""
     out = {}
-    for path in a.records:
+    for path in paths:
         try:
-            cases = json.loads(Path(path).read_text(encoding="utf-8"))["cases"]
-            out.update({r["seed"]: r for r in cases})
+            rows = json.loads(Path(path).read_text(encoding="utf-8"))[field]
+            out.update({r["seed"]: r for r in rows})
         except (OSError, ValueError, KeyError, TypeError) as err:
-            raise UsageError(f"--records {path}: expected a sweep file with 'cases' ({err})") from None
-    missing = [seed for seed in a.seeds if seed not in out]
+            raise UsageError(f"{option} {path}: expected a file with '{field}' ({err})") from None
+    missing = [seed for seed in seeds if seed not in out]
     if missing:
-        raise UsageError(f"--records: seeds {missing} are in none of the files given")
+        raise UsageError(f"{option}: seeds {missing} are in none of the files given")
     return out
+
+
+def records_of(a: argparse.Namespace) -> dict:
+    """Seed -> committed record, from the ``cases`` of every ``--records`` sweep file, checked to
+    hold every seed asked for (:func:`rows_by_seed`)."""
+    return rows_by_seed(a.records, "cases", "--records", a.seeds)
 
 
 def run(doc: str, stamp: str, session: Callable[[int], dict], line: Callable[[dict], str], argv=None,

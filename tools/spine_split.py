@@ -14,7 +14,6 @@ are read sessions, not a blind test.  Usage (a few seconds per session):
 
     .venv/bin/python tools/spine_split.py --fits data/sweep/current/wide_spine.json --out FILE SEED [SEED ...]
 """
-import json
 import tempfile
 from pathlib import Path
 
@@ -41,16 +40,8 @@ def options(ap) -> None:
 
 def configure(a) -> None:
     """Seed -> the run's record into :data:`FITS`, from ``--fits FILE``, checked to hold every seed
-    (else :class:`_study.UsageError` naming the file)."""
-    try:
-        rows = json.loads(a.fits.read_text(encoding="utf-8"))["sessions"]
-        fits = {r["seed"]: r for r in rows}
-    except (OSError, ValueError, KeyError, TypeError) as err:
-        raise _study.UsageError(f"--fits {a.fits}: expected a tools/rerun_cases.py file with 'sessions' ({err})") from None
-    missing = [seed for seed in a.seeds if seed not in fits]
-    if missing:
-        raise _study.UsageError(f"--fits {a.fits}: holds no session of seeds {missing}")
-    FITS.update(fits)
+    (else :class:`_study.UsageError` naming the file: :func:`_study.rows_by_seed`)."""
+    FITS.update(_study.rows_by_seed([a.fits], "sessions", "--fits", a.seeds))
 
 
 FITS: dict = {}
